@@ -1,0 +1,1 @@
+"""The specification layer: syntax (AST, grammar, parser, printer) and semantics."""
