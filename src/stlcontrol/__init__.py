@@ -1,0 +1,64 @@
+"""stlcontrol: Signal Temporal Logic specifications to controllers.
+
+The public API::
+
+    phi = stlcontrol.parse("F[40, 60] (norm([x, y] - [10, 5]) <= 1.5)")
+    rho = stlcontrol.robustness(phi, trace, dt=0.1)      # signal, one value per sample
+    ok = stlcontrol.satisfied(phi, trace, dt=0.1)
+    dec = stlcontrol.decompose(phi)                      # .eventually, .always
+    result = stlcontrol.simulate(system, controller, x0, t_final, dt)
+"""
+
+from .errors import (
+    DynamicsError,
+    FragmentError,
+    ParseError,
+    ScenarioError,
+    SolverError,
+    STLError,
+    TraceError,
+    UnknownSignalError,
+)
+from .spec.ast import (
+    Always,
+    And,
+    Eventually,
+    Formula,
+    Implies,
+    Not,
+    Or,
+    Predicate,
+    TrueF,
+    Until,
+)
+from .spec.decompose import Decomposition, Task, decompose
+from .spec.expr import norm, signal, signals
+from .spec.parser import parse
+from .spec.predicates import inside_ball, inside_box, linear, outside_ball
+from .spec.semantics import (
+    observable_robustness,
+    robustness,
+    satisfaction,
+    satisfied,
+    smooth_max,
+    smooth_min,
+)
+
+__version__ = "0.1.0"
+
+
+def simulate(system, controller, x0, t_final, dt, **kwargs):
+    """Closed-loop simulation; see :func:`stlcontrol.sim.simulate.simulate`."""
+    from .sim.simulate import simulate as _simulate
+
+    return _simulate(system, controller, x0, t_final, dt, **kwargs)
+
+
+__all__ = [
+    "Always", "And", "Decomposition", "DynamicsError", "Eventually", "Formula",
+    "FragmentError", "Implies", "Not", "Or", "ParseError", "Predicate", "STLError",
+    "ScenarioError", "SolverError", "Task", "TraceError", "TrueF", "UnknownSignalError",
+    "Until", "decompose", "inside_ball", "inside_box", "linear", "norm",
+    "observable_robustness", "outside_ball", "parse", "robustness", "satisfaction",
+    "satisfied", "signal", "signals", "simulate", "smooth_max", "smooth_min",
+]

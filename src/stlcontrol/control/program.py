@@ -1,0 +1,295 @@
+"""The per-step nonlinear program (eq. 18), built once and solved with parameters by IPOPT.
+
+Decision variables: the inputs ``u_0 .. u_{N-1}`` over a prediction horizon of N steps of
+``step_dt`` seconds (single shooting through the exact or RK4 discretisation), and one slack
+``s_k >= 0`` per CBF row with an exact (L1) penalty. N = 1 is the paper's one-step program.
+
+Objective::
+
+    (1/N) sum_k u_k' Q u_k
+      + (K_F/N) sum_{k=1..N} 1/2 max(0, r* - rho~(x_k))^2      (attractive potential, eq. 11/14)
+      + penalty * sum_k s_k
+
+where rho~ is the shifted log-sum-exp smooth minimum (eta_1) of the active Eventually terms and
+r* is the target robustness (rho(True) = 1 in the paper). The paper's eq. (15) uses |r* - rho~|,
+whose kink at rho~ = r* gives gradient methods a non-smooth objective; the square (its eq. 11)
+is smooth, and the one-sided max stops the pull once the target is reached.
+
+CBF rows, on the composed b(x, t) = smoothmin_eta2(h_j(x) - gamma_j(t)) of the active terms:
+
+* ``hocbf`` (Xiao and Belta): with relative degree 1, ``db/dt + k1 b >= -s``; with relative
+  degree 2 (position predicates of a double integrator, where L_g b = 0 and the paper's eq. 17
+  has no u in it), ``psi1 = db/dt + k1 b`` and ``dpsi1/dt + k2 psi1 >= -s``. Total time
+  derivatives, the explicit dependence through gamma(t) included, come from CasADi. The
+  condition is imposed at every stage of the horizon on the predicted state.
+* ``dcbf`` (Zeng, Zhang and Sreenath): ``b(x_{k+1}, t_{k+1}) >= (1 - g) b(x_k, t_k) - s`` on
+  every stage. u reaches position only through dt^2/2 per step, so this needs a horizon long
+  enough to brake.
+
+Time enters through parameters: gamma_j and its first two derivatives at each stage time, and
+a 0/1 activity mask per term and stage.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .terms import OFF, TermSet, smooth_min_sx
+
+CBF_KINDS = ("hocbf", "dcbf", "none")
+
+DEFAULT_IPOPT = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+    "ipopt.max_iter": 200,
+    "ipopt.tol": 1e-6,
+    "ipopt.acceptable_tol": 1e-4,
+    "ipopt.acceptable_iter": 5,
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+    "ipopt.mu_init": 1e-3,
+}
+
+
+@dataclass(frozen=True)
+class ProgramConfig:
+    """Numbers of the per-step program (see the module docstring for their roles)."""
+
+    horizon: int = 10
+    step_dt: float = 0.1
+    cbf: str = "hocbf"
+    K_F: float = 1.0
+    K_v: float = 1.0
+    eta1: float = 10.0
+    eta2: float = 10.0
+    Q: tuple[float, ...] = (1.0,)
+    target: float = 1.0
+    k1: float = 1.0
+    k2: float = 1.0
+    dcbf_rate: float = 0.3
+    slack_penalty: float = 1.0e4
+    ipopt: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.cbf not in CBF_KINDS:
+            raise ValueError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
+        if int(self.horizon) != self.horizon or self.horizon < 1:
+            raise ValueError(f"horizon must be a positive integer, got {self.horizon!r}")
+        if not (np.isfinite(self.K_v) and self.K_v >= 0):
+            raise ValueError(f"K_v must be a number >= 0, got {self.K_v!r}")
+        for name in ("step_dt", "K_F", "eta1", "eta2", "k1", "k2", "slack_penalty"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        if not (0 < self.dcbf_rate <= 1):
+            raise ValueError(f"dcbf_rate must lie in (0, 1], got {self.dcbf_rate!r}")
+
+
+def _position_index(system) -> list[int]:
+    names = tuple(getattr(system, "position_names", ()) or ()) or tuple(system.state_names)
+    return [list(system.state_names).index(n) for n in names]
+
+
+def relative_degree(system, terms: TermSet, samples: int = 16, seed: int = 0) -> int:
+    """1 if some CBF term's L_g h is nonzero somewhere, else 2 (checked on random states)."""
+    if terms.n_terms == 0:
+        return 1
+    x = ca.SX.sym("x", system.n)
+    lg = ca.mtimes(ca.jacobian(terms.h(x), x), system.g_casadi(x))
+    lg_fn = ca.Function("lgh", [x], [lg])
+    rng = np.random.default_rng(seed)
+    for _ in range(samples):
+        xs = rng.normal(scale=5.0, size=system.n)
+        if np.max(np.abs(np.asarray(lg_fn(xs)))) > 1e-10:
+            return 1
+    return 2
+
+
+class StepProgram:
+    """One NLP of eq. (18) for a system, objective terms and CBF terms; solve it with data.
+
+    Parameters
+    ----------
+    system : ControlAffineSystem
+    objective_terms : TermSet
+        Eventually terms for the potential field (may have no terms).
+    cbf_terms : TermSet
+        Terms enforced by the CBF rows (may have no terms).
+    config : ProgramConfig
+    """
+
+    def __init__(self, system, objective_terms: TermSet, cbf_terms: TermSet,
+                 config: ProgramConfig, discrete_fn: ca.Function):
+        self.system = system
+        self.config = config
+        self.obj_terms = objective_terms
+        self.cbf_terms = cbf_terms
+        n, m, N = system.n, system.m, int(config.horizon)
+        self.n, self.m, self.N = n, m, N
+        n_e, n_c = objective_terms.n_terms, cbf_terms.n_terms
+        self.n_e, self.n_c = n_e, n_c
+        cbf_kind = config.cbf if n_c > 0 else "none"
+        self.cbf_kind = cbf_kind
+        self.order = relative_degree(system, cbf_terms) if cbf_kind == "hocbf" else 0
+
+        U = ca.SX.sym("U", m, N)
+        x0 = ca.SX.sym("x0", n)
+        emask = ca.SX.sym("emask", n_e)
+        # Stage data for the CBF terms: stage k has gamma, gamma', gamma'' and a mask.
+        K = N + 1
+        G0 = ca.SX.sym("G0", n_c, K)
+        G1 = ca.SX.sym("G1", n_c, K)
+        G2 = ca.SX.sym("G2", n_c, K)
+        CM = ca.SX.sym("CM", n_c, K)
+        n_rows = N if cbf_kind != "none" else 0
+        S = ca.SX.sym("S", n_rows)
+
+        xs = [x0]
+        for k in range(N):
+            xs.append(discrete_fn(xs[-1], U[:, k]))
+
+        Q = np.broadcast_to(np.asarray(config.Q, dtype=float), (m,))
+        J = 0
+        for k in range(N):
+            J += ca.sumsqr(ca.sqrt(Q) * U[:, k]) / N
+        if n_e > 0:
+            for k in range(1, N + 1):
+                vals = objective_terms.h(xs[k]) + (1 - emask) * OFF
+                rho = smooth_min_sx(vals, config.eta1)
+                J += 0.5 * config.K_F * ca.fmax(0, config.target - rho) ** 2 / N
+        if config.K_v > 0:
+            # Motion cost on the predicted speed of the position states. The paper has none;
+            # without it a double integrator orbits each target (the potential is a spring
+            # with no damper) and coasts away once the last task is met.
+            idx = _position_index(system)
+            for k in range(N):
+                dp = (xs[k + 1][idx] - xs[k][idx]) / config.step_dt
+                J += config.K_v * ca.sumsqr(dp) / N
+        if n_rows:
+            J += config.slack_penalty * ca.sum1(S)
+
+        g_rows = []
+        if cbf_kind == "hocbf":
+            row_fn = self._hocbf_row_fn()
+            for k in range(N):
+                g_rows.append(
+                    row_fn(xs[k], U[:, k], G0[:, k], G1[:, k], G2[:, k], CM[:, k]) + S[k]
+                )
+        elif cbf_kind == "dcbf":
+            b_fn = self._b_fn()
+            for k in range(N):
+                bk = b_fn(xs[k], G0[:, k], CM[:, k])
+                bk1 = b_fn(xs[k + 1], G0[:, k + 1], CM[:, k + 1])
+                g_rows.append(bk1 - (1 - config.dcbf_rate) * bk + S[k])
+
+        w = ca.vertcat(ca.vec(U), S)
+        p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM))
+        g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
+        opts = dict(DEFAULT_IPOPT)
+        opts.update(config.ipopt)
+        self.solver = ca.nlpsol("step", "ipopt", {"x": w, "p": p, "f": J, "g": g}, opts)
+        self.n_rows = n_rows
+        lo = np.broadcast_to(np.asarray(system.u_min, float), (m,))
+        hi = np.broadcast_to(np.asarray(system.u_max, float), (m,))
+        self.lbw = np.concatenate([np.tile(lo, N), np.zeros(n_rows)])
+        self.ubw = np.concatenate([np.tile(hi, N), np.full(n_rows, np.inf)])
+        self.lbg = np.zeros(n_rows)
+        self.ubg = np.full(n_rows, np.inf)
+        self._b_now = self._b_fn() if n_c else None
+
+    # -- CBF pieces ---------------------------------------------------------------------
+    def _b_fn(self) -> ca.Function:
+        n, n_c = self.n, self.n_c
+        x = ca.SX.sym("x", n)
+        gam = ca.SX.sym("gam", n_c)
+        mask = ca.SX.sym("mask", n_c)
+        b = smooth_min_sx(self.cbf_terms.h(x) - gam + (1 - mask) * OFF, self.config.eta2)
+        return ca.Function("b", [x, gam, mask], [b])
+
+    def _hocbf_row_fn(self) -> ca.Function:
+        n, m, n_c = self.n, self.m, self.n_c
+        cfg = self.config
+        x = ca.SX.sym("x", n)
+        u = ca.SX.sym("u", m)
+        tau = ca.SX.sym("tau")
+        g0 = ca.SX.sym("g0", n_c)
+        g1 = ca.SX.sym("g1", n_c)
+        g2 = ca.SX.sym("g2", n_c)
+        mask = ca.SX.sym("mask", n_c)
+        gam = g0 + g1 * tau + 0.5 * g2 * tau**2  # exact to 2nd order at tau = 0
+        b = smooth_min_sx(self.cbf_terms.h(x) - gam + (1 - mask) * OFF, cfg.eta2)
+        f = self.system.f_casadi(x)
+        xdot = f + ca.mtimes(self.system.g_casadi(x), u)
+
+        def ddt(expr, flow):
+            return ca.mtimes(ca.jacobian(expr, x), flow) + ca.jacobian(expr, tau)
+
+        if self.order == 1:
+            row = ddt(b, xdot) + cfg.k1 * b
+        else:
+            psi1 = ddt(b, f) + cfg.k1 * b
+            row = ddt(psi1, xdot) + cfg.k2 * psi1
+        row = ca.substitute(row, tau, 0)
+        return ca.Function("hocbf_row", [x, u, g0, g1, g2, mask], [row])
+
+    def cbf_value(self, x: np.ndarray, gamma: np.ndarray, mask: np.ndarray) -> float:
+        """Composed b(x, t) for the current state (nan without CBF terms)."""
+        if self._b_now is None:
+            return float("nan")
+        if not np.any(mask):
+            return float("nan")
+        return float(self._b_now(x, gamma, mask))
+
+    # -- solving ------------------------------------------------------------------------
+    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None) -> dict:
+        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics."""
+        p = np.concatenate([
+            np.asarray(x0, float).ravel(),
+            np.asarray(emask, float).ravel(),
+            np.asarray(gam, float).ravel(order="F"),
+            np.asarray(gam1, float).ravel(order="F"),
+            np.asarray(gam2, float).ravel(order="F"),
+            np.asarray(cmask, float).ravel(order="F"),
+        ])
+        args = {"p": p, "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg}
+        if warm is not None:
+            args["x0"] = warm["x"]
+            args["lam_x0"] = warm["lam_x"]
+            args["lam_g0"] = warm["lam_g"]
+        else:
+            args["x0"] = np.clip(np.zeros(self.lbw.size), self.lbw, self.ubw)
+        t0 = time.perf_counter()
+        sol = self.solver(**args)
+        elapsed = time.perf_counter() - t0
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        U = w[: self.m * self.N].reshape(self.N, self.m)
+        S = w[self.m * self.N:]
+        return {
+            "U": U,
+            "slack": float(S.max()) if S.size else 0.0,
+            "success": bool(stats.get("success", False)),
+            "status": str(stats.get("return_status", "unknown")),
+            "iterations": int(stats.get("iter_count", -1)),
+            "solve_time_s": elapsed,
+            "objective": float(sol["f"]),
+            "warm": {
+                "x": self._shift(w),
+                "lam_x": np.asarray(sol["lam_x"]).ravel(),
+                "lam_g": np.asarray(sol["lam_g"]).ravel(),
+            },
+        }
+
+    def _shift(self, w: np.ndarray) -> np.ndarray:
+        """Receding-horizon warm start: drop the applied input, repeat the last one."""
+        m, N = self.m, self.N
+        U = w[: m * N].reshape(N, m)
+        U = np.vstack([U[1:], U[-1:]])
+        S = np.zeros(w.size - m * N)
+        return np.concatenate([U.ravel(), S])

@@ -1,0 +1,1 @@
+"""Closed-loop simulation, result objects, metrics and figures."""

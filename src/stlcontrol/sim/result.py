@@ -1,0 +1,133 @@
+"""The result of a closed-loop simulation: time-response data as one object."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..control.base import StepInfo
+from ..spec.ast import Formula
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Times, states, inputs and per-step solver diagnostics of one run.
+
+    Attributes
+    ----------
+    times : (K+1,) array
+    states : (K+1, n) array
+    inputs : (K, m) array; ``inputs[k]`` is held on [times[k], times[k+1])
+    steps : tuple of StepInfo, one per control step
+    wall_time_s : float
+        Wall time of the whole closed loop (controller set-up excluded; see ``setup_time_s``).
+    """
+
+    system: Any
+    spec: Formula
+    controller_name: str
+    dt: float
+    times: np.ndarray
+    states: np.ndarray
+    inputs: np.ndarray
+    steps: tuple[StepInfo, ...]
+    wall_time_s: float
+    final_state: Any = field(default=None, repr=False)
+    setup_time_s: float = 0.0
+
+    def trace(self) -> dict[str, np.ndarray]:
+        """The state trajectory as a trace (state name -> samples) for the semantics."""
+        return {name: self.states[:, i] for i, name in enumerate(self.system.state_names)}
+
+    def positions(self) -> np.ndarray | None:
+        names = tuple(getattr(self.system, "position_names", ()) or ())
+        if not names:
+            return None
+        idx = [self.system.state_names.index(n) for n in names]
+        return self.states[:, idx]
+
+    @cached_property
+    def metrics(self):
+        """Table I numbers, measured on the trajectory (:func:`compute_metrics`)."""
+        from .metrics import compute_metrics
+
+        return compute_metrics(self)
+
+    def task_robustness(self) -> dict[str, np.ndarray]:
+        """rho(psi)(t) of every task's predicate conjunction (the paper's Fig. 4 curves)."""
+        from ..spec.decompose import decompose
+        from ..spec.semantics import robustness
+
+        dec = decompose(self.spec)
+        tr = self.trace()
+        return {f"{t.kind[0].upper()}:{t.name}": robustness(t.psi, tr, self.dt)
+                for t in dec.tasks}
+
+    def cbf_values(self) -> np.ndarray:
+        return np.array([s.cbf_value for s in self.steps])
+
+    def to_dict(self, include_trajectory: bool = False) -> dict:
+        out = {"controller": self.controller_name, "dt": self.dt,
+               "spec": str(self.spec), **self.metrics.to_dict()}
+        out["total_time_s"] = float(self.wall_time_s + self.setup_time_s)
+        if include_trajectory:
+            out["times"] = self.times.tolist()
+            out["states"] = self.states.tolist()
+            out["inputs"] = self.inputs.tolist()
+        return out
+
+    def to_json(self, path: str | Path | None = None, include_trajectory: bool = False) -> str:
+        """JSON text of the metrics (and optionally the trajectory); written if ``path``."""
+        text = json.dumps(_clean(self.to_dict(include_trajectory)), indent=2)
+        if path is not None:
+            Path(path).write_text(text + "\n")
+        return text
+
+    def to_csv(self, path: str | Path) -> None:
+        """Trajectory as CSV: t, states, inputs and per-step diagnostics."""
+        names = list(self.system.state_names)
+        inputs = list(self.system.input_names)
+        header = ["t", *names, *inputs, "success", "iterations", "slack", "solve_time_ms",
+                  "cbf_value"]
+        rows = [",".join(header)]
+        for k, t in enumerate(self.times):
+            xs = [f"{v:.9g}" for v in self.states[k]]
+            if k < len(self.steps):
+                s = self.steps[k]
+                us = [f"{v:.9g}" for v in self.inputs[k]]
+                extra = [str(int(s.success)), str(s.iterations), f"{s.slack:.3g}",
+                         f"{s.solve_time_s * 1e3:.4g}", f"{s.cbf_value:.6g}"]
+            else:
+                us = [""] * len(inputs)
+                extra = [""] * 5
+            rows.append(",".join([f"{t:.6g}", *xs, *us, *extra]))
+        Path(path).write_text("\n".join(rows) + "\n")
+
+    def plot(self, kind: str = "trajectory", ax=None, regions=None):
+        """Draw one of the paper's figures: ``trajectory`` (Fig. 2/3), ``cbf`` (Fig. 4a) or
+        ``robustness`` (Fig. 4b/c). Returns the matplotlib Axes."""
+        from ..report import plots
+
+        kinds = {"trajectory": plots.plot_trajectory, "cbf": plots.plot_cbf,
+                 "robustness": plots.plot_robustness}
+        if kind not in kinds:
+            raise ValueError(f"unknown plot kind {kind!r}; use one of {sorted(kinds)}")
+        return kinds[kind](self, ax=ax, regions=regions)
+
+
+def _clean(obj):
+    """JSON-safe copy: tuples to lists, numpy scalars to floats, inf/nan to strings."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    return obj

@@ -1,0 +1,282 @@
+"""The supported fragment (Problem 1) and its decomposition (Lemma 1, Theorem 1).
+
+Fragment, eq. (5)::
+
+    psi ::= true | mu | !mu | psi & psi
+    phi ::= F[a,b] psi | G[a,b] psi | psi U[a,b] psi | phi & phi
+
+Membership is a local rule on each node combined up the tree: :func:`check_fragment` walks
+the top-level conjunction, then each temporal operand must be a ``psi``. The first node that
+breaks a rule is reported with its text, its position in the source (when parsed) and why.
+
+Until rewriting. Under the paper's own Until (phi1 checked on [t+a, t']),
+``G[a,b] psi1 & F[a,b] psi2`` implies ``psi1 U[a,b] psi2``. Under the standard Until (phi1
+checked on [t, t']) it does not when a > 0: psi1 may fail on [0, a). The sound rewriting for
+the standard semantics is ``G[0,b] psi1 & F[a,b] psi2``. Both rewritings are conservative:
+they ask psi1 to hold until b, not only until psi2 first holds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from ..errors import FragmentError, caret_excerpt
+from .ast import (
+    Always,
+    And,
+    Eventually,
+    Formula,
+    Implies,
+    Not,
+    Or,
+    Predicate,
+    TrueF,
+    Until,
+)
+from .expr import Const, Expr
+
+UntilSemantics = Literal["standard", "paper"]
+UNTIL_CHOICES = ("standard", "paper")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One Eventually or Always task ``F[a,b] (mu_1 & ... & mu_k)`` / ``G[a,b] (...)``.
+
+    Attributes
+    ----------
+    kind : "eventually" or "always"
+    a, b : float
+        The interval in seconds.
+    predicates : tuple of Formula
+        The conjunction: each a :class:`Predicate`, a ``Not(Predicate)`` or :class:`TrueF`.
+    name : str
+        The ``let`` label of the source sub-formula, or a generated name (``F1``, ``G2``).
+    origin : "eventually", "always" or "until"
+        ``until`` when the task is one half of a rewritten Until.
+    source : Formula
+        The top-level conjunct of the original formula this task came from.
+    """
+
+    kind: Literal["eventually", "always"]
+    a: float
+    b: float
+    predicates: tuple[Formula, ...]
+    name: str
+    origin: Literal["eventually", "always", "until"]
+    source: Formula = field(compare=False, repr=False)
+
+    @property
+    def h_exprs(self) -> tuple[Expr, ...]:
+        """Predicate functions whose minimum is the robustness of the conjunction."""
+        out = []
+        for p in self.predicates:
+            if isinstance(p, Predicate):
+                out.append(p.h)
+            elif isinstance(p, Not):
+                out.append(-p.operand.h)
+            else:  # TrueF: robustness 1
+                out.append(Const(1.0))
+        return tuple(out)
+
+    @property
+    def psi(self) -> Formula:
+        """The conjunction as one formula."""
+        return self.predicates[0] if len(self.predicates) == 1 else And(self.predicates)
+
+    @property
+    def formula(self) -> Formula:
+        """``F[a,b] psi`` or ``G[a,b] psi``."""
+        cls = Eventually if self.kind == "eventually" else Always
+        return cls(self.psi, self.a, self.b)
+
+    def __str__(self) -> str:
+        return f"{self.name}: {self.formula}"
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """``phi = phi_F & phi_G`` (eq. 7): the Eventually tasks and the Always tasks."""
+
+    eventually: tuple[Task, ...]
+    always: tuple[Task, ...]
+    until: UntilSemantics
+    original: Formula = field(repr=False)
+
+    @property
+    def tasks(self) -> tuple[Task, ...]:
+        return self.eventually + self.always
+
+    @property
+    def formula(self) -> Formula:
+        """The rewritten formula ``phi_F & phi_G`` (implies the original, see module doc)."""
+        parts = [t.formula for t in self.tasks]
+        return parts[0] if len(parts) == 1 else And(tuple(parts))
+
+    def __str__(self) -> str:
+        lines = [f"Eventually part ({len(self.eventually)} tasks):"]
+        lines += [f"  {t}" for t in self.eventually] or ["  (none)"]
+        lines.append(f"Always part ({len(self.always)} tasks):")
+        lines += [f"  {t}" for t in self.always] or ["  (none)"]
+        lines.append(f"Until rewriting: {self.until} semantics")
+        return "\n".join(lines)
+
+
+def _where(node: Formula, text: str | None) -> str:
+    if node.span is None:
+        return ""
+    line, col, start, end = node.span
+    out = f" at line {line}, column {col}"
+    if text:
+        width = max(1, (end - start)) if end is not None and start is not None else 1
+        first_line_len = len(text.splitlines()[line - 1]) - col + 1 if text.splitlines() else 1
+        out += "\n" + caret_excerpt(text, line, col, min(width, max(1, first_line_len)))
+    return out
+
+
+def _fail(node: Formula, why: str, hint: str, text: str | None) -> FragmentError:
+    return FragmentError(
+        f"sub-formula `{node}` is outside the supported fragment{_where(node, text)}\n"
+        f"  why: {why}\n  fix: {hint}"
+    )
+
+
+def _psi_parts(node: Formula, text: str | None) -> tuple[Formula, ...]:
+    """Flatten a ``psi`` (conjunction of literals) or raise naming the bad node."""
+    if isinstance(node, Predicate | TrueF):
+        return (node,)
+    if isinstance(node, Not):
+        if isinstance(node.operand, Predicate):
+            return (node,)
+        if isinstance(node.operand, TrueF):
+            raise _fail(node, "'false' (not true) can never be satisfied", "remove it", text)
+        raise _fail(
+            node,
+            "negation is allowed only directly on a predicate",
+            "push the negation into the predicate (e.g. write `x < 1` for `!(x >= 1)`)",
+            text,
+        )
+    if isinstance(node, And):
+        out: list[Formula] = []
+        for c in node.operands:
+            out.extend(_psi_parts(c, text))
+        return tuple(out)
+    if isinstance(node, Eventually | Always | Until):
+        raise _fail(
+            node,
+            "nested temporal operators are not in the fragment (temporal operators apply"
+            " only to conjunctions of predicates)",
+            "flatten the nesting by hand, e.g. G[a,b] F[c,d] mu is not supported",
+            text,
+        )
+    if isinstance(node, Or | Implies):
+        raise _fail(
+            node,
+            "disjunction and implication are not in the fragment (a conjunction of"
+            " predicates is)",
+            "split the specification into cases and run each, or use the MILP baseline",
+            text,
+        )
+    raise _fail(node, f"unsupported node {type(node).__name__}", "rewrite the formula", text)
+
+
+def check_fragment(phi: Formula, text: str | None = None) -> None:
+    """Raise :class:`FragmentError` naming the first sub-formula outside the fragment."""
+    _decompose_conjuncts(phi, "standard", text)
+
+
+def _top_conjuncts(phi: Formula) -> list[Formula]:
+    if isinstance(phi, And):
+        out: list[Formula] = []
+        for c in phi.operands:
+            out.extend(_top_conjuncts(c))
+        return out
+    return [phi]
+
+
+def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
+    if until not in UNTIL_CHOICES:
+        raise ValueError(f"until must be one of {UNTIL_CHOICES}, got {until!r}")
+    ev: list[tuple] = []
+    al: list[tuple] = []
+    for node in _top_conjuncts(phi):
+        if isinstance(node, Eventually):
+            ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually"))
+        elif isinstance(node, Always):
+            al.append((node, node.a, node.b, _psi_parts(node.operand, text), "always"))
+        elif isinstance(node, Until):
+            left = _psi_parts(node.left, text)
+            right = _psi_parts(node.right, text)
+            g_start = 0.0 if until == "standard" else node.a
+            al.append((node, g_start, node.b, left, "until"))
+            ev.append((node, node.a, node.b, right, "until"))
+        elif isinstance(node, Predicate | TrueF | Not):
+            raise _fail(
+                node,
+                "a predicate outside any temporal operator constrains only t = 0",
+                f"write `G[0, 0] ({node})` if that is meant, or put it under F or G",
+                text,
+            )
+        elif isinstance(node, Or | Implies):
+            raise _fail(
+                node,
+                "disjunction and implication of temporal formulas are not in the fragment",
+                "split the specification into cases, or use the MILP baseline",
+                text,
+            )
+        else:
+            raise _fail(node, f"unsupported node {type(node).__name__}", "rewrite it", text)
+    return ev, al
+
+
+def _name(node: Formula, operand: Formula, prefix: str, index: int) -> str:
+    """A readable task name: the let label of the task's own sub-formula when there is one."""
+    if isinstance(node, Until):
+        # Both halves come from one node: prefer the operand's label so the names differ.
+        if operand.label:
+            return operand.label
+        if node.label:
+            return f"{node.label}_{prefix}"
+        return f"U{index}_{prefix}"
+    return node.label or operand.label or f"{prefix}{index}"
+
+
+def decompose(phi: Formula | str, until: UntilSemantics = "standard") -> Decomposition:
+    """Decompose a formula of the fragment into Eventually and Always tasks.
+
+    Parameters
+    ----------
+    phi : Formula or str
+        The formula, or its text (then errors show a caret under the offending part).
+    until : {"standard", "paper"}
+        Which Until semantics the rewriting must be sound for. ``standard`` (default) gives
+        ``G[0,b] psi1 & F[a,b] psi2``; ``paper`` gives the paper's ``G[a,b] psi1 & F[a,b] psi2``.
+
+    Returns
+    -------
+    Decomposition
+
+    Raises
+    ------
+    FragmentError
+        If a sub-formula is outside the fragment; the message names it and says why.
+    """
+    text = None
+    if isinstance(phi, str):
+        from .parser import parse
+
+        text = phi
+        phi = parse(phi)
+    ev, al = _decompose_conjuncts(phi, until, text)
+    eventually = []
+    for i, (node, a, b, preds, origin) in enumerate(ev, 1):
+        operand = node.right if isinstance(node, Until) else node.operand
+        name = _name(node, operand, "F", i)
+        eventually.append(Task("eventually", a, b, preds, name, origin, node))
+    always = []
+    for i, (node, a, b, preds, origin) in enumerate(al, 1):
+        operand = node.left if isinstance(node, Until) else node.operand
+        name = _name(node, operand, "G", i)
+        always.append(Task("always", a, b, preds, name, origin, node))
+    return Decomposition(tuple(eventually), tuple(always), until, phi)
