@@ -126,8 +126,8 @@ def task_times(phi: Formula, trace, dt: float) -> dict[str, TaskTime]:
         anywhere = np.flatnonzero(rho >= 0)
         out[task.name] = TaskTime(
             (task.a, task.b),
-            float(times[lo + inside[0]]) if inside.size else None,
-            float(times[anywhere[0]]) if anywhere.size else None,
+            round(float(times[lo + inside[0]]), 9) if inside.size else None,
+            round(float(times[anywhere[0]]), 9) if anywhere.size else None,
         )
     return out
 

@@ -1,0 +1,165 @@
+"""The ``stlcontrol`` command: ``check`` a formula, ``run`` a scenario, list ``scenarios``."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from .errors import STLError
+
+console = Console()
+
+
+def _fail(exc: Exception) -> None:
+    console.print(f"[bold red]error:[/] {exc}", markup=True, highlight=False)
+    sys.exit(2)
+
+
+@click.group()
+@click.version_option(package_name="stlcontrol")
+def main() -> None:
+    """Signal Temporal Logic specifications to controllers."""
+
+
+@main.command()
+@click.argument("formula")
+@click.option("--trace", type=click.Path(exists=True, dir_okay=False),
+              help="CSV file with a header of signal names (one column per signal).")
+@click.option("--dt", type=float, default=1.0, show_default=True, help="Trace sample time.")
+@click.option("--until", type=click.Choice(["standard", "paper"]), default="standard",
+              show_default=True, help="Until semantics.")
+def check(formula: str, trace: str | None, dt: float, until: str) -> None:
+    """Parse FORMULA (text or a file), show its fragment and decomposition, and evaluate it
+    on a trace if one is given."""
+    import numpy as np
+
+    from .spec.decompose import decompose
+    from .spec.parser import parse
+    from .spec.semantics import robustness, satisfied
+
+    text = Path(formula).read_text() if Path(formula).is_file() else formula
+    try:
+        phi = parse(text)
+        console.print(f"[bold]formula:[/] {phi}", highlight=False)
+        console.print(f"horizon: {phi.horizon:g} s; signals: {', '.join(sorted(phi.signals()))}")
+        try:
+            dec = decompose(text, until=until)
+            console.print("fragment: inside the supported fragment (Problem 1)")
+            console.print(str(dec), highlight=False)
+        except STLError as exc:
+            console.print(f"fragment: outside the supported fragment\n{exc}", highlight=False)
+        if trace:
+            data = np.genfromtxt(trace, delimiter=",", names=True)
+            tr = {n: np.atleast_1d(data[n]).astype(float) for n in data.dtype.names}
+            rho = robustness(phi, tr, dt, until=until)
+            console.print(f"robustness at t=0: {rho[0]:.6g}; satisfied: "
+                          f"{satisfied(phi, tr, dt, until=until)}")
+    except STLError as exc:
+        _fail(exc)
+
+
+@main.command("scenarios")
+def list_scenarios() -> None:
+    """List the shipped scenarios."""
+    from .scenario import load_scenario, shipped_scenarios
+
+    for name in shipped_scenarios():
+        desc = " ".join(load_scenario(name).description.split())
+        console.print(f"[bold]{name}[/]: {desc}", highlight=False)
+
+
+def metrics_table(results: dict, title: str) -> Table:
+    """Table I: one column per method."""
+    table = Table(title=title)
+    table.add_column("metric")
+    for name in results:
+        table.add_column(name, justify="right")
+    first = next(iter(results.values()))
+    rows: list[tuple[str, list[str]]] = []
+    for task in first.metrics.task_times:
+        cells = []
+        for r in results.values():
+            tt = r.metrics.task_times.get(task)
+            cells.append("None" if tt is None or tt.satisfied_at is None
+                         else f"{tt.satisfied_at:g}")
+        rows.append((f"t({task}) satisfied [s]", cells))
+        cells = []
+        for r in results.values():
+            tt = r.metrics.task_times.get(task)
+            cells.append("None" if tt is None or tt.first_entry is None
+                         else f"{tt.first_entry:g}")
+        rows.append((f"t({task}) first entry [s]", cells))
+
+    def row(label, fn):
+        rows.append((label, [fn(r) for r in results.values()]))
+
+    row("satisfied", lambda r: str(r.metrics.satisfied))
+    row("distance", lambda r: f"{r.metrics.distance:.3f}")
+    row("violating samples", lambda r: str(r.metrics.violating_samples))
+    row("violating time [s]", lambda r: f"{r.metrics.violating_time_s:g}")
+    row("rho(phi) at t=0", lambda r: f"{r.metrics.robustness['standard']:.4f}")
+    row("rho(phi), paper's Until", lambda r: f"{r.metrics.robustness['paper']:.4f}")
+    row("rho_o score", lambda r: f"{r.metrics.robustness['observable']:.4f}")
+    row("solve time median [ms]", lambda r: f"{r.metrics.solve_time_ms['median']:.2f}")
+    row("solve time p99 [ms]", lambda r: f"{r.metrics.solve_time_ms['p99']:.2f}")
+    row("total time [s]", lambda r: f"{r.wall_time_s + r.setup_time_s:.2f}")
+    row("solver failures", lambda r: str(r.metrics.solver_failures))
+    row("max CBF slack", lambda r: f"{max(r.metrics.max_slack, 0.0):.2g}")
+    for label, cells in rows:
+        table.add_row(label, *cells)
+    return table
+
+
+def _progress() -> Progress:
+    return Progress(TextColumn("{task.description}"), BarColumn(),
+                    TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
+                    console=console, transient=False)
+
+
+@main.command()
+@click.argument("scenario")
+@click.option("--out", "out", type=click.Path(file_okay=False), default="out",
+              show_default=True, help="Directory for results.json, trajectory.csv, figures.")
+@click.option("--cbf", type=click.Choice(["hocbf", "dcbf"]), default=None,
+              help="CBF variant (default: the scenario's).")
+@click.option("--horizon", type=int, default=None, help="Prediction horizon in steps.")
+@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
+        no_figures: bool) -> None:
+    """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller."""
+    from .report.plots import save_run_figures
+    from .runner import run_scenario
+    from .scenario import load_scenario
+
+    overrides = {k: v for k, v in (("cbf", cbf), ("horizon", horizon)) if v is not None}
+    try:
+        scen = load_scenario(scenario)
+        steps = int(round(scen.t_final / scen.dt))
+        with _progress() as bar:
+            task = bar.add_task(f"{scen.name}: decomposition", total=steps)
+            result = run_scenario(scen, progress=lambda k, n: bar.update(task, completed=k),
+                                  **overrides)
+    except STLError as exc:
+        _fail(exc)
+    outdir = Path(out)
+    outdir.mkdir(parents=True, exist_ok=True)
+    console.print(metrics_table({"decomposition": result}, f"scenario {scen.name}"))
+    (outdir / "results.json").write_text(result.to_json() + "\n")
+    result.to_csv(outdir / "trajectory.csv")
+    written = ["results.json", "trajectory.csv"]
+    if not no_figures:
+        written += [p.name for p in save_run_figures(result, outdir, scen.regions)]
+    console.print(f"wrote {', '.join(written)} to {outdir}/", highlight=False)
+    failures = result.metrics.solver_failures
+    if failures:
+        console.print(f"[yellow]{failures} solver failures: see results.json[/]")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

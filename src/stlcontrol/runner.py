@@ -1,0 +1,36 @@
+"""Run a scenario with one method: build the controller, simulate, keep the set-up time."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from .scenario import Scenario
+from .sim.simulate import simulate
+
+METHODS = ("decomposition",)
+
+
+def build_controller(scenario: Scenario, method: str = "decomposition", **overrides):
+    """The controller of ``method`` for ``scenario`` (its [controller] table, then overrides)."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+    from .control.decomposition import DecompositionController
+
+    return DecompositionController(
+        scenario.system(), scenario.formula(), scenario.dt,
+        scenario.program_config(**overrides), scenario.cbf(), until=scenario.until,
+    )
+
+
+def run_scenario(scenario: Scenario, method: str = "decomposition", progress=None,
+                 **overrides):
+    """Simulate ``scenario`` closed loop; the result's ``setup_time_s`` is the build time."""
+    t0 = time.perf_counter()
+    controller = build_controller(scenario, method, **overrides)
+    setup = time.perf_counter() - t0
+    result = simulate(controller.system, controller, np.asarray(scenario.x0),
+                      scenario.t_final, scenario.dt, spec=scenario.formula(), progress=progress)
+    return replace(result, setup_time_s=setup)
