@@ -14,7 +14,7 @@ Choices the paper leaves open (see docs/method.md for the reasons):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -40,25 +40,15 @@ class ControllerState:
     """Explicit state: Eventually progress, gamma ramps (fixed at init), warm start."""
 
     progress: TaskProgress
-    ramps: tuple[Ramp, ...]
+    ramps: tuple[Ramp | None, ...]
     warm: dict | None = field(default=None, compare=False)
 
 
-def cbf_stage_data(tasks, term_owner: np.ndarray, ramps, t: float, N: int, step_dt: float):
-    """gamma, gamma', gamma'' and activity of every CBF term at the N+1 stage times."""
-    n_c = len(ramps)
-    G = np.zeros((3, n_c, N + 1))
-    M = np.zeros((n_c, N + 1))
-    for k in range(N + 1):
-        tk = t + k * step_dt
-        for j, ramp in enumerate(ramps):
-            G[:, j, k] = ramp.derivatives(tk)
-            M[j, k] = 1.0 if tk <= tasks[term_owner[j]].b + 1e-9 else 0.0
-    return G, M
+class StepController:
+    """A controller that solves one :class:`StepProgram` per step.
 
-
-class DecompositionController:
-    """Potential field for the Eventually part plus time-varying CBFs for the Always part.
+    Subclasses choose which tasks go into the objective (potential field) and which into CBF
+    rows, through the class attributes ``objective_kinds`` and ``cbf_kinds``.
 
     Parameters
     ----------
@@ -74,7 +64,9 @@ class DecompositionController:
         Semantics the Until rewriting must be sound for.
     """
 
-    name = "decomposition"
+    name = "step"
+    objective_kinds: tuple[str, ...] = ("eventually",)
+    cbf_kinds: tuple[str, ...] = ("always",)
 
     def __init__(self, system, spec: Formula | str | Decomposition, dt: float,
                  config: ProgramConfig | None = None, cbf_design: CBFDesign | None = None,
@@ -84,28 +76,66 @@ class DecompositionController:
         self.system = system
         self.dt = float(dt)
         self.decomposition = spec if isinstance(spec, Decomposition) else decompose(spec, until)
-        config = config or ProgramConfig(step_dt=self.dt)
+        config = self._adjust_config(config or ProgramConfig(step_dt=self.dt))
         self.config = config
         self.cbf_design = cbf_design or CBFDesign()
-        self.ev_terms: TermSet = build_terms(self.decomposition.eventually, system, "h_ev")
-        self.al_terms: TermSet = build_terms(self.decomposition.always, system, "h_al")
+        dec = self.decomposition
+        self.obj_tasks = tuple(t for t in dec.tasks if t.kind in self.objective_kinds)
+        self.cbf_tasks = tuple(t for t in dec.tasks if t.kind in self.cbf_kinds)
+        self.ev_terms: TermSet = build_terms(dec.eventually, system, "h_ev")
+        self.obj_terms: TermSet = build_terms(self.obj_tasks, system, "h_obj")
+        self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf")
         self.program = StepProgram(
-            system, self.ev_terms, self.al_terms, config,
+            system, self.obj_terms, self.cbf_terms, config,
             discrete_step(system, config.step_dt).F,
         )
+
+    def _adjust_config(self, config: ProgramConfig) -> ProgramConfig:
+        return config
 
     # -- explicit state -------------------------------------------------------------------
     def init(self, x0: np.ndarray, t0: float = 0.0) -> ControllerState:
         x0 = np.asarray(x0, float)
-        h0 = np.asarray(self.al_terms.h(x0)).ravel() if self.al_terms.n_terms else np.zeros(0)
+        h0 = np.asarray(self.cbf_terms.h(x0)).ravel() if self.cbf_terms.n_terms else ()
         d = self.cbf_design
-        ramps = tuple(
-            design_ramp(float(h0[j]), t0, self.decomposition.always[i].a, d.margin, d.relax,
-                        d.min_ramp)
-            for j, i in enumerate(self.al_terms.task_of_term)
-        )
+        ramps = []
+        for j, i in enumerate(self.cbf_terms.task_of_term):
+            task = self.cbf_tasks[i]
+            if task.kind == "always":
+                ramps.append(design_ramp(float(h0[j]), t0, task.a, d.margin, d.relax,
+                                         d.min_ramp))
+            else:  # designed when the task becomes active (see _eventually_ramps)
+                ramps.append(None)
         progress = TaskProgress(tuple(None for _ in self.decomposition.eventually))
-        return ControllerState(progress, ramps, None)
+        return ControllerState(progress, tuple(ramps), None)
+
+    def _objective_mask(self, active_ev: dict[str, bool], t: float) -> np.ndarray:
+        flags = []
+        for task in self.obj_tasks:
+            if task.kind == "eventually":
+                flags.append(active_ev[id(task)])
+            else:
+                flags.append(task.a - 1e-9 <= t <= task.b + 1e-9)
+        return self.obj_terms.term_mask(np.array(flags, dtype=bool))
+
+    def _eventually_ramps(self, ramps, x, t, active_ev) -> tuple:
+        return ramps
+
+    def _cbf_stage_data(self, ramps, t: float, active_ev):
+        cfg = self.config
+        N, n_c = cfg.horizon, self.cbf_terms.n_terms
+        G = np.zeros((3, n_c, N + 1))
+        M = np.zeros((n_c, N + 1))
+        for j, i in enumerate(self.cbf_terms.task_of_term):
+            task = self.cbf_tasks[i]
+            on_now = task.kind == "always" or active_ev[id(task)]
+            if not on_now or ramps[j] is None:
+                continue
+            for k in range(N + 1):
+                tk = t + k * cfg.step_dt
+                G[:, j, k] = ramps[j].derivatives(tk)
+                M[j, k] = 1.0 if tk <= task.b + 1e-9 else 0.0
+        return G, M
 
     def step(self, state: ControllerState, x: np.ndarray, t: float) -> StepOutput:
         x = np.asarray(x, float)
@@ -113,10 +143,10 @@ class DecompositionController:
         rho_now = self.ev_terms.task_robustness(x) if tasks_e else np.zeros(0)
         satisfied = update_satisfied(tasks_e, state.progress.satisfied_at, rho_now, t)
         active = active_eventually(tasks_e, satisfied, t)
-        emask = self.ev_terms.term_mask(active)
-        cfg = self.config
-        G, M = cbf_stage_data(self.decomposition.always, self.al_terms.task_of_term,
-                              state.ramps, t, cfg.horizon, cfg.step_dt)
+        active_ev = {id(task): bool(a) for task, a in zip(tasks_e, active, strict=True)}
+        emask = self._objective_mask(active_ev, t)
+        ramps = self._eventually_ramps(state.ramps, x, t, active_ev)
+        G, M = self._cbf_stage_data(ramps, t, active_ev)
         res = self.program.solve(x, emask, G[0], G[1], G[2], M, state.warm)
         info = StepInfo(
             success=res["success"],
@@ -128,5 +158,14 @@ class DecompositionController:
             objective=res["objective"],
             active=tuple(t_.name for t_, a in zip(tasks_e, active, strict=True) if a),
         )
-        new_state = replace(state, progress=TaskProgress(satisfied), warm=res["warm"])
+        new_state = ControllerState(TaskProgress(satisfied), ramps, res["warm"])
         return StepOutput(u=res["U"][0].copy(), info=info, state=new_state)
+
+
+class DecompositionController(StepController):
+    """The paper's method: potential field for the Eventually part (objective), time-varying
+    CBFs for the Always part (constraints). Parameters as :class:`StepController`."""
+
+    name = "decomposition"
+    objective_kinds = ("eventually",)
+    cbf_kinds = ("always",)
