@@ -1,0 +1,182 @@
+"""Time :func:`stlcontrol.spec.semantics.robustness` on random traces, and rtamt if installed.
+
+Formulas (dt = 1, intervals in samples):
+
+(a) ``G[0,100](x >= -3)``
+(b) ``F[40,60](x >= 1) & G[0,150](y <= 2)``
+(c) ``(x >= 0) U[10,50] (y >= 1)``
+(d) ``G[0,1000](F[0,50](x >= 0.5))``
+
+Usage::
+
+    python benchmarks/robustness.py [--sizes 1e3 1e4 1e5 1e6] [--repeat 5] [--json out.json]
+
+Times are the best of ``--repeat`` runs (seconds). rtamt (offline, discrete time) runs on the same
+traces up to the size where one run would take more than ``--rtamt-budget`` seconds (estimated
+from the previous size, linearly in N); larger sizes print ``skipped``. For (a), (b), (d) the
+values are also compared with rtamt's (they must agree exactly); for (c) they differ by
+definition (rtamt checks the left side on ``[t, t')``, we on ``[t, t']``), so only the time is
+compared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+from stlcontrol.spec.ast import Always, Eventually, Until
+from stlcontrol.spec.expr import signal
+from stlcontrol.spec.semantics import robustness
+
+x, y = signal("x"), signal("y")
+
+FORMULAS = {
+    "a": (
+        "G[0,100](x >= -3)",
+        Always(x >= -3, 0, 100),
+        "always[0:100](x >= -3)",
+    ),
+    "b": (
+        "F[40,60](x >= 1) & G[0,150](y <= 2)",
+        Eventually(x >= 1, 40, 60) & Always(y <= 2, 0, 150),
+        "(eventually[40:60](x >= 1)) and (always[0:150](y <= 2))",
+    ),
+    "c": (
+        "(x >= 0) U[10,50] (y >= 1)",
+        Until(x >= 0, y >= 1, 10, 50),
+        "(x >= 0) until[10:50] (y >= 1)",
+    ),
+    "d": (
+        "G[0,1000](F[0,50](x >= 0.5))",
+        Always(Eventually(x >= 0.5, 0, 50), 0, 1000),
+        "always[0:1000](eventually[0:50](x >= 0.5))",
+    ),
+}
+
+
+def machine() -> str:
+    u = platform.uname()
+    proc = platform.processor() or u.machine
+    cpu = ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return (
+        f"{u.system} {u.release} {u.machine} | processor: {proc} | cpu: {cpu or '?'} |"
+        f" nproc: {os.cpu_count()} | python {platform.python_version()} | numpy {np.__version__}"
+    )
+
+
+def best_of(fn, repeat: int) -> tuple[float, object]:
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def make_trace(n: int, seed: int) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return {"x": rng.normal(0.0, 2.0, n), "y": rng.normal(0.0, 2.0, n)}
+
+
+def rtamt_spec(text: str):
+    import rtamt
+
+    spec = rtamt.StlDiscreteTimeSpecification()
+    spec.declare_var("x", "float")
+    spec.declare_var("y", "float")
+    spec.spec = text
+    spec.parse()
+    return spec
+
+
+def rtamt_run(spec, trace, n):
+    # rtamt may extend the lists it is given: build fresh ones for every run (not timed).
+    data = {"time": list(range(n)), "x": trace["x"].tolist(), "y": trace["y"].tolist()}
+    t0 = time.perf_counter()
+    out = spec.evaluate(data)
+    return time.perf_counter() - t0, np.array([v for _, v in out])
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--sizes", type=float, nargs="+", default=[1e3, 1e4, 1e5, 1e6])
+    p.add_argument("--repeat", type=int, default=5, help="best of this many runs (default 5)")
+    p.add_argument("--rtamt-repeat", type=int, default=1, help="runs of rtamt per size")
+    p.add_argument("--rtamt-budget", type=float, default=30.0,
+                   help="skip rtamt where one run is expected to exceed this (seconds)")
+    p.add_argument("--no-rtamt", action="store_true", help="do not run rtamt")
+    p.add_argument("--formulas", nargs="+", default=list(FORMULAS), choices=list(FORMULAS))
+    p.add_argument("--json", metavar="PATH", help="write the results to this JSON file")
+    args = p.parse_args(argv)
+    sizes = [int(s) for s in args.sizes]
+
+    have_rtamt = False
+    if not args.no_rtamt:
+        try:
+            import rtamt  # noqa: F401
+
+            have_rtamt = True
+        except ImportError as exc:
+            print(f"rtamt not available ({exc}); timing stlcontrol only")
+
+    print(f"machine: {machine()}")
+    print(f"best of {args.repeat} (stlcontrol), {args.rtamt_repeat} (rtamt); seconds")
+    header = f"{'formula':<40} {'N':>9} {'stlcontrol':>11}"
+    if have_rtamt:
+        header += f" {'rtamt':>10} {'ratio':>9}  agree"
+    print(header)
+    print("-" * len(header))
+
+    results = []
+    for key in args.formulas:
+        label, phi, text = FORMULAS[key]
+        spec = rtamt_spec(text) if have_rtamt else None
+        prev = None  # (n, seconds) of the last rtamt run
+        for n in sizes:
+            trace = make_trace(n, seed=n)
+            robustness(phi, trace)  # warm-up
+            t_ours, rho = best_of(lambda phi=phi, trace=trace: robustness(phi, trace), args.repeat)
+            row = {"formula": key, "text": label, "n": n, "stlcontrol_s": t_ours}
+            line = f"({key}) {label:<36} {n:>9} {t_ours:>11.3e}"
+            if have_rtamt:
+                estimate = None if prev is None else prev[1] * n / prev[0]
+                if estimate is not None and estimate > args.rtamt_budget:
+                    line += f" {'skipped':>10} {'':>9}  (est. {estimate:.0f} s)"
+                    row["rtamt_s"] = None
+                else:
+                    t_rt, rho_rt = float("inf"), None
+                    for _ in range(args.rtamt_repeat):
+                        t, rho_rt = rtamt_run(spec, trace, n)
+                        t_rt = min(t_rt, t)
+                    prev = (n, t_rt)
+                    same = bool(np.array_equal(rho, rho_rt))
+                    agree = "yes" if same else ("differs (U)" if key == "c" else "NO")
+                    line += f" {t_rt:>10.3e} {t_rt / t_ours:>8.0f}x  {agree}"
+                    row.update(rtamt_s=t_rt, ratio=t_rt / t_ours, agree=same)
+            print(line, flush=True)
+            results.append(row)
+
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"machine": machine(), "repeat": args.repeat, "results": results}, fh,
+                      indent=2)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

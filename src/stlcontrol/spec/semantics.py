@@ -1,0 +1,606 @@
+"""Quantitative and Boolean semantics of STL on sampled traces.
+
+A trace is sampled at ``t_k = k * dt``, ``k = 0 .. n-1``. :func:`robustness` returns the
+robustness signal ``rho(x, t_k, phi)`` of the paper's Section II-B at every sample,
+:func:`satisfaction` the Boolean semantics at every sample (computed on booleans, not by
+thresholding robustness: a predicate holds where ``h >= 0``, so at ``h == 0`` too), and
+:func:`observable_robustness` the paper's ``rho_o`` of Section IV-B (temporal operators
+dropped). :func:`smooth_min` and :func:`smooth_max` are the log-sum-exp approximations of
+eq. (9), in the shifted form that cannot overflow.
+
+Until
+-----
+Two definitions are offered, chosen by ``until=``:
+
+``"standard"`` (the default)
+    ``sup_{t' in [t+a, t+b]} min(rho2(t'), inf_{t'' in [t, t']} rho1(t''))``: ``phi1`` must
+    hold from ``t`` on. This is the usual STL definition (Maler-Nickovic, Donze), the one
+    rtamt and stlrom implement, and the one for which the paper's decomposition of
+    ``psi1 U[a,b] psi2`` is sound only in the form ``G[0,b] psi1 & F[a,b] psi2``.
+``"paper"``
+    The paper's Section II-B: the ``phi1`` window starts at ``t + a``, ``inf_{t'' in [t+a,
+    t']}``. Under this definition ``G[a,b] psi1 & F[a,b] psi2`` implies the Until.
+
+Both windows are closed. rtamt's discrete-time Until differs from both in one more point:
+it checks ``phi1`` on ``[t, t')`` only, not at ``t'`` itself.
+
+End of the trace
+----------------
+A window that runs past the last sample is truncated to the samples that exist. A window that
+lies wholly past the end is empty: ``sup`` of nothing is ``-inf`` (``F`` false), ``inf`` of
+nothing is ``+inf`` (``G`` true), and an empty Until is ``-inf`` (false). So
+``F[a,b] phi`` at ``t_k`` with ``k + a/dt >= n`` is ``-inf`` and ``G[a,b] phi`` there ``+inf``.
+
+This is also what rtamt (0.4) does offline in discrete time: its interpreter pads the future
+of ``always`` (and of the left side of ``until``) with ``+inf`` and that of ``eventually``
+(and of the right side of ``until``) with ``-inf`` and slices the window, so windows are
+truncated and empty windows give ``+-inf``. We choose truncation because
+
+* duality is kept exactly: ``rho(~phi) = -rho(phi)`` at every sample, ``F = ~G~``, since
+  ``sup`` and ``inf`` run over the same (truncated) index set and ``-(-inf) = +inf``;
+* values are exact wherever the trace covers the horizon: ``rho(x, t_k, phi)`` depends only
+  on samples ``k .. k + horizon/dt``, so when ``(n-1) dt >= t_k + phi.horizon`` (for ``t = 0``:
+  the trace lasts at least ``phi.horizon``) the value is the one of every longer trace;
+* the sign still agrees with the Boolean semantics computed with the same convention
+  (``rho > 0`` implies satisfied, ``rho < 0`` violated), everywhere.
+
+Values near the end of a too-short trace are therefore *optimistic for G and pessimistic for
+F*; check ``phi.horizon`` against the trace length if that matters.
+
+Intervals and complexity
+------------------------
+Interval bounds are seconds and must be whole multiples of ``dt`` (relative tolerance 1e-9);
+they become sample counts ``round(a / dt)``. Every node of the formula tree is evaluated once
+(a node object that occurs twice is evaluated once). ``F`` and ``G`` cost O(n) whatever the
+window (:mod:`stlcontrol.spec.sliding`). Until uses, with ``U0_c`` the standard Until on
+``[0, c]``:
+
+* paper: ``U[a,b](t) = U0_{b-a}(t + a)``;
+* standard: ``U[a,b](t) = min(G[0,a] rho1 (t), U0_{b-a}(t + a))``, since for ``t' >= t + a``
+  ``inf_[t, t'] rho1 = min(inf_[t, t+a] rho1, inf_[t+a, t'] rho1)`` and the first term does
+  not depend on ``t'`` (closed intervals; an empty Until window gives ``-inf`` either way);
+* ``U0_c`` by doubling, in O(n log c): with ``V_L(s) = max_{j<L} min(rho2(s+j),
+  min_{i<=j} rho1(s+i))`` and ``M_L(s) = min_{i<L} rho1(s+i)``, windows concatenate as
+  ``V(s) = max(V1(s), min(M1(s), V2(s+L1)))``, ``M(s) = min(M1(s), M2(s+L1))``, where samples
+  past the end contribute nothing (``V = -inf``, ``M = +inf`` there).
+
+The Boolean semantics runs the same algorithms on boolean arrays (min = and, max = or).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from ..errors import STLError, TraceError
+from .ast import (
+    Always,
+    And,
+    Eventually,
+    Formula,
+    Implies,
+    Not,
+    Or,
+    Predicate,
+    TrueF,
+    Until,
+)
+from .sliding import window_max, window_min
+
+__all__ = [
+    "UNTIL_SEMANTICS",
+    "observable_robustness",
+    "robustness",
+    "satisfaction",
+    "satisfied",
+    "smooth_max",
+    "smooth_min",
+]
+
+#: The accepted values of ``until=``.
+UNTIL_SEMANTICS = ("standard", "paper")
+
+#: Relative tolerance for interval bounds to count as whole multiples of ``dt``.
+_MULTIPLE_RTOL = 1e-9
+
+
+# --------------------------------------------------------------------------------------------
+# Traces
+
+
+def _describe(node: Formula) -> str:
+    try:
+        return str(node)
+    except Exception:  # the printer may be unavailable; never fail while reporting an error
+        return repr(node)
+
+
+def _as_signals(trace, names) -> dict[str, np.ndarray]:
+    """Turn ``trace`` into name -> 1-D float64 array (read-only views or fresh copies)."""
+    if isinstance(trace, Mapping):
+        if names is not None:
+            raise TraceError("names= is only used with a 2-D array trace, not with a mapping")
+        if not trace:
+            raise TraceError("the trace has no signals")
+        env: dict[str, np.ndarray] = {}
+        for key, value in trace.items():
+            if not isinstance(key, str):
+                raise TraceError(f"trace signal names must be strings, got {key!r}")
+            try:
+                arr = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise TraceError(
+                    f"trace signal {key!r} is not numeric: {type(value).__name__}"
+                ) from None
+            if arr.ndim != 1:
+                raise TraceError(
+                    f"trace signal {key!r} must be a 1-D array, got shape {arr.shape}"
+                )
+            env[key] = arr
+        lengths = {k: v.shape[0] for k, v in env.items()}
+        if len(set(lengths.values())) > 1:
+            detail = ", ".join(f"{k}: {m}" for k, m in lengths.items())
+            raise TraceError(f"trace signals have different lengths ({detail})")
+    else:
+        try:
+            arr = np.asarray(trace, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TraceError(
+                "a trace is a mapping name -> 1-D array or a 2-D array (samples x signals),"
+                f" got {type(trace).__name__}"
+            ) from None
+        if arr.ndim != 2:
+            raise TraceError(
+                f"an array trace must be 2-D (samples x signals), got shape {arr.shape}"
+            )
+        if names is None:
+            raise TraceError(
+                f"a 2-D array trace needs names= giving its {arr.shape[1]} column name(s)"
+            )
+        if isinstance(names, str) or not isinstance(names, Sequence):
+            raise TraceError(f"names= must be a sequence of strings, got {names!r}")
+        names = list(names)
+        if len(names) != arr.shape[1]:
+            raise TraceError(
+                f"names= has {len(names)} name(s) but the trace has {arr.shape[1]} column(s)"
+            )
+        if not all(isinstance(s, str) for s in names):
+            raise TraceError(f"names= must be strings, got {names!r}")
+        if len(set(names)) != len(names):
+            raise TraceError(f"names= has duplicates: {names!r}")
+        if not names:
+            raise TraceError("the trace has no signals")
+        env = {s: np.ascontiguousarray(arr[:, j]) for j, s in enumerate(names)}
+    n = next(iter(env.values())).shape[0]
+    if n == 0:
+        raise TraceError(f"the trace is empty (0 samples; signals: {', '.join(env)})")
+    out = {}
+    for key, arr in env.items():
+        view = arr.view()
+        view.flags.writeable = False  # predicates must never write into the caller's data
+        out[key] = view
+    return out
+
+
+def _check_dt(dt) -> float:
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise TraceError(f"dt must be a number, got {dt!r}") from None
+    if not (math.isfinite(dt) and dt > 0):
+        raise TraceError(f"dt must be a finite number > 0, got {dt}")
+    return dt
+
+
+def _samples(value: float, dt: float, node: Formula, a: float, b: float) -> int:
+    q = value / dt
+    k = round(q)
+    if abs(q - k) > _MULTIPLE_RTOL * max(1.0, abs(q)):
+        op = {Eventually: "F", Always: "G", Until: "U"}[type(node)]
+        raise TraceError(
+            f"interval {op}[{a:g}, {b:g}] is not a whole multiple of dt={dt:g}"
+            f" ({value:g} / {dt:g} = {q:.12g}) in {_describe(node)}"
+        )
+    return int(k)
+
+
+def _prepare(phi, trace, dt, names, *, intervals: bool):
+    if not isinstance(phi, Formula):
+        raise STLError(f"expected a formula, got {type(phi).__name__}: {phi!r}")
+    dt = _check_dt(dt)
+    env = _as_signals(trace, names)
+    missing = sorted(phi.signals() - env.keys())
+    if missing:
+        raise TraceError(
+            f"the formula reads signal(s) {', '.join(map(repr, missing))} not in the trace;"
+            f" trace signals: {', '.join(env)}"
+        )
+    for name in phi.signals():
+        bad = np.flatnonzero(np.isnan(env[name]))
+        if bad.size:
+            raise TraceError(f"trace signal {name!r} is NaN at sample {bad[0]}")
+    steps: dict[int, tuple[int, int]] = {}
+    if intervals:
+        for node in phi.walk():
+            if isinstance(node, Eventually | Always | Until):
+                steps[id(node)] = (
+                    _samples(node.a, dt, node, node.a, node.b),
+                    _samples(node.b, dt, node, node.a, node.b),
+                )
+    n = next(iter(env.values())).shape[0]
+    return env, n, dt, steps
+
+
+# --------------------------------------------------------------------------------------------
+# Evaluation
+
+
+class _Real:
+    """Robustness values: float64, min/max, negation."""
+
+    dtype = np.float64
+    top = np.inf
+    bottom = -np.inf
+    one = 1.0
+
+    @staticmethod
+    def neg(v):
+        return np.negative(v)
+
+    @staticmethod
+    def predicate(h):
+        return h
+
+
+class _Bool:
+    """Truth values: bool, and (= min), or (= max), not."""
+
+    dtype = np.bool_
+    top = True
+    bottom = False
+    one = True
+
+    @staticmethod
+    def neg(v):
+        return np.logical_not(v)
+
+    @staticmethod
+    def predicate(h):
+        return h >= 0
+
+
+def _shift(v: np.ndarray, k: int, fill) -> np.ndarray:
+    """``out[t] = v[t + k]``, and ``fill`` past the end."""
+    n = v.shape[0]
+    if k == 0:
+        return v
+    out = np.empty_like(v)
+    if k < n:
+        out[: n - k] = v[k:]
+        out[n - k :] = fill
+    else:
+        out.fill(fill)
+    return out
+
+
+def _concat(va, ma, vb, mb, la: int, need_m: bool):
+    """Concatenate an Until window of length ``la`` (``va``, ``ma``) with one after it."""
+    n = va.shape[0]
+    if la >= n:  # the second window lies wholly past the end for every s
+        return va, ma
+    v = va.copy()
+    tmp = np.minimum(ma[: n - la], vb[la:])
+    np.maximum(v[: n - la], tmp, out=v[: n - la])
+    m = None
+    if need_m:
+        m = ma.copy()
+        np.minimum(m[: n - la], mb[la:], out=m[: n - la])
+    return v, m
+
+
+def _until0(r1: np.ndarray, r2: np.ndarray, c: int) -> np.ndarray:
+    """Standard Until on ``[0, c]`` samples: ``max_{j<=c} min(r2[s+j], min_{i<=j} r1[s+i])``."""
+    n = r1.shape[0]
+    length = min(c, n - 1) + 1  # window offsets past n - 1 never exist
+    pv, pm, plen = np.minimum(r1, r2), r1, 1  # the power-of-two block
+    rv = rm = None
+    rlen = 0
+    while True:
+        if length & 1:
+            if rv is None:
+                rv, rm = pv, pm
+            else:
+                rv, rm = _concat(rv, rm, pv, pm, rlen, need_m=length > 1)
+            rlen += plen
+        length >>= 1
+        if not length:
+            return rv
+        pv, pm = _concat(pv, pm, pv, pm, plen, need_m=True)
+        plen *= 2
+
+
+class _Evaluator:
+    def __init__(self, env, n, steps, until, dom):
+        self.env = env
+        self.n = n
+        self.steps = steps
+        self.until = until
+        self.dom = dom
+        self.memo: dict[int, np.ndarray] = {}
+
+    def __call__(self, node: Formula) -> np.ndarray:
+        key = id(node)
+        out = self.memo.get(key)
+        if out is None:
+            out = self._eval(node)
+            self.memo[key] = out
+        return out
+
+    def _eval(self, node: Formula) -> np.ndarray:
+        dom, n = self.dom, self.n
+        if isinstance(node, Predicate):
+            h = node.h.evaluate(self.env)
+            h = np.asarray(h, dtype=np.float64)
+            if h.ndim == 0:
+                h = np.full(n, float(h))
+            elif h.shape != (n,):
+                raise TraceError(
+                    f"predicate {_describe(node)} evaluates to shape {h.shape}, expected ({n},)"
+                )
+            bad = np.flatnonzero(np.isnan(h))
+            if bad.size:
+                raise TraceError(
+                    f"predicate {_describe(node)} evaluates to NaN at sample {bad[0]}"
+                )
+            out = dom.predicate(h)
+            if any(np.may_share_memory(out, a) for a in self.env.values()):
+                out = out.copy()
+            return out
+        if isinstance(node, TrueF):
+            return np.full(n, dom.one, dtype=dom.dtype)
+        if isinstance(node, Not):
+            return dom.neg(self(node.operand))
+        if isinstance(node, And | Or):
+            op = np.minimum if isinstance(node, And) else np.maximum
+            vals = [self(c) for c in node.operands]
+            out = op(vals[0], vals[1])
+            for v in vals[2:]:
+                op(out, v, out=out)
+            return out
+        if isinstance(node, Implies):
+            return np.maximum(dom.neg(self(node.left)), self(node.right))
+        if isinstance(node, Eventually):
+            a, b = self.steps[id(node)]
+            return window_max(self(node.operand), a, b)
+        if isinstance(node, Always):
+            a, b = self.steps[id(node)]
+            return window_min(self(node.operand), a, b)
+        if isinstance(node, Until):
+            a, b = self.steps[id(node)]
+            r1, r2 = self(node.left), self(node.right)
+            if a >= n:
+                return np.full(n, dom.bottom, dtype=dom.dtype)
+            u = _shift(_until0(r1, r2, b - a), a, dom.bottom)
+            if self.until == "standard" and a > 0:
+                # The left side must also hold on [t, t+a].
+                u = np.minimum(window_min(r1, 0, a), u)
+            return u
+        raise STLError(f"unsupported formula node {type(node).__name__}")
+
+
+def _check_until(until: str) -> str:
+    if until not in UNTIL_SEMANTICS:
+        raise STLError(f"until= must be one of {UNTIL_SEMANTICS}, got {until!r}")
+    return until
+
+
+def _run(phi, trace, dt, until, names, dom) -> np.ndarray:
+    until = _check_until(until)
+    env, n, dt, steps = _prepare(phi, trace, dt, names, intervals=True)
+    out = _Evaluator(env, n, steps, until, dom)(phi)
+    return np.asarray(out, dtype=dom.dtype)
+
+
+def robustness(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
+               names: Sequence[str] | None = None) -> np.ndarray:
+    """Robustness signal ``rho(x, t_k, phi)`` at every sample ``t_k = k dt``.
+
+    Parameters
+    ----------
+    phi : Formula
+        The formula. Interval bounds (seconds) must be whole multiples of ``dt``.
+    trace : Mapping[str, array_like] or array_like
+        Signal name -> 1-D array (all the same length), or a 2-D array of shape
+        ``(n_samples, n_signals)`` whose columns ``names`` names.
+    dt : float
+        Sampling period in seconds, > 0.
+    until : {"standard", "paper"}
+        Which Until: ``phi1`` must hold on ``[t, t']`` (standard STL, the default) or on
+        ``[t+a, t']`` (the paper's Section II-B). See the module docstring.
+    names : sequence of str, optional
+        Column names of a 2-D array trace (required then, not allowed with a mapping).
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 array, one value per sample. Windows are truncated at the end of the trace and
+        empty windows give ``-inf`` (F, U) or ``+inf`` (G); see the module docstring.
+
+    Raises
+    ------
+    TraceError
+        Malformed trace (ragged, empty, missing signal, NaN), ``dt <= 0``, or an interval that
+        is not a multiple of ``dt``.
+
+    Examples
+    --------
+    >>> from stlcontrol.spec.ast import Eventually
+    >>> from stlcontrol.spec.expr import signal
+    >>> robustness(Eventually(signal("x") >= 1, 0, 1), {"x": [0.0, 2.0, 0.5]})
+    array([ 1. ,  1. , -0.5])
+    """
+    return _run(phi, trace, dt, until, names, _Real)
+
+
+def satisfaction(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
+                 names: Sequence[str] | None = None) -> np.ndarray:
+    """Boolean semantics ``(x, t_k) |= phi`` at every sample.
+
+    Computed on booleans (a predicate holds where ``h >= 0``), not by thresholding
+    robustness, with the same end-of-trace convention as :func:`robustness` (empty ``F`` and
+    ``U`` windows are false, empty ``G`` windows true). Parameters as for :func:`robustness`.
+
+    Returns
+    -------
+    numpy.ndarray
+        bool array, one value per sample.
+    """
+    return _run(phi, trace, dt, until, names, _Bool)
+
+
+def satisfied(phi: Formula, trace, dt: float = 1.0, **kw) -> bool:
+    """Whether the trace satisfies ``phi`` at ``t = 0``.
+
+    Only the samples up to ``phi.horizon`` are evaluated. Keywords (``until``, ``names``) as
+    for :func:`satisfaction`.
+    """
+    names = kw.pop("names", None)
+    until = kw.pop("until", "standard")
+    if kw:
+        raise TypeError(f"satisfied() got unexpected keyword(s): {', '.join(kw)}")
+    until = _check_until(until)
+    env, n, dt, steps = _prepare(phi, trace, dt, names, intervals=True)
+    # The value at t = 0 depends only on samples 0 .. horizon/dt (also with truncation).
+    need = int(round(phi.horizon / dt)) + 1
+    if need < n:
+        env = {k: v[:need] for k, v in env.items()}
+        n = need
+    return bool(_Evaluator(env, n, steps, until, _Bool)(phi)[0])
+
+
+# --------------------------------------------------------------------------------------------
+# Observable robustness (Section IV-B)
+
+
+def observable_robustness(phi: Formula, trace, dt: float = 1.0,
+                          names: Sequence[str] | None = None) -> np.ndarray:
+    """The paper's observable robustness ``rho_o(x, t_k, phi)`` at every sample.
+
+    Temporal operators are dropped: ``rho_o(F[a,b] phi) = rho_o(G[a,b] phi) = rho_o(phi)`` at
+    the same ``t``, and ``rho_o(phi1 U[a,b] phi2) = min(rho_o(phi2), rho_o(phi1))``. True is 1,
+    predicates are ``h``, ``~`` negates, ``&`` is min; ``|`` is max and ``phi1 -> phi2`` is
+    ``max(-rho_o(phi1), rho_o(phi2))``, by the same rules as :func:`robustness`.
+
+    Parameters
+    ----------
+    phi : Formula
+    trace : Mapping[str, array_like] or array_like
+        As for :func:`robustness`.
+    dt : float
+        Sampling period, > 0 (the intervals are not used, so they need not be multiples).
+    names : sequence of str, optional
+        Column names of a 2-D array trace.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 array, one value per sample.
+    """
+    env, n, dt, _ = _prepare(phi, trace, dt, names, intervals=False)
+    ev = _Evaluator(env, n, {}, "standard", _Real)
+    memo: dict[int, np.ndarray] = {}
+
+    def rec(node: Formula) -> np.ndarray:
+        key = id(node)
+        if key in memo:
+            return memo[key]
+        if isinstance(node, Predicate | TrueF):
+            out = ev(node)
+        elif isinstance(node, Not):
+            out = -rec(node.operand)
+        elif isinstance(node, And | Or):
+            op = np.minimum if isinstance(node, And) else np.maximum
+            vals = [rec(c) for c in node.operands]
+            out = op(vals[0], vals[1])
+            for v in vals[2:]:
+                op(out, v, out=out)
+        elif isinstance(node, Implies):
+            out = np.maximum(-rec(node.left), rec(node.right))
+        elif isinstance(node, Eventually | Always):
+            out = rec(node.operand)
+        elif isinstance(node, Until):
+            out = np.minimum(rec(node.right), rec(node.left))
+        else:
+            raise STLError(f"unsupported formula node {type(node).__name__}")
+        memo[key] = out
+        return out
+
+    return rec(phi)
+
+
+# --------------------------------------------------------------------------------------------
+# Smooth min / max, eq. (9)
+
+
+def _check_eta(eta) -> float:
+    try:
+        eta = float(eta)
+    except (TypeError, ValueError):
+        raise STLError(f"eta must be a number, got {eta!r}") from None
+    if not (math.isfinite(eta) and eta > 0):
+        raise STLError(f"eta must be a finite number > 0, got {eta}")
+    return eta
+
+
+def smooth_min(values, eta: float, axis: int | None = 0) -> np.ndarray | float:
+    """Log-sum-exp under-approximation of the minimum, eq. (9).
+
+    ``-(1/eta) ln sum_i exp(-eta v_i)``, computed as ``m - (1/eta) ln sum_i exp(-eta (v_i -
+    m))`` with ``m = min_i v_i``, which never overflows. It satisfies
+    ``min - ln(k)/eta <= smooth_min <= min`` for ``k`` values.
+
+    Parameters
+    ----------
+    values : array_like
+        The values; reduced along ``axis``.
+    eta : float
+        Sharpness, > 0; larger is closer to the minimum.
+    axis : int or None
+        Axis to reduce (``None``: all values).
+
+    Returns
+    -------
+    numpy.ndarray or float
+        The reduced values. ``+inf`` entries drop out (they add ``exp(-inf) = 0``); all
+        ``+inf`` gives ``+inf``; any ``-inf`` gives ``-inf``.
+    """
+    eta = _check_eta(eta)
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim == 0:
+        return float(v)
+    if axis is None:
+        v = v.reshape(-1)
+        axis = 0
+    if v.shape[axis] == 0:
+        raise STLError("smooth_min of an empty set of values")
+    m = np.min(v, axis=axis, keepdims=True)
+    finite = np.isfinite(m)
+    m_safe = np.where(finite, m, 0.0)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        s = np.sum(np.exp(-eta * (v - m_safe)), axis=axis, keepdims=True)
+        out = m_safe - np.log(s) / eta
+    out = np.where(finite, out, m)
+    out = np.squeeze(out, axis=axis)
+    return float(out) if out.ndim == 0 else out
+
+
+def smooth_max(values, eta: float, axis: int | None = 0) -> np.ndarray | float:
+    """Log-sum-exp over-approximation of the maximum: ``-smooth_min(-values)``.
+
+    ``max <= smooth_max <= max + ln(k)/eta``; ``-inf`` entries drop out. Parameters as for
+    :func:`smooth_min`.
+    """
+    out = smooth_min(np.negative(np.asarray(values, dtype=np.float64)), eta, axis)
+    return -out
