@@ -1,0 +1,573 @@
+"""Parse the text syntax of STL specifications into :mod:`stlcontrol.spec.ast` formulas.
+
+The syntax is defined by ``grammar.lark`` next to this module (lark, Earley parser). A program
+is zero or more ``let NAME = formula-or-expression;`` bindings followed by one formula::
+
+    let p = [x, y];
+    let reach1 = norm(p - [10, 5]) <= 1.5;
+    F[40, 60] reach1 & G[0, 150] norm(p - [5, 3]) >= 2.5
+
+``let`` bindings are inlined (the AST has no ``let`` node); a formula bound to a name keeps the
+name as its ``label``. Every problem, syntactic or not, is reported as a
+:class:`~stlcontrol.errors.ParseError` with the line, the column and a caret under the text.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import re
+import threading
+from collections.abc import Iterable
+from pathlib import Path
+
+from lark import Lark, Token, Tree
+from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
+
+from ..errors import ParseError, UnknownSignalError
+from .ast import (
+    Always,
+    And,
+    Eventually,
+    Formula,
+    FormulaError,
+    Implies,
+    Not,
+    Or,
+    Predicate,
+    TrueF,
+    Until,
+    fmt_time,
+)
+from .expr import FUNCTIONS, BinOp, Call, Const, Expr, ExprError, Neg, Var, Vector
+
+__all__ = ["MAX_NESTING", "MAX_DEPTH", "parse", "get_parser"]
+
+#: Most brackets (``(`` and ``[``) that may be open at once.
+MAX_NESTING = 200
+#: Deepest parse tree accepted (a bound on the recursion of the tree builder and of
+#: everything that later walks the formula recursively).
+MAX_DEPTH = 256
+
+_GRAMMAR_PATH = Path(__file__).with_name("grammar.lark")
+_PARSER: Lark | None = None
+_LOCK = threading.Lock()
+
+
+def get_parser() -> Lark:
+    """Return the lark parser of the grammar, built on first use and cached.
+
+    Returns
+    -------
+    lark.Lark
+        An Earley parser with ``propagate_positions=True``.
+    """
+    global _PARSER
+    if _PARSER is None:
+        with _LOCK:
+            if _PARSER is None:
+                _PARSER = Lark(
+                    _GRAMMAR_PATH.read_text(encoding="utf-8"),
+                    parser="earley",
+                    lexer="dynamic",
+                    propagate_positions=True,
+                    maybe_placeholders=False,
+                )
+    return _PARSER
+
+
+def parse(text: str, signals: Iterable[str] | None = None) -> Formula:
+    """Parse a specification into a formula.
+
+    Parameters
+    ----------
+    text : str
+        Zero or more ``let NAME = ...;`` bindings followed by one formula. ``#`` starts a
+        comment that runs to the end of the line.
+    signals : iterable of str, optional
+        The signal names the formula may read. When given, any other name used in an
+        expression raises :class:`~stlcontrol.errors.UnknownSignalError`.
+
+    Returns
+    -------
+    Formula
+        The formula, with ``span = (line, column, start_pos, end_pos)`` on every node and
+        ``label`` set to the ``let`` name on nodes bound by ``let``.
+
+    Raises
+    ------
+    ParseError
+        For any syntax error, bad interval, ill-formed expression, unknown or redefined name,
+        or too deep nesting; the message gives the line and column and shows a caret.
+    UnknownSignalError
+        If ``signals`` is given and the text reads a signal that is not in it.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"parse() needs a str, got {type(text).__name__}")
+    if isinstance(signals, str):
+        raise TypeError("signals must be an iterable of names, not a single str")
+    known = None if signals is None else frozenset(signals)
+    _check_nesting(text)
+    try:
+        tree = get_parser().parse(text)
+    except UnexpectedInput as e:
+        raise _syntax_error(text, e) from None
+    except LarkError as e:  # pragma: no cover - other lark failures are not expected
+        raise ParseError(f"cannot parse: {e}", text) from None
+    except RecursionError:  # pragma: no cover - prevented by _check_nesting
+        raise ParseError(f"formula is nested more than {MAX_NESTING} levels deep", text) from None
+    _check_depth(tree, text)
+    return _Builder(text, known).build(tree)
+
+
+# ---------------------------------------------------------------------------- positions
+
+
+def _line_col(text: str, pos: int) -> tuple[int, int]:
+    line = text.count("\n", 0, pos) + 1
+    column = pos - (text.rfind("\n", 0, pos) + 1) + 1
+    return line, column
+
+
+def _error_at(text: str, message: str, where, cls=ParseError) -> ParseError:
+    """A ParseError at a lark Tree, Token or (start_pos, end_pos) pair."""
+    if isinstance(where, Token):
+        start, end = where.start_pos, where.end_pos
+    elif isinstance(where, Tree):
+        meta = where.meta
+        start, end = (meta.start_pos, meta.end_pos) if not meta.empty else (0, 1)
+    else:
+        start, end = where
+    start = start or 0
+    end = max(end or start + 1, start + 1)
+    line, column = _line_col(text, start)
+    return cls(message, text, line, column, end - start)
+
+
+def _span(node) -> tuple[int, int, int, int] | None:
+    if isinstance(node, Token):
+        return (node.line, node.column, node.start_pos, node.end_pos)
+    meta = node.meta
+    if meta.empty:
+        return None
+    return (meta.line, meta.column, meta.start_pos, meta.end_pos)
+
+
+def _check_nesting(text: str) -> None:
+    """Reject more than MAX_NESTING open brackets before lark sees the text."""
+    depth = 0
+    in_comment = False
+    for i, ch in enumerate(text):
+        if in_comment:
+            in_comment = ch != "\n"
+        elif ch == "#":
+            in_comment = True
+        elif ch in "([":
+            depth += 1
+            if depth > MAX_NESTING:
+                raise _error_at(
+                    text, f"brackets are nested more than {MAX_NESTING} levels deep", (i, i + 1)
+                )
+        elif ch in ")]":
+            depth = max(depth - 1, 0)
+
+
+def _check_depth(tree: Tree, text: str) -> None:
+    """Reject a parse tree deeper than MAX_DEPTH, without recursion."""
+    stack = [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise _error_at(text, f"formula is nested more than {MAX_DEPTH} levels deep", node)
+        for child in node.children:
+            if isinstance(child, Tree):
+                stack.append((child, depth + 1))
+
+
+# ---------------------------------------------------------------------------- syntax errors
+
+#: How terminals are named in error messages (anonymous string terminals are quoted).
+_TERMINAL_NAMES = {
+    "_LET": "'let'",
+    "_IMPLIES": "'->'",
+    "_OR": "'|'",
+    "_AND": "'&'",
+    "_UNTIL": "'U[a, b]'",
+    "_NOT": "'!'",
+    "_EVENTUALLY": "'F[a, b]'",
+    "_ALWAYS": "'G[a, b]'",
+    "_TRUE": "'true'",
+    "_FALSE": "'false'",
+    "CMP": "a comparison (<=, >=, <, >)",
+    "NUMBER": "a number",
+    "NAME": "a name",
+}
+_FORMULA_START = {"_NOT", "_EVENTUALLY", "_ALWAYS", "_TRUE", "_FALSE"}
+_EXPR_START = {"NUMBER", "NAME", "MINUS", "LSQB", "LPAR"}
+_ORDER = [
+    "SEMICOLON",
+    "RSQB",
+    "RPAR",
+    "COMMA",
+    "COLON",
+    "CMP",
+    "_AND",
+    "_OR",
+    "_IMPLIES",
+    "_UNTIL",
+    "PLUS",
+    "MINUS",
+    "STAR",
+    "SLASH",
+    "EQUAL",
+    "LSQB",
+    "LPAR",
+    "NUMBER",
+    "NAME",
+]
+_WORD = re.compile(r"[A-Za-z0-9_.]+|<=|>=|->|\S")
+
+
+def _describe_expected(names: Iterable[str]) -> str:
+    names = set(names)
+    words: list[str] = []
+    if _FORMULA_START <= names:
+        names -= _FORMULA_START | _EXPR_START
+        words.append("a formula")
+    elif {"NUMBER", "NAME", "LPAR"} <= names:
+        names -= _EXPR_START
+        words.append("an expression")
+    rank = {n: i for i, n in enumerate(_ORDER)}
+    parser = get_parser()
+    for name in sorted(names, key=lambda n: (rank.get(n, len(rank)), n)):
+        if name in _TERMINAL_NAMES:
+            word = _TERMINAL_NAMES[name]
+        else:
+            try:
+                pattern = parser.get_terminal(name).pattern
+                word = repr(pattern.value) if pattern.type == "str" else name
+            except KeyError:  # pragma: no cover - every terminal is in the grammar
+                word = name
+        if word not in words:
+            words.append(word)
+    if "'let'" in words:  # a binding is the least likely thing the author meant
+        words.remove("'let'")
+        words.append("'let'")
+    if not words:
+        return "something else"
+    if len(words) == 1:
+        return words[0]
+    return ", ".join(words[:-1]) + " or " + words[-1]
+
+
+def _syntax_error(text: str, e: UnexpectedInput) -> ParseError:
+    if isinstance(e, UnexpectedEOF) or getattr(e, "pos_in_stream", -1) in (-1, None):
+        if _only_comments(text):
+            return ParseError("empty specification: expected a formula", text, 1, 1)
+        end = _content_end(text)
+        expected = getattr(e, "expected", None) or ()
+        return _error_at(
+            text,
+            f"unexpected end of input; expected {_describe_expected(expected)}",
+            (end, end + 1),
+        )
+    pos = e.pos_in_stream
+    m = _WORD.match(text, pos)
+    bad = m.group(0) if m else text[pos : pos + 1]
+    if isinstance(e, UnexpectedCharacters):
+        expected = e.allowed or ()
+    else:  # pragma: no cover - the dynamic Earley lexer reports UnexpectedCharacters
+        expected = getattr(e, "expected", None) or ()
+    return _error_at(
+        text, f"unexpected {bad!r}; expected {_describe_expected(expected)}", (pos, pos + len(bad))
+    )
+
+
+def _only_comments(text: str) -> bool:
+    return all(not ln.strip() or ln.lstrip().startswith("#") for ln in text.split("\n"))
+
+
+def _content_end(text: str) -> int:
+    """Position just after the last character that is not whitespace or a comment."""
+    lines = text.split("\n")
+    offset = len(text)
+    for ln in reversed(lines):
+        offset -= len(ln)
+        body = ln.split("#", 1)[0].rstrip()
+        if body:
+            return offset + len(body)
+        offset -= 1  # the newline before this line
+    return 0
+
+
+# ---------------------------------------------------------------------------- tree -> AST
+
+
+class _Builder:
+    """Turn a lark parse tree into AST nodes, inlining ``let`` bindings."""
+
+    def __init__(self, text: str, signals: frozenset[str] | None):
+        self.text = text
+        self.signals = signals
+        self.env: dict[str, Formula | Expr] = {}
+        self.defined_at: dict[str, Token] = {}
+        self.used_signals: dict[str, Token] = {}
+
+    # -- helpers
+    def error(self, message: str, where, cls=ParseError) -> ParseError:
+        return _error_at(self.text, message, where, cls)
+
+    def make(self, where, cls, *args, **kwargs):
+        """Build a node; a FormulaError or ExprError becomes a ParseError at ``where``."""
+        try:
+            return cls(*args, span=_span(where), **kwargs)
+        except (FormulaError, ExprError) as e:
+            raise self.error(str(e), where) from None
+
+    def where_defined(self, name: str) -> str:
+        tok = self.defined_at[name]
+        return f"line {tok.line}, column {tok.column}"
+
+    # -- program
+    def build(self, tree: Tree) -> Formula:
+        *lets, body = tree.children
+        for let in lets:
+            self.let(let)
+        return self.formula(body)
+
+    def let(self, tree: Tree) -> None:
+        name_tok, body = tree.children
+        name = str(name_tok)
+        if name in self.env:
+            raise self.error(
+                f"{name!r} is already defined (at {self.where_defined(name)}); "
+                "a let name cannot be redefined",
+                name_tok,
+            )
+        if self.signals is not None and name in self.signals:
+            raise self.error(f"let {name!r} would hide the signal {name!r}", name_tok)
+        if name in self.used_signals:
+            used = self.used_signals[name]
+            raise self.error(
+                f"{name!r} is already used as a signal (at line {used.line}, column "
+                f"{used.column}); a let name cannot also be a signal",
+                name_tok,
+            )
+        inner = body
+        while isinstance(inner, Tree) and inner.data in ("paren_f", "paren_e"):
+            inner = inner.children[0]
+        if isinstance(inner, Tree) and inner.data in ("name_f", "var"):
+            # A bare name derives both as a formula and as an expression: decide by binding.
+            tok = inner.children[0]
+            bound = self.env.get(str(tok))
+            value = bound if isinstance(bound, Formula) else self.var(tok)
+        elif isinstance(body, Tree) and body.data in _EXPR_RULES:
+            value = self.expr(body)
+        else:
+            value = self.formula(body)
+        if isinstance(value, Formula):
+            value = dataclasses.replace(value, label=name)
+        self.env[name] = value
+        self.defined_at[name] = name_tok
+
+    # -- formulas
+    def formula(self, tree: Tree) -> Formula:
+        handler = _FORMULA_RULES.get(tree.data)
+        if handler is None:  # pragma: no cover - the grammar has no other formula rules
+            raise self.error(f"internal error: unexpected rule {tree.data!r}", tree)
+        return handler(self, tree)
+
+    def f_true(self, tree):
+        return TrueF(span=_span(tree))
+
+    def f_false(self, tree):
+        return Not(TrueF(span=_span(tree)), span=_span(tree))
+
+    def f_paren(self, tree):
+        return self.formula(tree.children[0])
+
+    def f_name(self, tree):
+        tok = tree.children[0]
+        name = str(tok)
+        bound = self.env.get(name)
+        if isinstance(bound, Formula):
+            return bound
+        if bound is not None:
+            raise self.error(
+                f"{name!r} is an expression (defined at {self.where_defined(name)}), not a "
+                f"formula; compare it to get one, e.g. '{name} > 0'",
+                tok,
+            )
+        if (self.signals is not None and name in self.signals) or name in self.used_signals:
+            raise self.error(
+                f"{name!r} is a signal, not a formula; compare it to get one, e.g. '{name} > 0'",
+                tok,
+            )
+        formulas = sorted(n for n, v in self.env.items() if isinstance(v, Formula))
+        if formulas:
+            msg = f"unknown name {name!r}; defined names: {', '.join(formulas)}"
+            close = difflib.get_close_matches(name, formulas, n=1)
+            if close:
+                msg += f" (did you mean {close[0]!r}?)"
+        else:
+            msg = (
+                f"unknown name {name!r}; no formula is defined with let "
+                f"(a signal must be compared, e.g. '{name} > 0')"
+            )
+        raise self.error(msg, tok)
+
+    def f_predicate(self, tree):
+        lhs, op, rhs = tree.children
+        return self.make(tree, Predicate, self.expr(lhs), str(op), self.expr(rhs))
+
+    def f_not(self, tree):
+        return self.make(tree, Not, self.formula(tree.children[0]))
+
+    def f_and(self, tree):
+        return self.make(tree, And, tuple(self.formula(c) for c in tree.children))
+
+    def f_or(self, tree):
+        return self.make(tree, Or, tuple(self.formula(c) for c in tree.children))
+
+    def f_implies(self, tree):
+        left, right = tree.children
+        return self.make(tree, Implies, self.formula(left), self.formula(right))
+
+    def f_eventually(self, tree):
+        interval, operand = tree.children
+        a, b = self.interval(interval)
+        return self.make(tree, Eventually, self.formula(operand), a, b)
+
+    def f_always(self, tree):
+        interval, operand = tree.children
+        a, b = self.interval(interval)
+        return self.make(tree, Always, self.formula(operand), a, b)
+
+    def f_until(self, tree):
+        left, interval, right = tree.children
+        a, b = self.interval(interval)
+        return self.make(tree, Until, self.formula(left), self.formula(right), a, b)
+
+    def interval(self, tree: Tree) -> tuple[float, float]:
+        a, b = (self.time(t) for t in tree.children)
+        if a < 0:
+            raise self.error(
+                f"interval start must be >= 0, got [{fmt_time(a)}, {fmt_time(b)}]", tree
+            )
+        if a > b:
+            raise self.error(f"interval needs a <= b, got [{fmt_time(a)}, {fmt_time(b)}]", tree)
+        return a, b
+
+    def time(self, tree: Tree) -> float:
+        tok = tree.children[0]
+        v = self.number(tok)
+        return -v if tree.data == "neg_time" else v
+
+    def number(self, tok: Token) -> float:
+        v = float(tok)
+        if not math.isfinite(v):
+            raise self.error(f"number {str(tok)!r} is too large", tok)
+        return v
+
+    # -- expressions
+    def expr(self, tree: Tree) -> Expr:
+        handler = _EXPR_RULES.get(tree.data)
+        if handler is None:  # pragma: no cover - the grammar has no other expression rules
+            raise self.error(f"internal error: unexpected rule {tree.data!r}", tree)
+        return handler(self, tree)
+
+    def var(self, tok: Token) -> Expr:
+        name = str(tok)
+        bound = self.env.get(name)
+        if isinstance(bound, Expr):
+            return bound
+        if bound is not None:
+            raise self.error(
+                f"{name!r} is a formula (defined at {self.where_defined(name)}); it cannot be "
+                "used inside an expression",
+                tok,
+            )
+        if self.signals is not None and name not in self.signals:
+            known = ", ".join(sorted(self.signals)) or "(none)"
+            msg = f"unknown signal {name!r}; known signals: {known}"
+            close = difflib.get_close_matches(name, sorted(self.signals), n=1)
+            if close:
+                msg += f" (did you mean {close[0]!r}?)"
+            raise self.error(msg, tok, UnknownSignalError)
+        self.used_signals.setdefault(name, tok)
+        return Var(name, span=_span(tok))
+
+    def e_var(self, tree):
+        return self.var(tree.children[0])
+
+    def e_number(self, tree):
+        return Const(self.number(tree.children[0]), span=_span(tree))
+
+    def e_neg_number(self, tree):
+        return Const(-self.number(tree.children[0]), span=_span(tree))
+
+    def e_neg(self, tree):
+        return self.make(tree, Neg, self.expr(tree.children[0]))
+
+    def e_paren(self, tree):
+        return self.expr(tree.children[0])
+
+    def e_call(self, tree):
+        fn_tok, arg = tree.children
+        fn = str(fn_tok)
+        if fn not in FUNCTIONS:
+            raise self.error(
+                f"unknown function {fn!r}; known functions: {', '.join(sorted(FUNCTIONS))}",
+                fn_tok,
+            )
+        return self.make(tree, Call, fn, self.expr(arg))
+
+    def e_vector(self, tree):
+        return self.make(tree, Vector, tuple(self.expr(c) for c in tree.children))
+
+    def _binop(self, tree, op):
+        left, right = tree.children
+        return self.make(tree, BinOp, op, self.expr(left), self.expr(right))
+
+    def e_add(self, tree):
+        return self._binop(tree, "+")
+
+    def e_sub(self, tree):
+        return self._binop(tree, "-")
+
+    def e_mul(self, tree):
+        return self._binop(tree, "*")
+
+    def e_div(self, tree):
+        return self._binop(tree, "/")
+
+
+_FORMULA_RULES = {
+    "true": _Builder.f_true,
+    "false": _Builder.f_false,
+    "paren_f": _Builder.f_paren,
+    "name_f": _Builder.f_name,
+    "predicate": _Builder.f_predicate,
+    "not_": _Builder.f_not,
+    "and_": _Builder.f_and,
+    "or_": _Builder.f_or,
+    "implies": _Builder.f_implies,
+    "eventually": _Builder.f_eventually,
+    "always": _Builder.f_always,
+    "until": _Builder.f_until,
+}
+
+_EXPR_RULES = {
+    "var": _Builder.e_var,
+    "number": _Builder.e_number,
+    "neg_number": _Builder.e_neg_number,
+    "neg": _Builder.e_neg,
+    "paren_e": _Builder.e_paren,
+    "call": _Builder.e_call,
+    "vector": _Builder.e_vector,
+    "add": _Builder.e_add,
+    "sub": _Builder.e_sub,
+    "mul": _Builder.e_mul,
+    "div": _Builder.e_div,
+}
