@@ -161,5 +161,45 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
         console.print(f"[yellow]{failures} solver failures: see results.json[/]")
 
 
+@main.command()
+@click.argument("scenario")
+@click.option("--methods", default=",".join(("decomposition", "cbf_only", "robustness", "milp")),
+              show_default=True, help="Comma-separated methods to run.")
+@click.option("--out", "out", type=click.Path(file_okay=False), default="out/compare",
+              show_default=True, help="Directory for comparison.json/.csv and figures.")
+@click.option("--milp-time-limit", type=float, default=None,
+              help="Override the scenario's MILP time limit [s].")
+@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None,
+            no_figures: bool) -> None:
+    """Run every method on SCENARIO and print the paper's Table I, one column per method."""
+    from .report.compare import save_comparison
+    from .runner import METHODS, run_scenario
+    from .scenario import load_scenario
+
+    chosen = [m.strip() for m in methods.split(",") if m.strip()]
+    bad = [m for m in chosen if m not in METHODS]
+    if bad or not chosen:
+        _fail(ValueError(f"unknown method(s) {bad}; choose from {', '.join(METHODS)}"))
+    try:
+        scen = load_scenario(scenario)
+        steps = int(round(scen.t_final / scen.dt))
+        results = {}
+        with _progress() as bar:
+            for method in chosen:
+                task = bar.add_task(f"{scen.name}: {method}", total=steps)
+                overrides = {}
+                if method == "milp" and milp_time_limit is not None:
+                    overrides["time_limit"] = milp_time_limit
+                results[method] = run_scenario(
+                    scen, method, progress=lambda k, n, task=task: bar.update(task, completed=k),
+                    **overrides)
+    except STLError as exc:
+        _fail(exc)
+    console.print(metrics_table(results, f"scenario {scen.name}: comparison (Table I)"))
+    written = save_comparison(results, Path(out), scen.regions, figures=not no_figures)
+    console.print(f"wrote {', '.join(p.name for p in written)} to {out}/", highlight=False)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -10,19 +10,31 @@ import numpy as np
 from .scenario import Scenario
 from .sim.simulate import simulate
 
-METHODS = ("decomposition",)
+#: Every method, in the order of the comparison table's columns.
+METHODS = ("decomposition", "cbf_only", "robustness", "milp")
 
 
 def build_controller(scenario: Scenario, method: str = "decomposition", **overrides):
-    """The controller of ``method`` for ``scenario`` (its [controller] table, then overrides)."""
+    """The controller of ``method`` for ``scenario`` (its [controller] table, then overrides).
+
+    The NLP methods share the scenario's [controller] and [cbf_design] tables, so they are
+    compared with the same horizon, weights and CBF gains; ``milp`` reads [milp].
+    """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+    if method == "milp":
+        from .control.milp import MILPController
+
+        params = {**scenario.milp, **overrides}
+        return MILPController(scenario.system(), scenario.formula(), scenario.t_final,
+                              **params)
+    from .control.baselines import CBFOnlyController, RobustnessController
     from .control.decomposition import DecompositionController
 
-    return DecompositionController(
-        scenario.system(), scenario.formula(), scenario.dt,
-        scenario.program_config(**overrides), scenario.cbf(), until=scenario.until,
-    )
+    cls = {"decomposition": DecompositionController, "cbf_only": CBFOnlyController,
+           "robustness": RobustnessController}[method]
+    return cls(scenario.system(), scenario.formula(), scenario.dt,
+               scenario.program_config(**overrides), scenario.cbf(), until=scenario.until)
 
 
 def run_scenario(scenario: Scenario, method: str = "decomposition", progress=None,

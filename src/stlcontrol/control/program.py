@@ -273,7 +273,7 @@ class StepProgram:
         S = w[self.m * self.N:]
         return {
             "U": U,
-            "slack": float(S.max()) if S.size else 0.0,
+            "slack": max(0.0, float(S.max())) if S.size else 0.0,
             "success": bool(stats.get("success", False)),
             "status": str(stats.get("return_status", "unknown")),
             "iterations": int(stats.get("iter_count", -1)),

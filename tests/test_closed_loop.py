@@ -1,0 +1,209 @@
+"""Closed-loop tests: simulate and measure the outcome on the trajectory itself.
+
+Every check here is computed from the simulated states (distances to obstacle centres, the
+robustness of the formula by the semantics module), never from what a controller reported.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import stlcontrol as sc
+from stlcontrol.control.decomposition import DecompositionController
+from stlcontrol.control.program import ProgramConfig
+from stlcontrol.dynamics import double_integrator, single_integrator
+from stlcontrol.runner import METHODS, run_scenario
+from stlcontrol.scenario import load_scenario, parse_scenario
+
+
+def _min_clearance(states, center, radius):
+    return float(np.min(np.linalg.norm(states[:, :2] - np.asarray(center), axis=1)) - radius)
+
+
+@pytest.fixture(scope="module")
+def paper_result():
+    return run_scenario(load_scenario("paper"))
+
+
+def test_paper_all_tasks_satisfied(paper_result):
+    res = paper_result
+    trace = res.trace()
+    phi = load_scenario("paper").formula()
+    rho0 = sc.robustness(phi, trace, res.dt)[0]
+    assert rho0 > 0
+    assert sc.satisfied(phi, trace, res.dt)
+    # Obstacles measured directly from the states, at every sample.
+    assert _min_clearance(res.states, (5, 3), 2.5) >= 0
+    assert _min_clearance(res.states, (5, 15), 2.5) >= 0
+    # Each region entered inside its window, measured directly.
+    p = res.states[:, :2]
+    for c, (a, b) in (((10, 5), (40, 60)), ((10, 15), (80, 100)), ((0, 15), (100, 150))):
+        lo, hi = int(round(a / res.dt)), int(round(b / res.dt))
+        assert np.min(np.linalg.norm(p[lo:hi + 1] - np.asarray(c), axis=1)) <= 1.5
+
+
+def test_paper_metrics_targets(paper_result):
+    m = paper_result.metrics
+    assert m.violating_samples == 0
+    assert m.solver_failures == 0
+    assert all(s.success for s in paper_result.steps)
+    # distance measured independently of the metrics code
+    p = paper_result.states[:, :2]
+    dist = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+    assert dist == pytest.approx(m.distance)
+    assert dist <= 35.0
+
+
+def _reach_avoid(system, obstacle, goal=(10.0, 0.0), t=30.0):
+    text = (f"F[0, {t}] (norm([x, y] - [{goal[0]}, {goal[1]}]) <= 1) & "
+            f"G[0, {t}] (norm([x, y] - [{obstacle[0]}, {obstacle[1]}]) >= 1.5)")
+    return sc.parse(text)
+
+
+@pytest.mark.parametrize("cbf", ["hocbf", "dcbf"])
+def test_cbf_keeps_robot_out_of_obstacle_on_straight_path(cbf):
+    system = double_integrator(2)
+    phi = _reach_avoid(system, obstacle=(5.0, 0.4))
+    ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(step_dt=0.1, K_v=2.0,
+                                                                   cbf=cbf))
+    res = sc.simulate(system, ctrl, np.zeros(4), 30.0, 0.1)
+    # without the CBF the straight line to the goal passes 0.4 from the centre
+    assert _min_clearance(res.states, (5.0, 0.4), 1.5) >= -1e-6
+    assert sc.satisfied(phi, res.trace(), 0.1)
+
+
+def test_without_cbf_the_same_path_hits_the_obstacle():
+    """The check above can fail: the potential field alone drives through the obstacle."""
+    system = double_integrator(2)
+    phi = _reach_avoid(system, obstacle=(5.0, 0.4))
+    reach_only = sc.parse("F[0, 30] (norm([x, y] - [10, 0]) <= 1)")
+    ctrl = DecompositionController(system, reach_only, 0.1, ProgramConfig(step_dt=0.1, K_v=2.0))
+    res = sc.simulate(system, ctrl, np.zeros(4), 30.0, 0.1, spec=phi)
+    assert _min_clearance(res.states, (5.0, 0.4), 1.5) < 0
+    assert not sc.satisfied(phi, res.trace(), 0.1)
+
+
+def test_potential_field_reaches_a_single_region():
+    system = double_integrator(2)
+    phi = sc.parse("F[5, 20] (norm([x, y] - [6, -4]) <= 0.8)")
+    ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(step_dt=0.1, K_v=2.0))
+    res = sc.simulate(system, ctrl, np.zeros(4), 20.0, 0.1)
+    d = np.linalg.norm(res.states[:, :2] - np.array([6.0, -4.0]), axis=1)
+    assert d[int(5 / 0.1):].min() <= 0.8
+    assert sc.robustness(phi, res.trace(), 0.1)[0] > 0
+
+
+def test_deadlock_when_robot_obstacle_and_goal_line_up():
+    """Known limitation of CBF + potential field: a boundary equilibrium. With the obstacle
+    exactly on the line to the goal and a symmetric start, the single integrator stops in
+    front of the obstacle; the spec is reported violated, and safety is kept."""
+    system = single_integrator(2)
+    phi = sc.parse("F[0, 20] (norm([x, y] - [10, 0]) <= 1) & "
+                   "G[0, 20] (norm([x, y] - [5, 0]) >= 1.5)")
+    ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(step_dt=0.1, K_v=0.5))
+    res = sc.simulate(system, ctrl, np.zeros(2), 20.0, 0.1)
+    assert _min_clearance(res.states, (5.0, 0.0), 1.5) >= -1e-6
+    assert not sc.satisfied(phi, res.trace(), 0.1)
+    assert abs(res.states[-1, 1]) < 1e-3  # stuck on the symmetry line
+    assert res.states[-1, 0] < 3.6        # in front of the obstacle
+
+
+def test_solver_failure_is_reported_not_hidden():
+    system = double_integrator(2)
+    phi = _reach_avoid(system, obstacle=(5.0, 0.4))
+    cfg = ProgramConfig(step_dt=0.1, ipopt={"ipopt.max_iter": 1})
+    ctrl = DecompositionController(system, phi, 0.1, cfg)
+    res = sc.simulate(system, ctrl, np.zeros(4), 2.0, 0.1)
+    failed = [s for s in res.steps if not s.success]
+    assert failed, "an iteration cap of 1 must make some solves fail"
+    assert res.metrics.solver_failures == len(failed)
+    assert all(s.status != "Solve_Succeeded" for s in failed)
+    assert '"solver_failures": %d' % len(failed) in res.to_json()
+
+
+# -- one table-driven test over every method ---------------------------------------------
+
+SMALL = {
+    "name": "small",
+    "system": {"kind": "double_integrator", "dim": 2, "u_max": 1.0},
+    "simulation": {"x0": [0.0, 0.0, 0.0, 0.0], "t_final": 20.0, "dt": 0.1},
+    "spec": {"text": "let p = [x, y];\n"
+                     "F[8, 16] (norm(p - [6, 2]) <= 1) & G[0, 20] (norm(p - [3, 1.2]) >= 1)"},
+    "controller": {"horizon": 10, "K_v": 0.5},
+    "milp": {"grid_dt": 1.0, "sides": 8, "time_limit": 30.0},
+}
+
+SMALL_UNTIL = {
+    **SMALL,
+    "name": "small_until",
+    "spec": {"text": "let p = [x, y];\n"
+                     "(norm(p - [3, 1.2]) >= 1) U[8, 20] (norm(p - [6, 2]) <= 1)"},
+}
+
+
+def _g_violations(res, center, radius):
+    d = np.linalg.norm(res.states[:, :2] - np.asarray(center), axis=1)
+    return int(np.sum(d < radius))
+
+
+@pytest.mark.parametrize("table", [SMALL, SMALL_UNTIL], ids=["reach_avoid", "until"])
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_on_the_shared_scenarios(method, table):
+    scen = parse_scenario(table, "<test>")
+    res = run_scenario(scen, method)
+    m = res.metrics
+    assert len(res.steps) == 200 and res.states.shape == (201, 4)
+    assert np.all(np.abs(res.inputs) <= 1.0 + 1e-7), "input bounds"
+    if method in ("decomposition", "cbf_only"):
+        # Always constraints are hard (CBF rows): violated only if the slack was used.
+        if m.max_slack <= 1e-6:
+            assert _g_violations(res, (3, 1.2), 1.0) == 0
+    if method == "decomposition":
+        assert m.solver_failures == 0
+        assert sc.satisfied(scen.formula(), res.trace(), scen.dt)
+    if method == "milp":
+        from stlcontrol.control.milp import polygon_formula
+
+        plan = res.final_state if hasattr(res.final_state, "states") else None
+        milp = getattr(plan, "milp_result", None) or _milp_of(scen)
+        assert milp.has_solution
+        grid = {n: milp.states[:, i] for i, n in enumerate(scen.system().state_names)}
+        poly = polygon_formula(scen.formula(), SMALL["milp"]["sides"])
+        assert sc.satisfied(poly, grid, SMALL["milp"]["grid_dt"])
+
+
+def _milp_of(scen):
+    from stlcontrol.runner import build_controller
+
+    ctrl = build_controller(scen, "milp")
+    ctrl.init(np.asarray(scen.x0), 0.0)
+    return ctrl.milp_result
+
+
+def test_dcbf_variant_satisfies_small_scenario():
+    scen = parse_scenario(SMALL, "<test>")
+    res = run_scenario(scen, "decomposition", cbf="dcbf")
+    assert sc.satisfied(scen.formula(), res.trace(), scen.dt)
+    assert _g_violations(res, (3, 1.2), 1.0) == 0
+
+
+def test_shipped_scenarios_are_solved():
+    for name in ("warehouse", "unicycle"):
+        scen = load_scenario(name)
+        res = run_scenario(scen)
+        assert sc.robustness(scen.formula(), res.trace(), scen.dt)[0] > 0, name
+        assert res.metrics.solver_failures == 0, name
+
+
+def test_result_json_has_stable_keys(paper_result, tmp_path):
+    import json
+
+    data = json.loads(paper_result.to_json(tmp_path / "r.json"))
+    for key in ("satisfied", "robustness", "violating_samples", "distance", "task_times",
+                "solve_time_ms", "solver_failures", "total_time_s"):
+        assert key in data
+    assert set(data["solve_time_ms"]) >= {"median", "p99"}
+    assert data["total_time_s"] >= paper_result.wall_time_s
+    assert set(data["task_times"]) == {"reach1", "reach2", "reach3"}
+    replace(paper_result)  # frozen dataclass stays copyable

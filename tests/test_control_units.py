@@ -1,0 +1,131 @@
+"""Unit tests of the controller pieces: gamma ramps, activity rule, smooth min, HOCBF rows."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import stlcontrol as sc
+from stlcontrol.control.base import active_eventually, update_satisfied
+from stlcontrol.control.gamma import Ramp, design_ramp
+from stlcontrol.control.program import ProgramConfig, StepProgram, relative_degree
+from stlcontrol.control.terms import build_terms, smooth_min_sx
+from stlcontrol.dynamics import discrete_step, double_integrator, single_integrator, unicycle
+
+
+def test_ramp_is_c2_and_hits_its_ends():
+    r = Ramp(-3.0, 0.5, 2.0, 12.0)
+    assert r(0.0) == -3.0 and r(2.0) == -3.0
+    assert r(12.0) == 0.5 and r(50.0) == 0.5
+    # derivatives match finite differences of the value and of the first derivative
+    for t in np.linspace(2.01, 11.99, 37):
+        g, dg, ddg = r.derivatives(t)
+        e = 1e-5
+        assert dg == pytest.approx((r(t + e) - r(t - e)) / (2 * e), abs=1e-6)
+        d1p, d1m = r.derivatives(t + e)[1], r.derivatives(t - e)[1]
+        assert ddg == pytest.approx((d1p - d1m) / (2 * e), abs=1e-5)
+    # C^2 at the joints: first and second derivatives vanish at both ends
+    for t in (2.0 + 1e-9, 12.0 - 1e-9):
+        _, dg, ddg = r.derivatives(t)
+        assert abs(dg) < 1e-6 and abs(ddg) < 1e-4
+
+
+def test_design_ramp_cases():
+    # predicate holds at the start of an interval starting now: constant margin
+    assert design_ramp(3.0, 0.0, 0.0, 0.1, 0.5, 5.0) == Ramp(0.1, 0.1, 0.0, 0.0)
+    # violated now, interval starts later: starts below h0 and reaches the margin at a
+    r = design_ramp(-4.0, 0.0, 20.0, 0.1, 0.5, 5.0)
+    assert r(0.0) == pytest.approx(-4.5) and r(20.0) == pytest.approx(0.1)
+    assert -4.0 - r(0.0) >= 0.5  # b(x0, 0) = h0 - gamma(0) >= relax
+    # violated now and the interval already started: shortest ramp
+    r = design_ramp(-1.0, 3.0, 0.0, 0.0, 0.5, 5.0)
+    assert r.t1 == 8.0 and r(8.0) == 0.0
+
+
+class _T:
+    def __init__(self, a, b, name):
+        self.a, self.b, self.name = a, b, name
+
+
+def test_active_eventually_earliest_deadline_first():
+    tasks = [_T(40, 60, "r1"), _T(80, 100, "r2"), _T(100, 150, "r3"), _T(10, 100, "r4")]
+    sat = (None, None, None, None)
+    assert active_eventually(tasks, sat, 0.0).tolist() == [True, False, False, False]
+    sat = (45.0, None, None, None)
+    # r2 and r4 share the deadline 100: pursued together
+    assert active_eventually(tasks, sat, 45.0).tolist() == [False, True, False, True]
+    # r2 expired unsatisfied: dropped, r3 next
+    sat = (45.0, None, None, 50.0)
+    assert active_eventually(tasks, sat, 100.5).tolist() == [False, False, True, False]
+    assert not active_eventually(tasks, (1.0, 2.0, 3.0, 4.0), 10.0).any()
+
+
+def test_update_satisfied_only_inside_window():
+    tasks = [_T(40, 60, "r1")]
+    assert update_satisfied(tasks, (None,), np.array([0.3]), 39.9) == (None,)
+    assert update_satisfied(tasks, (None,), np.array([0.0]), 40.0) == (40.0,)
+    assert update_satisfied(tasks, (None,), np.array([-0.1]), 50.0) == (None,)
+    assert update_satisfied(tasks, (41.0,), np.array([1.0]), 50.0) == (41.0,)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=6), st.floats(0.5, 50))
+def test_smooth_min_sx_matches_numpy_and_bound(values, eta):
+    v = np.array(values)
+    got = float(ca.Function("f", [], [smooth_min_sx(ca.SX(ca.DM(v)), eta)])()["o0"])
+    assert got == pytest.approx(float(sc.smooth_min(v, eta)), rel=1e-9, abs=1e-9)
+    assert v.min() - np.log(v.size) / eta - 1e-9 <= got <= v.min() + 1e-9
+
+
+def _ball_task(center, r, op=">="):
+    text = f"G[0, 10] (norm([x, y] - [{center[0]}, {center[1]}]) {op} {r})"
+    return sc.decompose(text).always
+
+
+def test_relative_degree_detection():
+    tasks = _ball_task((5, 3), 2.5)
+    assert relative_degree(double_integrator(2), build_terms(tasks, double_integrator(2), "h")) == 2
+    assert relative_degree(single_integrator(2), build_terms(tasks, single_integrator(2), "h")) == 1
+    assert relative_degree(unicycle(), build_terms(tasks, unicycle(), "h")) == 1
+
+
+def test_hocbf_row_matches_closed_form_for_double_integrator():
+    """Row = grad_h'u + v'Hv - g'' + (k1+k2)(grad_h'v - g') + k1 k2 (h - g) (Xiao and Belta)."""
+    system = double_integrator(2)
+    c = np.array([5.0, 3.0])
+    terms = build_terms(_ball_task(c, 2.5), system, "h")
+    k1, k2 = 0.7, 1.3
+    cfg = ProgramConfig(horizon=1, step_dt=0.1, k1=k1, k2=k2, eta2=10.0)
+    empty = build_terms((), system, "e")
+    prog = StepProgram(system, empty, terms, cfg, discrete_step(system, 0.1).F)
+    row = prog._hocbf_row_fn()
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        p, v, u = rng.normal(size=2) * 4, rng.normal(size=2), rng.normal(size=2)
+        g0, g1, g2 = rng.normal(size=3)
+        d = p - c
+        nd = np.linalg.norm(d)
+        h = nd - 2.5
+        grad = d / nd
+        hess = (np.eye(2) - np.outer(grad, grad)) / nd
+        expect = grad @ u + v @ hess @ v - g2 + (k1 + k2) * (grad @ v - g1) + k1 * k2 * (h - g0)
+        got = float(row(np.r_[p, v], u, g0, g1, g2, 1.0))
+        assert got == pytest.approx(expect, rel=1e-6, abs=1e-6)
+
+
+def test_program_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="horizon"):
+        ProgramConfig(horizon=0)
+    with pytest.raises(ValueError, match="cbf"):
+        ProgramConfig(cbf="qp")
+    with pytest.raises(ValueError, match="K_F"):
+        ProgramConfig(K_F=-1.0)
+    with pytest.raises(ValueError, match="dcbf_rate"):
+        ProgramConfig(dcbf_rate=1.5)
+
+
+def test_task_on_unknown_signal_is_rejected():
+    tasks = sc.decompose("G[0, 1] (z >= 0)").always
+    with pytest.raises(ValueError, match="'z'.*signals are"):
+        build_terms(tasks, double_integrator(2), "h")
