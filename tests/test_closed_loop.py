@@ -119,7 +119,7 @@ def test_solver_failure_is_reported_not_hidden():
     assert failed, "an iteration cap of 1 must make some solves fail"
     assert res.metrics.solver_failures == len(failed)
     assert all(s.status != "Solve_Succeeded" for s in failed)
-    assert '"solver_failures": %d' % len(failed) in res.to_json()
+    assert f'"solver_failures": {len(failed)}' in res.to_json()
 
 
 # -- one table-driven test over every method ---------------------------------------------

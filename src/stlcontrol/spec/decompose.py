@@ -200,17 +200,25 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
         raise ValueError(f"until must be one of {UNTIL_CHOICES}, got {until!r}")
     ev: list[tuple] = []
     al: list[tuple] = []
-    for node in _top_conjuncts(phi):
+    for idx, node in enumerate(_top_conjuncts(phi), 1):
         if isinstance(node, Eventually):
-            ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually"))
+            ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually", idx))
         elif isinstance(node, Always):
-            al.append((node, node.a, node.b, _psi_parts(node.operand, text), "always"))
+            al.append((node, node.a, node.b, _psi_parts(node.operand, text), "always", idx))
         elif isinstance(node, Until):
             left = _psi_parts(node.left, text)
             right = _psi_parts(node.right, text)
             g_start = 0.0 if until == "standard" else node.a
-            al.append((node, g_start, node.b, left, "until"))
-            ev.append((node, node.a, node.b, right, "until"))
+            al.append((node, g_start, node.b, left, "until", idx))
+            ev.append((node, node.a, node.b, right, "until", idx))
+        elif isinstance(node, Not) and not isinstance(node.operand, Predicate | TrueF):
+            raise _fail(
+                node,
+                "negation of a temporal or compound formula is not in the fragment",
+                "push the negation inwards: !F[a,b] mu is G[a,b] !mu, !G[a,b] mu is"
+                " F[a,b] !mu, and negate a predicate by flipping its comparison",
+                text,
+            )
         elif isinstance(node, Predicate | TrueF | Not):
             raise _fail(
                 node,
@@ -270,12 +278,13 @@ def decompose(phi: Formula | str, until: UntilSemantics = "standard") -> Decompo
         phi = parse(phi)
     ev, al = _decompose_conjuncts(phi, until, text)
     eventually = []
-    for i, (node, a, b, preds, origin) in enumerate(ev, 1):
+    # Generated names carry the position of the top-level conjunct (F1, G2, U3_F, U3_G).
+    for node, a, b, preds, origin, i in ev:
         operand = node.right if isinstance(node, Until) else node.operand
         name = _name(node, operand, "F", i)
         eventually.append(Task("eventually", a, b, preds, name, origin, node))
     always = []
-    for i, (node, a, b, preds, origin) in enumerate(al, 1):
+    for node, a, b, preds, origin, i in al:
         operand = node.left if isinstance(node, Until) else node.operand
         name = _name(node, operand, "G", i)
         always.append(Task("always", a, b, preds, name, origin, node))

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Union
+from typing import Any
 
 from ..errors import STLError
 
@@ -365,7 +365,7 @@ class Call(Expr):
     __hash__ = Expr.__hash__
 
 
-ExprLike = Union[Expr, float, int, list, tuple]
+ExprLike = Expr | float | int | list | tuple
 
 
 def as_expr(value: ExprLike) -> Expr:
