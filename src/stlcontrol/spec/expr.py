@@ -316,9 +316,8 @@ class Neg(Expr):
 
     def __str__(self) -> str:
         s = str(self.operand)
-        if isinstance(self.operand, BinOp | Neg) or (
-            isinstance(self.operand, Const) and self.operand.value < 0
-        ):
+        # -(1) rather than -1: the parser reads "-1" as the constant Const(-1).
+        if isinstance(self.operand, BinOp | Neg | Const):
             s = f"({s})"
         return f"-{s}"
 

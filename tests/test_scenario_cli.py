@@ -1,0 +1,144 @@
+"""Scenario files (validation with clear errors) and the command line."""
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from stlcontrol.cli import main
+from stlcontrol.errors import ScenarioError
+from stlcontrol.scenario import load_scenario, parse_scenario, shipped_scenarios
+
+GOOD = """
+name = "tiny"
+[system]
+kind = "double_integrator"
+dim = 2
+[simulation]
+x0 = [0, 0, 0, 0]
+t_final = 6.0
+dt = 0.1
+[spec]
+text = "F[2, 6] (norm([x, y] - [1.5, 0.5]) <= 0.5)"
+[[regions]]
+name = "goal"
+center = [1.5, 0.5]
+radius = 0.5
+[controller]
+horizon = 8
+K_v = 0.5
+"""
+
+
+def _write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_shipped_scenarios_load():
+    names = shipped_scenarios()
+    assert {"paper", "warehouse", "unicycle"} <= set(names)
+    paper = load_scenario("paper")
+    assert paper.x0 == (0.0, 0.0, 0.0, 0.0) and paper.t_final == 150.0 and paper.dt == 0.1
+    assert [r.name for r in paper.regions] == ["R1", "R2", "R3", "O1", "O2"]
+    assert paper.system().u_max == (1.0, 1.0)
+
+
+@pytest.mark.parametrize("edit, key_text", [
+    (("K_v = 0.5", "K_v = 0.5\nspeed = 3"), "unknown key controller.'speed'"),
+    (("dt = 0.1", "dt = -0.1"), "simulation.dt = -0.1 must be positive"),
+    (("dt = 0.1", "dt = 'fast'"), "simulation.dt = 'fast' is not a positive number"),
+    (("x0 = [0, 0, 0, 0]", "x0 = [0, 0]"), "simulation.x0 has 2 entries"),
+    (("radius = 0.5", "radius = 0"), "regions[0].radius = 0 must be positive"),
+    (("horizon = 8", "horizon = 0"), "[controller]: horizon must be a positive integer"),
+    (("[2, 6]", "[6, 2]"), "interval needs a <= b"),
+    (("norm([x, y]", "norm([x, q]"), "unknown signal 'q'"),
+    (('kind = "double_integrator"', 'kind = "submarine"'), "submarine"),
+    (("[simulation]", "colour = 1\n[simulation]"), "[system]: unknown parameter 'colour'"),
+    (('name = "tiny"', 'name = "tiny"\ncolour = 1'), "unknown key 'colour'"),
+])
+def test_bad_scenario_names_the_key_and_the_file(tmp_path, edit, key_text):
+    old, new = edit
+    assert old in GOOD
+    p = _write(tmp_path, GOOD.replace(old, new, 1))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(p)
+    msg = str(err.value)
+    assert str(p) in msg
+    assert key_text in msg
+
+
+def test_bad_formula_in_scenario_shows_a_caret(tmp_path):
+    p = _write(tmp_path, GOOD.replace("F[2, 6] (", "F[2, 6 ("))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(p)
+    assert "^" in str(err.value) and "line 1, column" in str(err.value)
+
+
+def test_unknown_scenario_name_lists_the_shipped_ones():
+    with pytest.raises(ScenarioError, match="paper"):
+        load_scenario("no_such_scenario")
+
+
+def test_missing_section():
+    with pytest.raises(ScenarioError, match=r"missing table \[spec\]"):
+        parse_scenario({"system": {"kind": "double_integrator"},
+                        "simulation": {"x0": [0, 0, 0, 0], "t_final": 1.0, "dt": 0.1}}, "x")
+
+
+def test_cli_run_writes_results(tmp_path):
+    p = _write(tmp_path, GOOD)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["run", str(p), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads((out / "results.json").read_text())
+    assert data["satisfied"] is True
+    assert data["solver_failures"] == 0
+    for key in ("robustness", "violating_samples", "distance", "task_times", "solve_time_ms",
+                "total_time_s"):
+        assert key in data
+    assert {"median", "p99"} <= set(data["solve_time_ms"])
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0].startswith("t,x,y,vx,vy,ux,uy") and len(lines) == 62
+    for fig in ("trajectory.png", "cbf.png", "robustness.png"):
+        assert (out / fig).stat().st_size > 1000
+    assert "distance" in res.output
+
+
+def test_cli_run_bad_scenario_exits_2(tmp_path):
+    p = _write(tmp_path, GOOD.replace("K_v = 0.5", "K_v = 'x'"))
+    res = CliRunner().invoke(main, ["run", str(p), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "controller.K_v" in res.output
+
+
+def test_cli_check_prints_decomposition_and_fragment_errors(tmp_path):
+    res = CliRunner().invoke(main, ["check", "F[0, 2] (x >= 1) & (y >= 0) U[1, 2] (x <= 3)"])
+    assert res.exit_code == 0, res.output
+    assert "Eventually part (2 tasks)" in res.output
+    assert "G[0, 2] (y >= 0)" in res.output  # sound rewriting for the standard Until
+    res = CliRunner().invoke(main, ["check", "G[0, 2] F[0, 1] (x >= 1)"])
+    assert res.exit_code == 0
+    assert "outside the supported fragment" in res.output
+    trace = _write(tmp_path, "x,y\n0,1\n2,1\n0.5,1\n", "t.csv")
+    res = CliRunner().invoke(main, ["check", "F[0, 2] (x >= 1)", "--trace", str(trace)])
+    assert "robustness at t=0: 1" in res.output and "satisfied: True" in res.output
+    res = CliRunner().invoke(main, ["check", "F[0, 2] (x >= "])
+    assert res.exit_code == 2 and "^" in res.output
+
+
+def test_cli_compare_runs_methods(tmp_path):
+    p = _write(tmp_path, GOOD)
+    out = tmp_path / "cmp"
+    res = CliRunner().invoke(main, ["compare", str(p), "--methods",
+                                    "decomposition,robustness", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads((out / "comparison.json").read_text())
+    assert set(data) == {"decomposition", "robustness"}
+    for method in data.values():
+        assert {"satisfied", "distance", "solve_time_ms", "total_time_s"} <= set(method)
+    assert (out / "trajectories.png").exists() and (out / "panels.png").exists()
+    assert (out / "comparison.csv").read_text().startswith("metric,decomposition,robustness")
+    res = CliRunner().invoke(main, ["compare", str(p), "--methods", "magic"])
+    assert res.exit_code == 2 and "magic" in res.output
