@@ -230,12 +230,13 @@ def test_printer_keeps_floats_exact():
 
 
 def test_negated_constant_round_trips():
-    # str() of expr.Neg prints Neg(Const(1)) as "-1", which reads back as Const(-1);
-    # the printer prints it "-(1)".
+    # "-1" reads back as the constant Const(-1), so Neg(Const(1)) must print as "-(1)",
+    # both in the printer and in str() of the expression.
     e = Neg(Const(1))
-    assert expr_to_text(e) == "-(1)"
+    assert expr_to_text(e) == "-(1)" == str(e)
     assert parse(f"{expr_to_text(e)} < x").lhs == e
-    assert parse(f"{e} < x").lhs == Const(-1)  # documents why the printer does not use str()
+    assert parse(f"{e} < x").lhs == e
+    assert parse("-1 < x").lhs == Const(-1)
 
 
 # ---------------------------------------------------------------------------- round trip

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import re
 import threading
@@ -108,6 +109,13 @@ def parse(text: str, signals: Iterable[str] | None = None) -> Formula:
     if isinstance(signals, str):
         raise TypeError("signals must be an iterable of names, not a single str")
     known = None if signals is None else frozenset(signals)
+    return _parse_cached(text, known)
+
+
+@functools.lru_cache(maxsize=256)
+def _parse_cached(text: str, known: frozenset[str] | None) -> Formula:
+    # Formulas are immutable, so one text parses to one shared object. Earley parsing of a
+    # multi-line spec takes ~0.2 s; scenarios and metrics parse the same text many times.
     _check_nesting(text)
     try:
         tree = get_parser().parse(text)
