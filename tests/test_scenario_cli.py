@@ -57,6 +57,11 @@ def test_shipped_scenarios_load():
     (('kind = "double_integrator"', 'kind = "submarine"'), "submarine"),
     (("[simulation]", "colour = 1\n[simulation]"), "[system]: unknown parameter 'colour'"),
     (('name = "tiny"', 'name = "tiny"\ncolour = 1'), "unknown key 'colour'"),
+    (("F[2, 6]", "F[2.05, 6]"), "not a whole number of steps of simulation.dt = 0.1"),
+    (("K_v = 0.5", "K_v = 0.5\nQ = [1, 2, 3]"), "controller.Q = [1, 2, 3] must be"),
+    (("K_v = 0.5", "K_v = 0.5\nQ = [1, 'a']"), "controller.Q = [1, 'a'] must be"),
+    (("[controller]", "[cbf_design]\nmargin = -1.0\n[controller]"),
+     "[cbf_design]: margin must be a number >= 0"),
 ])
 def test_bad_scenario_names_the_key_and_the_file(tmp_path, edit, key_text):
     old, new = edit

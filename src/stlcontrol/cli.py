@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -16,7 +17,7 @@ console = Console()
 
 
 def _fail(exc: Exception) -> None:
-    console.print(f"[bold red]error:[/] {exc}", markup=True, highlight=False)
+    console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
     sys.exit(2)
 
 
@@ -45,14 +46,15 @@ def check(formula: str, trace: str | None, dt: float, until: str) -> None:
     text = Path(formula).read_text() if Path(formula).is_file() else formula
     try:
         phi = parse(text)
-        console.print(f"[bold]formula:[/] {phi}", highlight=False)
+        console.print(f"[bold]formula:[/] {escape(str(phi))}", highlight=False)
         console.print(f"horizon: {phi.horizon:g} s; signals: {', '.join(sorted(phi.signals()))}")
         try:
             dec = decompose(text, until=until)
             console.print("fragment: inside the supported fragment (Problem 1)")
-            console.print(str(dec), highlight=False)
+            console.print(escape(str(dec)), highlight=False)
         except STLError as exc:
-            console.print(f"fragment: outside the supported fragment\n{exc}", highlight=False)
+            console.print(f"fragment: outside the supported fragment\n{escape(str(exc))}",
+                          highlight=False)
         if trace:
             data = np.genfromtxt(trace, delimiter=",", names=True)
             tr = {n: np.atleast_1d(data[n]).astype(float) for n in data.dtype.names}
@@ -70,7 +72,7 @@ def list_scenarios() -> None:
 
     for name in shipped_scenarios():
         desc = " ".join(load_scenario(name).description.split())
-        console.print(f"[bold]{name}[/]: {desc}", highlight=False)
+        console.print(f"[bold]{name}[/]: {escape(desc)}", highlight=False)
 
 
 def metrics_table(results: dict, title: str) -> Table:
@@ -111,7 +113,7 @@ def metrics_table(results: dict, title: str) -> Table:
     row("solver failures", lambda r: str(r.metrics.solver_failures))
     row("max CBF slack", lambda r: f"{max(r.metrics.max_slack, 0.0):.2g}")
     for label, cells in rows:
-        table.add_row(label, *cells)
+        table.add_row(escape(label), *cells)
     return table
 
 

@@ -245,10 +245,32 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise ScenarioError(f"{source}: simulation.t_final = {scen.t_final} is not a whole"
                             f" number of steps of simulation.dt = {scen.dt}")
-    scen.formula()
+    _check_intervals(scen.formula(), scen.dt, source)
+    q = scen.controller.get("Q")
+    if isinstance(q, list) and (
+        not all(isinstance(v, _NUM) and not isinstance(v, bool) and v > 0 for v in q)
+        or len(q) not in (1, sys_.m)
+    ):
+        raise ScenarioError(f"{source}: controller.Q = {q!r} must be a positive number or"
+                            f" {sys_.m} positive numbers (one per input {list(sys_.input_names)})")
     scen.program_config()
     scen.cbf()
     return scen
+
+
+def _check_intervals(phi: Formula, dt: float, source: str) -> None:
+    """Every interval bound must be a whole number of simulation steps (checked before a run,
+    not when the trajectory is scored)."""
+    for node in phi.walk():
+        for bound in (getattr(node, "a", None), getattr(node, "b", None)):
+            if bound is None:
+                continue
+            k = bound / dt
+            if abs(k - round(k)) > 1e-9 * max(1.0, abs(k)):
+                raise ScenarioError(
+                    f"{source}: spec.text: interval [{node.a:g}, {node.b:g}] of `{node}` is not"
+                    f" a whole number of steps of simulation.dt = {dt:g}"
+                )
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

@@ -34,6 +34,14 @@ class CBFDesign:
     relax: float = 0.5
     min_ramp: float = 5.0
 
+    def __post_init__(self):
+        checks = (("margin", self.margin >= 0, "a number >= 0"),
+                  ("relax", self.relax > 0, "a positive number"),
+                  ("min_ramp", self.min_ramp > 0, "a positive number"))
+        for name, ok, what in checks:
+            if not (ok and np.isfinite(getattr(self, name))):
+                raise ValueError(f"{name} must be {what}, got {getattr(self, name)!r}")
+
 
 @dataclass(frozen=True)
 class ControllerState:
