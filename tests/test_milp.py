@@ -1,0 +1,343 @@
+"""Tests of the MILP baseline: polygonisation, big-M encoding, HiGHS solve, controller."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+pytest.importorskip("highspy")
+
+from stlcontrol.control.milp import (  # noqa: E402
+    NO_SOLUTION,
+    MILPController,
+    encode_milp,
+    polygon_formula,
+    solve_milp,
+    solve_model,
+)
+from stlcontrol.control.milp_encoding import MILPEncodingError, linear_form  # noqa: E402
+from stlcontrol.dynamics import double_integrator, single_integrator, unicycle  # noqa: E402
+from stlcontrol.errors import SolverError  # noqa: E402
+from stlcontrol.sim.simulate import simulate  # noqa: E402
+from stlcontrol.spec.ast import (  # noqa: E402
+    Always,
+    And,
+    Eventually,
+    Implies,
+    Not,
+    Or,
+    Predicate,
+    Until,
+)
+from stlcontrol.spec.expr import Const, Var, Vector, norm, signal  # noqa: E402
+from stlcontrol.spec.predicates import inside_ball, outside_ball  # noqa: E402
+from stlcontrol.spec.semantics import robustness, satisfied  # noqa: E402
+
+XY = ("x", "y")
+
+
+# --------------------------------------------------------------------------------------------
+# (a) Encoding against brute force: fix the whole trajectory, compare with the semantics.
+
+GRID_DT = 0.5
+K = 6  # T = 3 s
+NAMES = ("x", "y")
+
+
+def _random_predicate(rng: random.Random) -> Predicate:
+    a1, a2 = rng.uniform(-1, 1), rng.uniform(-1, 1)
+    lhs = Const(round(a1, 3)) * Var("x") + Const(round(a2, 3)) * Var("y")
+    return Predicate(lhs, rng.choice(["<=", ">="]), Const(round(rng.uniform(-1, 1), 3)))
+
+
+def _random_formula(rng: random.Random, depth: int, preds: list[Predicate]):
+    if depth == 0 or rng.random() < 0.25:
+        if preds and rng.random() < 0.3:
+            return rng.choice(preds)  # a shared node: exercises the memo
+        p = _random_predicate(rng)
+        preds.append(p)
+        return p
+    kind = rng.choice(["and", "or", "not", "implies", "F", "G", "U", "U"])
+    sub = lambda: _random_formula(rng, depth - 1, preds)  # noqa: E731
+    a = rng.randint(0, 3)
+    b = a + rng.randint(0, 3)
+    ta, tb = a * GRID_DT, b * GRID_DT
+    if kind == "and":
+        return And((sub(), sub()))
+    if kind == "or":
+        return Or((sub(), sub(), sub()))
+    if kind == "not":
+        return Not(sub())
+    if kind == "implies":
+        return Implies(sub(), sub())
+    if kind == "F":
+        return Eventually(sub(), ta, tb)
+    if kind == "G":
+        return Always(sub(), ta, tb)
+    return Until(sub(), sub(), ta, tb)
+
+
+def _random_trace(rng: random.Random, preds: list[Predicate]) -> dict[str, np.ndarray]:
+    """A trace on which no predicate is within 0.05 of zero."""
+    while True:
+        tr = {n: np.array([rng.uniform(-3, 3) for _ in range(K + 1)]) for n in NAMES}
+        if all(np.min(np.abs(p.h.evaluate(tr))) > 0.05 for p in preds):
+            return tr
+
+
+def _feasible_with_fixed_trace(phi, trace) -> bool:
+    system = single_integrator(2, u_max=math.inf)
+    x = np.column_stack([trace[n] for n in NAMES])
+    model = encode_milp(system, phi, x[0], K * GRID_DT, GRID_DT, state_bounds=10.0)
+    # Equality bounds on x_1 .. x_K (x_0 is the initial state); the single integrator with
+    # unbounded input reaches any trace, so only the formula can make the MILP infeasible.
+    for k in range(1, K + 1):
+        model.col_lower[model.x_cols[k]] = x[k]
+        model.col_upper[model.x_cols[k]] = x[k]
+    res = solve_model(model, time_limit=10.0)
+    assert res.status in ("Optimal", "Infeasible"), res.status
+    return res.has_solution
+
+
+def test_encoding_matches_semantics_on_fixed_traces():
+    rng = random.Random(20240501)
+    outcomes = []
+    for _ in range(70):
+        preds: list[Predicate] = []
+        phi = _random_formula(rng, 3, preds)
+        trace = _random_trace(rng, preds)
+        want = satisfied(phi, trace, GRID_DT)
+        got = _feasible_with_fixed_trace(phi, trace)
+        assert got == want, f"MILP feasible={got}, semantics={want} for {phi}"
+        outcomes.append(want)
+    # Both outcomes must be exercised, or the comparison proves little.
+    assert 15 <= sum(outcomes) <= 55
+
+
+def test_until_window_and_truncation_cases():
+    x = signal("x")
+    p, q = x >= -1.5, x <= -1.0  # both hold at x = -1.2
+    cases = [
+        # (formula, x trace on the 0.5 s grid, satisfied?)
+        (Until(p, q, 1.0, 2.0), [2, 2, -1.2, 0, 0, 0, 0], True),
+        (Until(p, q, 1.0, 2.0), [2, -2, -1.2, 0, 0, 0, 0], False),  # left side breaks before
+        (Until(p, q, 1.0, 2.0), [2, 2, -2, 0, 0, 0, 0], False),  # left side fails at t'
+        (Until(p, q, 0.5, 0.5), [2, 2, -1.2, 0, 0, 0, 0], False),  # right side too late
+        (Eventually(q, 2.5, 9.0), [0, 0, 0, 0, 0, 0, -2], True),  # truncated window
+        (Eventually(q, 3.5, 9.0), [-2] * 7, False),  # window wholly past the end
+        (Always(q, 3.5, 9.0), [0] * 7, True),  # empty G window is true
+        (Not(Until(p, q, 0.0, 0.5)), [2, -2, 0, 0, 0, 0, 0], True),
+        (Not(Until(p, q, 0.0, 0.5)), [2, -1.2, 0, 0, 0, 0, 0], False),
+    ]
+    for phi, xs, want in cases:
+        trace = {"x": np.asarray(xs, float), "y": np.zeros(7)}
+        assert satisfied(phi, trace, GRID_DT) == want, phi
+        assert _feasible_with_fixed_trace(phi, trace) == want, phi
+
+
+def test_shared_subformula_encoded_once():
+    system = single_integrator(1)
+    p = signal("x") >= 0.5
+    phi = Always(p, 0, 5) & Eventually(p, 0, 5)
+    model = encode_milp(system, phi, [1.0], 5.0, 1.0)
+    # One binary per grid time 1..5 (t = 0 is evaluated on x0), shared by G and F.
+    assert model.n_binaries == 5
+
+
+# --------------------------------------------------------------------------------------------
+# Polygons
+
+
+def test_polygons_are_inner_and_outer_approximations():
+    rng = np.random.default_rng(3)
+    c, r = (1.0, -2.0), 1.5
+    inside, outside = inside_ball(XY, c, r), outside_ball(XY, c, r)
+    pin = polygon_formula(inside, 8)
+    pout = polygon_formula(outside, 8)
+    assert isinstance(pin, And) and len(pin.operands) == 8
+    assert isinstance(pout, Or) and len(pout.operands) == 8
+    pts = rng.uniform(-3, 3, size=(4000, 2)) + np.asarray(c)
+    tr = {"x": pts[:, 0], "y": pts[:, 1]}
+    d = np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1])
+    from stlcontrol.spec.semantics import satisfaction
+
+    in_poly = satisfaction(pin, tr)
+    out_poly = satisfaction(pout, tr)
+    assert np.all(d[in_poly] <= r + 1e-12)  # inscribed: polygon => disc
+    assert np.all(d[out_poly] >= r - 1e-12)  # circumscribed: outside polygon => outside disc
+    # ... and tight: the apothems are r cos(pi/8) and r.
+    assert np.all(in_poly[d <= r * math.cos(math.pi / 8) - 1e-9])
+    assert np.all(out_poly[d >= r / math.cos(math.pi / 8) + 1e-9])
+    # Negation swaps the approximations.
+    assert polygon_formula(Not(inside), 8) == pout
+
+
+def test_ball_forms_aliases_and_linear_predicates():
+    p = Var("p")
+    aliases = {"p": XY}
+    a = polygon_formula(norm(p - Vector((Const(1.0), Const(2.0)))) <= 1.0, 6, aliases=aliases)
+    b = polygon_formula(Predicate(Const(1.0), ">=", norm(Vector((Var("x"), Var("y")))
+                                                        - Vector((Const(1.0), Const(2.0))))),
+                        6)
+    c = polygon_formula(inside_ball(XY, (1.0, 2.0), 1.0), 6)
+    assert a == b == c and len(c.operands) == 6
+    lin = 2 * (signal("x") - 1) + signal("y") / 4 >= 0.3
+    assert polygon_formula(lin) is lin
+    coeffs, off = linear_form(lin.h)
+    assert coeffs == pytest.approx({"x": 2.0, "y": 0.25}) and off == pytest.approx(-2.3)
+    assert linear_form((signal("x") * signal("y") >= 1).h) is None
+    with pytest.raises(MILPEncodingError, match="not a known alias"):
+        polygon_formula(norm(p - Vector((Const(1.0), Const(2.0)))) <= 1.0)
+
+
+# --------------------------------------------------------------------------------------------
+# (b) Reach-avoid with the double integrator
+
+
+def _reach_avoid():
+    return (Eventually(inside_ball(XY, (4.0, 2.0), 1.0), 5.0, 10.0)
+            & Always(outside_ball(XY, (2.0, 1.0), 0.8), 0.0, 12.0))
+
+
+def test_reach_avoid_plan_satisfies_polygon_and_original_spec():
+    system = double_integrator(2)
+    phi = _reach_avoid()
+    poly = polygon_formula(phi, 8, dt=1.0)
+    x0 = np.zeros(4)
+    ctrl = MILPController(system, phi, 12.0, 1.0, rho_min=0.1, time_limit=20.0)
+    sim = simulate(system, ctrl, x0, 12.0, 0.1, spec=phi)
+    res = ctrl.milp_result
+    assert res.has_solution and res.status == "Optimal", res.status
+    assert res.n_binaries > 0 and res.max_violation < 1e-6
+    assert np.all(np.abs(res.inputs) <= 1.0 + 1e-9)
+    trace = res.trace(system.state_names)
+    # The polygon formula holds at the grid times with the requested margin.
+    assert robustness(poly, trace, 1.0)[0] >= 0.1
+    assert satisfied(phi, trace, 1.0)
+    # The controller holds the grid inputs: the 0.1 s simulation passes through the plan.
+    assert np.allclose(sim.states[::10], res.states, atol=1e-7)
+    assert sim.steps[0].success and sim.steps[0].solve_time_s > 0
+    assert sim.steps[0].iterations == -1 and sim.steps[1].solve_time_s == 0.0
+    # Between grid points only the margin protects the obstacle; 0.1 is enough here (the
+    # fine-grid robustness of the original spec is about +0.09).
+    assert robustness(phi, sim.trace(), 0.1)[0] > 0
+
+
+def test_reach_avoid_without_margin_only_holds_at_the_grid():
+    system = double_integrator(2)
+    phi = _reach_avoid()
+    res = solve_milp(system, phi, np.zeros(4), 12.0, 1.0, time_limit=20.0)
+    assert res.has_solution
+    trace = res.trace(system.state_names)
+    assert satisfied(polygon_formula(phi, 8, dt=1.0), trace, 1.0)
+    # The minimum-effort plan grazes the octagon at the grid; between grid points it may cut
+    # the disc (robustness about -0.02 on a 0.1 s grid with HiGHS 1.16), which is why rho_min
+    # exists. The cut is bounded by the motion within one grid step.
+    ctrl = MILPController(system, phi, 12.0, 1.0, time_limit=20.0)
+    sim = simulate(system, ctrl, np.zeros(4), 12.0, 0.1, spec=phi)
+    assert np.allclose(sim.states[::10], res.states, atol=1e-7)
+    assert -0.1 < robustness(phi, sim.trace(), 0.1)[0] <= robustness(phi, trace, 1.0)[0]
+
+
+def test_mpc_mode_replans_with_the_past_fixed():
+    system = double_integrator(1)
+    phi = Eventually(signal("x") >= 1.5, 3.0, 4.0) & Always(signal("x") <= 1.8, 0.0, 6.0)
+    ctrl = MILPController(system, phi, 6.0, 1.0, mode="mpc", rho_min=0.01, time_limit=10.0)
+    sim = simulate(system, ctrl, np.zeros(2), 6.0, 0.5, spec=phi)
+    assert all(s.success for s in sim.steps)
+    solves = [s.solve_time_s > 0 for s in sim.steps]
+    assert solves == [True, False] * 6  # one solve per grid step (the first at init)
+    last = ctrl.milp_result.inputs  # the last re-solve, at t = 5
+    assert np.all(np.isnan(last[:5])) and np.isfinite(last[5, 0])  # the past is fixed
+    assert robustness(phi, sim.trace(), 0.5)[0] > 0
+    # A 2 s receding horizon is myopic: it waits until t = 2, then must reach x = 1.5 at t = 4
+    # with speed 1, too fast to stop before 1.8; the re-solve at t = 3 (which sees t = 5) is
+    # infeasible and says so instead of inventing an input.
+    ctrl2 = MILPController(system, phi, 6.0, 1.0, mode="mpc", mpc_horizon=2.0,
+                           time_limit=10.0)
+    state = ctrl2.init(np.zeros(2))
+    assert ctrl2.milp_result.times[-1] == pytest.approx(2.0)
+    sim2 = simulate(system, ctrl2, np.zeros(2), 6.0, 1.0, spec=phi)
+    ok = [s.success for s in sim2.steps]
+    assert ok == [True, True, True, False, False, False]
+    assert NO_SOLUTION in sim2.steps[3].status
+    assert np.all(sim2.inputs[3:] == 0.0) and sim2.inputs[2, 0] == pytest.approx(1.0)
+    assert state.result.has_solution
+
+
+# --------------------------------------------------------------------------------------------
+# (c) Errors
+
+
+def test_nonlinear_predicate_is_rejected_with_its_text():
+    system = double_integrator(2)
+    phi = Eventually(Predicate(Var("x"), "<=", Const(1.0)) & (abs_x_le_1()), 0.0, 3.0)
+    with pytest.raises(ValueError, match=r"abs\(x\) <= 1.*not linear and not a ball"):
+        solve_milp(system, phi, np.zeros(4), 3.0)
+    with pytest.raises(MILPEncodingError, match="not linear and not a ball"):
+        MILPController(system, signal("x") * signal("y") >= 1, 3.0)
+
+
+def abs_x_le_1() -> Predicate:
+    from stlcontrol.spec.expr import Call
+
+    return Predicate(Call("abs", Var("x")), "<=", Const(1.0))
+
+
+def test_nonlinear_system_and_bad_grid_are_rejected():
+    phi = Eventually(signal("x") >= 1.0, 0.0, 2.0)
+    with pytest.raises(SolverError, match="not linear"):
+        solve_milp(unicycle(), phi, np.zeros(3), 3.0)
+    with pytest.raises(SolverError, match="not linear"):
+        MILPController(unicycle(), phi, 3.0)
+    with pytest.raises(MILPEncodingError, match=r"F\[0, 1.5\] is not a whole multiple"):
+        solve_milp(double_integrator(2), Eventually(signal("x") >= 1, 0.0, 1.5),
+                   np.zeros(4), 3.0)
+    with pytest.raises(MILPEncodingError, match="reads input 'ux'"):
+        solve_milp(double_integrator(2), Eventually(signal("ux") >= 1, 0.0, 1.0),
+                   np.zeros(4), 3.0)
+    with pytest.raises(MILPEncodingError, match="T=2.5 is not a whole multiple"):
+        solve_milp(double_integrator(2), phi, np.zeros(4), 2.5)
+
+
+# --------------------------------------------------------------------------------------------
+# (d) Infeasible problems are reported, not raised
+
+
+def test_infeasible_problem_has_no_solution_and_controller_applies_zero():
+    system = double_integrator(2)
+    phi = Eventually(inside_ball(XY, (50.0, 0.0), 1.0), 0.0, 5.0)  # |u| <= 1: out of reach
+    res = solve_milp(system, phi, np.zeros(4), 5.0, time_limit=10.0)
+    assert not res.has_solution
+    assert res.inputs is None and res.states is None and math.isnan(res.objective)
+    assert res.status == "Infeasible"
+    ctrl = MILPController(system, phi, 5.0, time_limit=10.0)
+    state = ctrl.init(np.zeros(4))
+    out = ctrl.step(state, np.zeros(4), 0.0)
+    assert not out.info.success
+    assert NO_SOLUTION in out.info.status and "Infeasible" in out.info.status
+    assert np.array_equal(out.u, np.zeros(2))
+    # A formula that is false whatever the inputs (already violated at t = 0).
+    res0 = solve_milp(system, Always(signal("x") >= 1.0, 0.0, 2.0), np.zeros(4), 3.0)
+    assert not res0.has_solution and res0.inputs is None
+
+
+def test_state_box_and_reachability_bound_the_states_and_big_m():
+    system = double_integrator(2)
+    phi = Always(outside_ball(XY, (4.0, 0.0), 1.0), 0.0, 6.0)
+    model = encode_milp(system, phi, np.zeros(4), 6.0, 1.0,
+                        state_bounds={"x": (-2.0, 50.0)})
+    lo, hi = model.col_lower[model.x_cols], model.col_upper[model.x_cols]
+    # After one step from rest with |u| <= 1: |p| <= 0.5, |v| <= 1; later the box caps them.
+    assert np.allclose(hi[1], [0.5, 0.5, 1.0, 1.0]) and np.allclose(lo[1], -hi[1])
+    assert lo[6, 0] == -2.0 and hi[6, 2] == 6.0 and hi[6, 1] == 18.0
+    # The obstacle is out of reach at t = 1, 2 (|x| <= 2): no binaries. At t = 3 (|x| <= 4.5)
+    # the edge facing away (x >= 5) cannot hold, so 7 binaries; then 8 at each of t = 4 .. 6.
+    assert model.n_binaries == 7 + 3 * 8
+    # M is the exact worst case over each time's box, e.g. for the edge (y - x) / sqrt(2) >=
+    # 1 - 4 / sqrt(2) at t = 6 (x <= 18, y >= -18): M = 36 / sqrt(2) - 4 / sqrt(2) + 1 (+ 1e-6),
+    # far below the ~145 that the |p| <= 100 box alone would give.
+    assert model.big_m.max() == pytest.approx(32 / math.sqrt(2) + 1 + 1e-6, rel=1e-6)
