@@ -54,6 +54,9 @@ DEFAULT_IPOPT = {
     "ipopt.warm_start_bound_push": 1e-6,
     "ipopt.warm_start_mult_bound_push": 1e-6,
     "ipopt.mu_init": 1e-3,
+    # Measured on `paper`: half the iterations of the monotone strategy after a warm start
+    # (1.2 against 2.3 per step), the same trajectory.
+    "ipopt.mu_strategy": "adaptive",
 }
 
 

@@ -1,0 +1,80 @@
+"""Every method on one scenario: time to a whole trajectory and whether it satisfies the spec.
+
+    python benchmarks/compare.py                        # paper, all methods
+    python benchmarks/compare.py --methods decomposition,milp --milp-time-limit 120
+    python benchmarks/compare.py --json out/compare_bench.json
+
+Total time is the wall time from nothing to the whole trajectory: controller set-up (NLP
+construction, MILP encoding) plus the closed loop (every NLP solve, or the MILP solve and the
+replay through the true dynamics). Satisfaction is measured on the simulated trajectory.
+Ratios are against the decomposition controller in the same run (the machines are noisy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from stlcontrol.runner import METHODS, run_scenario  # noqa: E402
+from stlcontrol.scenario import load_scenario  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="paper")
+    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--milp-time-limit", type=float, default=None,
+                    help="override the scenario's [milp] time_limit (s)")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+
+    scen = load_scenario(args.scenario)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    print(f"machine: {platform.platform()} | {platform.processor()} | cpus {os.cpu_count()}")
+    print(f"date: {datetime.datetime.now().isoformat(timespec='seconds')} | scenario "
+          f"{scen.name} | T {scen.t_final:g} s, dt {scen.dt:g} s")
+    rows = []
+    for method in methods:
+        overrides = {}
+        if method == "milp" and args.milp_time_limit is not None:
+            overrides["time_limit"] = args.milp_time_limit
+        print(f"running {method} ...", file=sys.stderr, flush=True)
+        res = run_scenario(scen, method, **overrides)
+        m = res.metrics
+        rows.append({
+            "method": method,
+            "total_time_s": res.wall_time_s + res.setup_time_s,
+            "setup_s": res.setup_time_s,
+            "satisfied": m.satisfied,
+            "robustness": m.robustness["standard"],
+            "violating_samples": m.violating_samples,
+            "distance": m.distance,
+            "solver_failures": m.solver_failures,
+            "median_step_ms": m.solve_time_ms["median"],
+        })
+    ref = next((r["total_time_s"] for r in rows if r["method"] == "decomposition"), None)
+    print()
+    print(f"{'method':14s} {'total s':>9s} {'setup s':>8s} {'x decomp':>9s} {'sat':>4s} "
+          f"{'rho':>8s} {'viol':>5s} {'dist':>7s} {'fail':>5s}")
+    for r in rows:
+        ratio = f"{r['total_time_s'] / ref:9.1f}" if ref else f"{'-':>9s}"
+        print(f"{r['method']:14s} {r['total_time_s']:9.2f} {r['setup_s']:8.2f} {ratio} "
+              f"{'yes' if r['satisfied'] else 'NO':>4s} {r['robustness']:8.3f} "
+              f"{r['violating_samples']:5d} {r['distance']:7.2f} {r['solver_failures']:5d}")
+    print("\nx decomp = total time / the decomposition controller's total time, same run")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
