@@ -165,20 +165,16 @@ def test_every_method_on_the_shared_scenarios(method, table):
     if method == "milp":
         from stlcontrol.control.milp import polygon_formula
 
-        plan = res.final_state if hasattr(res.final_state, "states") else None
-        milp = getattr(plan, "milp_result", None) or _milp_of(scen)
-        assert milp.has_solution
-        grid = {n: milp.states[:, i] for i, n in enumerate(scen.system().state_names)}
-        poly = polygon_formula(scen.formula(), SMALL["milp"]["sides"])
-        assert sc.satisfied(poly, grid, SMALL["milp"]["grid_dt"])
-
-
-def _milp_of(scen):
-    from stlcontrol.runner import build_controller
-
-    ctrl = build_controller(scen, "milp")
-    ctrl.init(np.asarray(scen.x0), 0.0)
-    return ctrl.milp_result
+        milp = res.final_state.result  # the plan the controller replayed
+        assert milp.has_solution, milp.status
+        assert m.solver_failures == 0
+        grid = milp.trace(scen.system().state_names)
+        poly = polygon_formula(scen.formula(), table["milp"]["sides"])
+        # The MILP enforces the polygon spec at its grid times ...
+        assert sc.satisfied(poly, grid, table["milp"]["grid_dt"])
+        # ... and the replay through the true dynamics passes through the planned states.
+        k = int(round(table["milp"]["grid_dt"] / scen.dt))
+        assert np.allclose(res.states[::k], milp.states, atol=1e-6)
 
 
 def test_dcbf_variant_satisfies_small_scenario():
