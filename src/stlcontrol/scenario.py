@@ -73,6 +73,9 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "sides": (int, "an integer >= 3"),
         "time_limit": (_NUM, "a positive number"),
         "mip_gap": (_NUM, "a number >= 0"),
+        "rho_min": (_NUM, "a number (robustness margin required at the grid times)"),
+        "mode": (str, "'open_loop' or 'mpc'"),
+        "mpc_horizon": (_NUM, "a positive number of seconds"),
     },
 }
 
