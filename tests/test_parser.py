@@ -487,3 +487,15 @@ def test_semantic_errors_are_parse_errors(text, message):
         parse(text)
     assert type(info.value) is ParseError
     assert "^" in str(info.value)
+
+
+def test_system_aliases_expand_to_vectors_and_let_takes_precedence():
+    aliases = {"p": ("x", "y")}
+    phi = parse("F[0, 1] (norm(p - [1, 2]) <= 1)", signals={"x", "y"}, aliases=aliases)
+    assert phi == parse("F[0, 1] (norm([x, y] - [1, 2]) <= 1)")
+    assert phi.signals() == {"x", "y"}
+    own = parse("let p = [y, x]; F[0, 1] (norm(p - [1, 2]) <= 1)", signals={"x", "y"},
+                aliases=aliases)
+    assert own == parse("F[0, 1] (norm([y, x] - [1, 2]) <= 1)")
+    with pytest.raises(UnknownSignalError, match="known signals: x, y, p"):
+        parse("F[0, 1] (norm(q - [1, 2]) <= 1)", signals={"x", "y"}, aliases=aliases)

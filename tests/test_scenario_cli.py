@@ -19,7 +19,7 @@ x0 = [0, 0, 0, 0]
 t_final = 6.0
 dt = 0.1
 [spec]
-text = "F[2, 6] (norm([x, y] - [1.5, 0.5]) <= 0.5)"
+text = "F[2, 6] (norm(p - [1.5, 0.5]) <= 0.5)"
 [[regions]]
 name = "goal"
 center = [1.5, 0.5]
@@ -53,7 +53,7 @@ def test_shipped_scenarios_load():
     (("radius = 0.5", "radius = 0"), "regions[0].radius = 0 must be positive"),
     (("horizon = 8", "horizon = 0"), "[controller]: horizon must be a positive integer"),
     (("[2, 6]", "[6, 2]"), "interval needs a <= b"),
-    (("norm([x, y]", "norm([x, q]"), "unknown signal 'q'"),
+    (("norm(p", "norm(q"), "unknown signal 'q'"),
     (('kind = "double_integrator"', 'kind = "submarine"'), "submarine"),
     (("[simulation]", "colour = 1\n[simulation]"), "[system]: unknown parameter 'colour'"),
     (('name = "tiny"', 'name = "tiny"\ncolour = 1'), "unknown key 'colour'"),

@@ -121,11 +121,12 @@ class Scenario:
     def formula(self) -> Formula:
         from .spec.parser import parse
 
-        # Specs name states only (vectors come from `let p = [x, y];`), so that the same
-        # text evaluates on a trajectory, whose trace holds one array per state.
-        names = set(self.system().state_names)
+        # The system's vector aliases (p = [x, y]) are expanded while parsing, so the formula
+        # names states only and evaluates on a trajectory's trace (one array per state).
+        sys_ = self.system()
         try:
-            return parse(self.spec_text, signals=names)
+            return parse(self.spec_text, signals=set(sys_.state_names),
+                         aliases=dict(sys_.aliases))
         except STLError as exc:
             raise ScenarioError(f"{self.source}: [spec] text: {exc}") from exc
 

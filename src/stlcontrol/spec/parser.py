@@ -20,7 +20,7 @@ import functools
 import math
 import re
 import threading
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 from lark import Lark, Token, Tree
@@ -78,7 +78,8 @@ def get_parser() -> Lark:
     return _PARSER
 
 
-def parse(text: str, signals: Iterable[str] | None = None) -> Formula:
+def parse(text: str, signals: Iterable[str] | None = None,
+          aliases: Mapping[str, Sequence[str]] | None = None) -> Formula:
     """Parse a specification into a formula.
 
     Parameters
@@ -89,6 +90,10 @@ def parse(text: str, signals: Iterable[str] | None = None) -> Formula:
     signals : iterable of str, optional
         The signal names the formula may read. When given, any other name used in an
         expression raises :class:`~stlcontrol.errors.UnknownSignalError`.
+    aliases : mapping of str to sequence of str, optional
+        Vector names such as ``{"p": ("x", "y")}`` (a system's aliases): ``p`` in the text
+        becomes the vector ``[x, y]``, so the formula names only signals. A ``let`` of the
+        same name takes precedence over an alias.
 
     Returns
     -------
@@ -109,11 +114,13 @@ def parse(text: str, signals: Iterable[str] | None = None) -> Formula:
     if isinstance(signals, str):
         raise TypeError("signals must be an iterable of names, not a single str")
     known = None if signals is None else frozenset(signals)
-    return _parse_cached(text, known)
+    vecs = tuple(sorted((str(k), tuple(str(c) for c in v)) for k, v in (aliases or {}).items()))
+    return _parse_cached(text, known, vecs)
 
 
 @functools.lru_cache(maxsize=256)
-def _parse_cached(text: str, known: frozenset[str] | None) -> Formula:
+def _parse_cached(text: str, known: frozenset[str] | None,
+                  aliases: tuple[tuple[str, tuple[str, ...]], ...] = ()) -> Formula:
     # Formulas are immutable, so one text parses to one shared object. Earley parsing of a
     # multi-line spec takes ~0.2 s; scenarios and metrics parse the same text many times.
     _check_nesting(text)
@@ -126,7 +133,7 @@ def _parse_cached(text: str, known: frozenset[str] | None) -> Formula:
     except RecursionError:  # pragma: no cover - prevented by _check_nesting
         raise ParseError(f"formula is nested more than {MAX_NESTING} levels deep", text) from None
     _check_depth(tree, text)
-    return _Builder(text, known).build(tree)
+    return _Builder(text, known, dict(aliases)).build(tree)
 
 
 # ---------------------------------------------------------------------------- positions
@@ -315,9 +322,11 @@ def _content_end(text: str) -> int:
 class _Builder:
     """Turn a lark parse tree into AST nodes, inlining ``let`` bindings."""
 
-    def __init__(self, text: str, signals: frozenset[str] | None):
+    def __init__(self, text: str, signals: frozenset[str] | None,
+                 aliases: dict[str, tuple[str, ...]] | None = None):
         self.text = text
         self.signals = signals
+        self.aliases = aliases or {}
         self.env: dict[str, Formula | Expr] = {}
         self.defined_at: dict[str, Token] = {}
         self.used_signals: dict[str, Token] = {}
@@ -496,14 +505,25 @@ class _Builder:
                 "used inside an expression",
                 tok,
             )
+        if name in self.aliases:
+            sp = _span(tok)
+            return Vector(tuple(self.var_component(c, tok) for c in self.aliases[name]),
+                          span=sp)
         if self.signals is not None and name not in self.signals:
-            known = ", ".join(sorted(self.signals)) or "(none)"
+            known = ", ".join(sorted(self.signals) + sorted(self.aliases)) or "(none)"
             msg = f"unknown signal {name!r}; known signals: {known}"
             close = difflib.get_close_matches(name, sorted(self.signals), n=1)
             if close:
                 msg += f" (did you mean {close[0]!r}?)"
             raise self.error(msg, tok, UnknownSignalError)
         self.used_signals.setdefault(name, tok)
+        return Var(name, span=_span(tok))
+
+    def var_component(self, name: str, tok: Token) -> Var:
+        """One component of an alias: a signal (checked against ``signals`` when given)."""
+        if self.signals is not None and name not in self.signals:
+            raise self.error(f"alias {str(tok)!r} names {name!r}, which is not a known signal",
+                             tok, UnknownSignalError)
         return Var(name, span=_span(tok))
 
     def e_var(self, tree):
