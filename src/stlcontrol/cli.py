@@ -13,7 +13,8 @@ from rich.table import Table
 
 from .errors import STLError
 
-console = Console()
+# soft_wrap: never break a formula or a caret line in the middle (the caret must line up).
+console = Console(soft_wrap=True)
 
 
 def _fail(exc: Exception) -> None:
