@@ -122,6 +122,47 @@ def test_solver_failure_is_reported_not_hidden():
     assert f'"solver_failures": {len(failed)}' in res.to_json()
 
 
+def test_failed_solve_applies_the_solver_iterate():
+    system = double_integrator(2)
+    phi = _reach_avoid(system, obstacle=(5.0, 0.4))
+    cfg = ProgramConfig(step_dt=0.1, ipopt={"ipopt.max_iter": 1})
+    ctrl = DecompositionController(system, phi, 0.1, cfg)
+    state = ctrl.init(np.zeros(4))
+    out = ctrl.step(state, np.zeros(4), 0.0)
+    assert not out.info.success
+    # The same solve again (deterministic) gives the iterate; the controller applied it.
+    G, M = ctrl._cbf_stage_data(state.ramps, 0.0, {id(t): True for t in
+                                                  ctrl.decomposition.eventually})
+    emask = ctrl.obj_terms.term_mask(np.ones(len(ctrl.obj_tasks), dtype=bool))
+    again = ctrl.program.solve(np.zeros(4), emask, G[0], G[1], G[2], M)
+    assert np.array_equal(out.u, again["U"][0])
+    assert np.any(out.u != 0)
+
+
+def test_always_task_starting_later_does_not_constrain_before_its_lead():
+    """G[50,100] (x <= 1) must not stop the robot reaching x >= 5 during [0, 20]."""
+    system = double_integrator(2)
+    phi = sc.parse("F[0, 20] (x >= 5) & G[50, 100] (x <= 1)")
+    ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(K_v=0.5))
+    res = sc.simulate(system, ctrl, np.zeros(4), 100.0, 0.1)
+    x = res.states[:, 0]
+    assert x[: int(20 / 0.1) + 1].max() >= 5.0
+    assert x[int(50 / 0.1):].max() <= 1.0
+    assert sc.satisfied(phi, res.trace(), 0.1)
+
+
+def test_predicate_holding_with_less_than_the_margin_is_kept():
+    """x0 = 0.02 satisfies G (x >= 0) but not its 0.05 margin: the CBF must keep x >= 0
+    while the margin is built, even with a target pulling to x < 0."""
+    system = single_integrator(2)
+    phi = sc.parse("F[0, 20] (norm([x, y] - [-0.5, 5]) <= 1.2) & G[0, 20] (x >= 0)")
+    ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(K_v=0.5))
+    res = sc.simulate(system, ctrl, np.array([0.02, 0.0]), 20.0, 0.1)
+    assert res.states[:, 0].min() >= -1e-6
+    assert res.metrics.violating_samples == 0
+    assert sc.satisfied(phi, res.trace(), 0.1)
+
+
 # -- one table-driven test over every method ---------------------------------------------
 
 SMALL = {
@@ -156,9 +197,10 @@ def test_every_method_on_the_shared_scenarios(method, table):
     assert len(res.steps) == 200 and res.states.shape == (201, 4)
     assert np.all(np.abs(res.inputs) <= 1.0 + 1e-7), "input bounds"
     if method in ("decomposition", "cbf_only"):
-        # Always constraints are hard (CBF rows): violated only if the slack was used.
-        if m.max_slack <= 1e-6:
-            assert _g_violations(res, (3, 1.2), 1.0) == 0
+        # Always constraints are hard CBF rows: on these feasible scenarios no slack is
+        # needed and the obstacle is never entered (measured from the states).
+        assert m.max_slack <= 1e-6
+        assert _g_violations(res, (3, 1.2), 1.0) == 0
     if method == "decomposition":
         assert m.solver_failures == 0
         assert sc.satisfied(scen.formula(), res.trace(), scen.dt)
@@ -200,6 +242,8 @@ def test_result_json_has_stable_keys(paper_result, tmp_path):
                 "solve_time_ms", "solver_failures", "total_time_s"):
         assert key in data
     assert set(data["solve_time_ms"]) >= {"median", "p99"}
-    assert data["total_time_s"] >= paper_result.wall_time_s
+    assert data["total_time_s"] == pytest.approx(paper_result.wall_time_s
+                                                 + paper_result.setup_time_s)
+    assert paper_result.setup_time_s > 0
     assert set(data["task_times"]) == {"reach1", "reach2", "reach3"}
     replace(paper_result)  # frozen dataclass stays copyable

@@ -9,7 +9,12 @@ from hypothesis import strategies as st
 import stlcontrol as sc
 from stlcontrol.control.base import active_eventually, update_satisfied
 from stlcontrol.control.gamma import Ramp, design_ramp
-from stlcontrol.control.program import ProgramConfig, StepProgram, relative_degree
+from stlcontrol.control.program import (
+    ProgramConfig,
+    StepProgram,
+    relative_degree,
+    relative_degrees,
+)
 from stlcontrol.control.terms import build_terms, smooth_min_sx
 from stlcontrol.dynamics import discrete_step, double_integrator, single_integrator, unicycle
 
@@ -41,6 +46,10 @@ def test_design_ramp_cases():
     # violated now and the interval already started: shortest ramp
     r = design_ramp(-1.0, 3.0, 0.0, 0.0, 0.5, 5.0)
     assert r.t1 == 8.0 and r(8.0) == 0.0
+    # holds now but with less than the margin: gamma never drops below 0 (h stays >= 0)
+    r = design_ramp(0.02, 0.0, 0.0, 0.05, 0.5, 5.0)
+    assert r(0.0) == 0.0 and r(5.0) == pytest.approx(0.05)
+    assert min(r(t) for t in np.linspace(0, 6, 61)) >= 0.0
 
 
 class _T:
@@ -90,6 +99,34 @@ def test_relative_degree_detection():
     assert relative_degree(unicycle(), build_terms(tasks, unicycle(), "h")) == 1
 
 
+def test_mixed_relative_degrees_get_a_row_each():
+    """A velocity predicate (degree 1) next to a position predicate (degree 2): each group
+    keeps u in its own row; one global order would drop u from the position row."""
+    system = double_integrator(2)
+    tasks = sc.decompose("G[0, 10] (norm([x, y] - [5, 3]) >= 2.5) & G[0, 10] (vx <= 50)").always
+    terms = build_terms(tasks, system, "h")
+    assert relative_degrees(system, terms).tolist() == [2, 1]
+    prog = StepProgram(system, build_terms((), system, "e"), terms,
+                       ProgramConfig(horizon=2, step_dt=0.1), discrete_step(system, 0.1).F)
+    assert prog.group_orders == [1, 2] and prog.n_rows == 4
+    x = ca.SX.sym("x", 4)
+    u = ca.SX.sym("u", 2)
+    for order, members in zip(prog.group_orders, prog.groups, strict=True):
+        row = prog._hocbf_row_fn(order, members)(x, u, 0, 0, 0, 1)
+        assert ca.depends_on(row, u), f"row of order {order} must contain u"
+
+
+def test_relative_degree_above_two_is_an_error():
+    from stlcontrol.dynamics import custom_system
+
+    triple = custom_system(
+        "triple", ["x", "v", "a"], ["j"],
+        lambda s: [s[1], s[2], 0], lambda s: [[0], [0], [1]], -1.0, 1.0)
+    terms = build_terms(sc.decompose("G[0, 10] (x <= 5)").always, triple, "h")
+    with pytest.raises(ValueError, match="relative degree above 2"):
+        relative_degrees(triple, terms)
+
+
 def test_hocbf_row_matches_closed_form_for_double_integrator():
     """Row = grad_h'u + v'Hv - g'' + (k1+k2)(grad_h'v - g') + k1 k2 (h - g) (Xiao and Belta)."""
     system = double_integrator(2)
@@ -99,7 +136,8 @@ def test_hocbf_row_matches_closed_form_for_double_integrator():
     cfg = ProgramConfig(horizon=1, step_dt=0.1, k1=k1, k2=k2, eta2=10.0)
     empty = build_terms((), system, "e")
     prog = StepProgram(system, empty, terms, cfg, discrete_step(system, 0.1).F)
-    row = prog._hocbf_row_fn()
+    assert prog.group_orders == [2]
+    row = prog._hocbf_row_fn(2, np.array([0]))
     rng = np.random.default_rng(1)
     for _ in range(20):
         p, v, u = rng.normal(size=2) * 4, rng.normal(size=2), rng.normal(size=2)
@@ -123,6 +161,14 @@ def test_program_config_rejects_bad_values():
         ProgramConfig(K_F=-1.0)
     with pytest.raises(ValueError, match="dcbf_rate"):
         ProgramConfig(dcbf_rate=1.5)
+    with pytest.raises(ValueError, match="Q must be positive"):
+        ProgramConfig(Q=(-1.0,))
+    with pytest.raises(ValueError, match="target"):
+        ProgramConfig(target=float("nan"))
+    with pytest.raises(ValueError, match="horizon"):
+        ProgramConfig(horizon=True)
+    with pytest.raises(ValueError, match="eta2"):
+        ProgramConfig(eta2=1e-4)
 
 
 def test_task_on_unknown_signal_is_rejected():

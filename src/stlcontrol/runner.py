@@ -44,5 +44,6 @@ def run_scenario(scenario: Scenario, method: str = "decomposition", progress=Non
     controller = build_controller(scenario, method, **overrides)
     setup = time.perf_counter() - t0
     result = simulate(controller.system, controller, np.asarray(scenario.x0),
-                      scenario.t_final, scenario.dt, spec=scenario.formula(), progress=progress)
+                      scenario.t_final, scenario.dt, spec=scenario.formula(),
+                      until=scenario.until, progress=progress)
     return replace(result, setup_time_s=setup)

@@ -67,6 +67,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "margin": (_NUM, "a number >= 0"),
         "relax": (_NUM, "a positive number"),
         "min_ramp": (_NUM, "a positive number"),
+        "lead": (_NUM, "a positive number"),
     },
     "milp": {
         "grid_dt": (_NUM, "a positive number"),
@@ -249,7 +250,15 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise ScenarioError(f"{source}: simulation.t_final = {scen.t_final} is not a whole"
                             f" number of steps of simulation.dt = {scen.dt}")
-    _check_intervals(scen.formula(), scen.dt, source)
+    if not all(math.isfinite(v) for v in scen.x0):
+        raise ScenarioError(f"{source}: simulation.x0 = {list(scen.x0)} must be finite numbers")
+    phi = scen.formula()
+    _check_intervals(phi, scen.dt, source)
+    if phi.horizon > scen.t_final + 1e-9:
+        raise ScenarioError(
+            f"{source}: simulation.t_final = {scen.t_final:g} is shorter than the spec's"
+            f" horizon {phi.horizon:g} s: the run could not decide the spec"
+        )
     q = scen.controller.get("Q")
     if isinstance(q, list) and (
         not all(isinstance(v, _NUM) and not isinstance(v, bool) and v > 0 for v in q)

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numpy as np
-
 from .decomposition import StepController
 from .gamma import Ramp
 from .program import ProgramConfig
@@ -48,7 +46,7 @@ class CBFOnlyController(StepController):
             if task.kind != "eventually" or out[j] is not None or not active_ev[id(task)]:
                 continue
             if h is None:
-                h = np.asarray(self.cbf_terms.h(x)).ravel()
+                h = self.cbf_terms.h(x).full().ravel()
             t_star = task.a + self.deadline_fraction * (task.b - task.a)
             t_star = min(max(t_star, t + d.min_ramp), task.b)
             out[j] = Ramp(min(float(h[j]), d.margin) - d.relax, d.margin, t, max(t_star, t))

@@ -14,7 +14,7 @@ Choices the paper leaves open (see docs/method.md for the reasons):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -28,16 +28,33 @@ from .terms import TermSet, build_terms
 
 @dataclass(frozen=True)
 class CBFDesign:
-    """How gamma(t) is chosen for each Always predicate (see :func:`design_ramp`)."""
+    """How gamma(t) is chosen for each Always predicate (see :func:`design_ramp`).
+
+    Attributes
+    ----------
+    margin : float
+        Required margin r: the CBF keeps h >= r on the task's interval.
+    relax : float
+        How far below min(h, r) gamma starts when a term is switched on.
+    min_ramp : float
+        Ramp length when the predicate does not hold (or lacks the margin) at switch-on and
+        the interval has already started.
+    lead : float
+        A task G[a, b] with a later than ``t0 + lead`` is switched on at ``a - lead``, with
+        its ramp designed from the state then; before that it constrains nothing (the
+        predicate need not hold before a).
+    """
 
     margin: float = 0.05
     relax: float = 0.5
     min_ramp: float = 5.0
+    lead: float = 10.0
 
     def __post_init__(self):
         checks = (("margin", self.margin >= 0, "a number >= 0"),
                   ("relax", self.relax > 0, "a positive number"),
-                  ("min_ramp", self.min_ramp > 0, "a positive number"))
+                  ("min_ramp", self.min_ramp > 0, "a positive number"),
+                  ("lead", self.lead > 0, "a positive number"))
         for name, ok, what in checks:
             if not (ok and np.isfinite(getattr(self, name))):
                 raise ValueError(f"{name} must be {what}, got {getattr(self, name)!r}")
@@ -45,7 +62,8 @@ class CBFDesign:
 
 @dataclass(frozen=True)
 class ControllerState:
-    """Explicit state: Eventually progress, gamma ramps (fixed at init), warm start."""
+    """Explicit state: Eventually progress, gamma ramps (None until a term is switched on),
+    warm start."""
 
     progress: TaskProgress
     ramps: tuple[Ramp | None, ...]
@@ -84,7 +102,10 @@ class StepController:
         self.system = system
         self.dt = float(dt)
         self.decomposition = spec if isinstance(spec, Decomposition) else decompose(spec, until)
-        config = self._adjust_config(config or ProgramConfig(step_dt=self.dt))
+        config = config or ProgramConfig()
+        if config.step_dt is None:
+            config = replace(config, step_dt=self.dt)
+        config = self._adjust_config(config)
         self.config = config
         self.cbf_design = cbf_design or CBFDesign()
         dec = self.decomposition
@@ -96,6 +117,9 @@ class StepController:
         self.program = StepProgram(
             system, self.obj_terms, self.cbf_terms, config,
             discrete_step(system, config.step_dt).F,
+            # stages of the previous plan used up by one control step (0 when a stage
+            # outlasts two control steps: the old plan is then the better guess)
+            warm_shift=int(round(self.dt / config.step_dt)),
         )
 
     def _adjust_config(self, config: ProgramConfig) -> ProgramConfig:
@@ -104,18 +128,26 @@ class StepController:
     # -- explicit state -------------------------------------------------------------------
     def init(self, x0: np.ndarray, t0: float = 0.0) -> ControllerState:
         x0 = np.asarray(x0, float)
-        h0 = np.asarray(self.cbf_terms.h(x0)).ravel() if self.cbf_terms.n_terms else ()
+        if x0.shape != (self.system.n,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0 must be {self.system.n} finite numbers, got {x0.tolist()}")
+        progress = TaskProgress(tuple(None for _ in self.decomposition.eventually))
+        ramps = (None,) * self.cbf_terms.n_terms
+        ramps = self._always_ramps(ramps, x0, t0)
+        return ControllerState(progress, ramps, None)
+
+    def _always_ramps(self, ramps, x, t: float) -> tuple:
+        """Design the ramp of every Always term due to be switched on at time t."""
         d = self.cbf_design
-        ramps = []
+        out = list(ramps)
+        h = None
         for j, i in enumerate(self.cbf_terms.task_of_term):
             task = self.cbf_tasks[i]
-            if task.kind == "always":
-                ramps.append(design_ramp(float(h0[j]), t0, task.a, d.margin, d.relax,
-                                         d.min_ramp))
-            else:  # designed when the task becomes active (see _eventually_ramps)
-                ramps.append(None)
-        progress = TaskProgress(tuple(None for _ in self.decomposition.eventually))
-        return ControllerState(progress, tuple(ramps), None)
+            if task.kind != "always" or out[j] is not None or t < task.a - d.lead - 1e-9:
+                continue
+            if h is None:
+                h = self.cbf_terms.h(x).full().ravel()
+            out[j] = design_ramp(float(h[j]), t, task.a, d.margin, d.relax, d.min_ramp)
+        return tuple(out)
 
     def _objective_mask(self, active_ev: dict[str, bool], t: float) -> np.ndarray:
         flags = []
@@ -137,7 +169,7 @@ class StepController:
         for j, i in enumerate(self.cbf_terms.task_of_term):
             task = self.cbf_tasks[i]
             on_now = task.kind == "always" or active_ev[id(task)]
-            if not on_now or ramps[j] is None:
+            if not on_now or ramps[j] is None:  # not switched on yet
                 continue
             for k in range(N + 1):
                 tk = t + k * cfg.step_dt
@@ -153,7 +185,8 @@ class StepController:
         active = active_eventually(tasks_e, satisfied, t)
         active_ev = {id(task): bool(a) for task, a in zip(tasks_e, active, strict=True)}
         emask = self._objective_mask(active_ev, t)
-        ramps = self._eventually_ramps(state.ramps, x, t, active_ev)
+        ramps = self._always_ramps(state.ramps, x, t)
+        ramps = self._eventually_ramps(ramps, x, t, active_ev)
         G, M = self._cbf_stage_data(ramps, t, active_ev)
         res = self.program.solve(x, emask, G[0], G[1], G[2], M, state.warm)
         info = StepInfo(

@@ -55,6 +55,10 @@ def design_ramp(h0: float, t_start: float, a: float, r: float, relax: float,
     ----------
     h0 : float
         h(x0) at the controller's start time ``t_start``.
+    t_start : float
+        When the CBF term is switched on (the controller's start, or for a task whose
+        interval starts later, ``a - lead``: see :class:`~stlcontrol.control.decomposition.
+        CBFDesign`).
     a : float
         Start of the task's interval: gamma must be at ``r`` from ``a`` on.
     r : float
@@ -68,5 +72,9 @@ def design_ramp(h0: float, t_start: float, a: float, r: float, relax: float,
     if a <= t_start:
         if h0 >= r:
             return Ramp(r, r, t_start, t_start)
+        if h0 >= 0:
+            # Holds, but with less than the margin: gamma starts at or below h0 and never
+            # below 0, so the predicate itself is kept while the margin is built up.
+            return Ramp(max(0.0, h0 - relax), r, t_start, t_start + min_duration)
         return Ramp(h0 - relax, r, t_start, t_start + min_duration)
     return Ramp(min(h0, r) - relax, r, t_start, a)

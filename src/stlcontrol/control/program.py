@@ -65,7 +65,7 @@ class ProgramConfig:
     """Numbers of the per-step program (see the module docstring for their roles)."""
 
     horizon: int = 10
-    step_dt: float = 0.1
+    step_dt: float | None = None  # None: the controller's control period dt
     cbf: str = "hocbf"
     K_F: float = 1.0
     K_v: float = 1.0
@@ -82,14 +82,28 @@ class ProgramConfig:
     def __post_init__(self):
         if self.cbf not in CBF_KINDS:
             raise ValueError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
-        if int(self.horizon) != self.horizon or self.horizon < 1:
+        if (isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer)
+                or self.horizon < 1):
             raise ValueError(f"horizon must be a positive integer, got {self.horizon!r}")
         if not (np.isfinite(self.K_v) and self.K_v >= 0):
             raise ValueError(f"K_v must be a number >= 0, got {self.K_v!r}")
-        for name in ("step_dt", "K_F", "eta1", "eta2", "k1", "k2", "slack_penalty"):
+        for name in ("step_dt", "K_F", "k1", "k2", "slack_penalty"):
             v = getattr(self, name)
+            if name == "step_dt" and v is None:
+                continue
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
+        for name in ("eta1", "eta2"):
+            # A switched-off term sits OFF = 1e4 above the others; eta * OFF must be large
+            # for it to drop out of the smooth minimum (exp(-100) ~ 4e-44).
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0.01):
+                raise ValueError(f"{name} must be a number >= 0.01, got {v!r}")
+        if not np.isfinite(self.target):
+            raise ValueError(f"target must be a finite number, got {self.target!r}")
+        q = np.atleast_1d(np.asarray(self.Q, dtype=float))
+        if q.ndim != 1 or q.size < 1 or not np.all(np.isfinite(q)) or not np.all(q > 0):
+            raise ValueError(f"Q must be positive numbers (the diagonal of Q), got {self.Q!r}")
         if not (0 < self.dcbf_rate <= 1):
             raise ValueError(f"dcbf_rate must lie in (0, 1], got {self.dcbf_rate!r}")
 
@@ -99,19 +113,47 @@ def _position_index(system) -> list[int]:
     return [list(system.state_names).index(n) for n in names]
 
 
-def relative_degree(system, terms: TermSet, samples: int = 16, seed: int = 0) -> int:
-    """1 if some CBF term's L_g h is nonzero somewhere, else 2 (checked on random states)."""
+def relative_degrees(system, terms: TermSet, samples: int = 16, seed: int = 0) -> np.ndarray:
+    """Relative degree (1 or 2) of every CBF term, checked on random states.
+
+    Degree 1 where L_g h is nonzero at some sample, degree 2 where L_g h vanishes at every
+    sample but L_g L_f h does not. A term of higher degree (or with no input in its first two
+    derivatives) cannot be enforced by these CBFs and raises a ValueError naming it.
+    """
     if terms.n_terms == 0:
-        return 1
+        return np.zeros(0, dtype=int)
     x = ca.SX.sym("x", system.n)
-    lg = ca.mtimes(ca.jacobian(terms.h(x), x), system.g_casadi(x))
-    lg_fn = ca.Function("lgh", [x], [lg])
+    h = terms.h(x)
+    f, g = system.f_casadi(x), system.g_casadi(x)
+    dh = ca.jacobian(h, x)
+    lg = ca.mtimes(dh, g)
+    lglf = ca.mtimes(ca.jacobian(ca.mtimes(dh, f), x), g)
+    fn = ca.Function("lie", [x], [lg, lglf])
     rng = np.random.default_rng(seed)
+    m1 = np.zeros(terms.n_terms)
+    m2 = np.zeros(terms.n_terms)
     for _ in range(samples):
-        xs = rng.normal(scale=5.0, size=system.n)
-        if np.max(np.abs(np.asarray(lg_fn(xs)))) > 1e-10:
-            return 1
-    return 2
+        a, b = fn(rng.normal(scale=5.0, size=system.n))
+        m1 = np.maximum(m1, np.max(np.abs(a.full()), axis=1))
+        m2 = np.maximum(m2, np.max(np.abs(b.full()), axis=1))
+    deg = np.where(m1 > 1e-10, 1, np.where(m2 > 1e-10, 2, 0))
+    bad = np.flatnonzero(deg == 0)
+    if bad.size:
+        j = int(bad[0])
+        task = terms.tasks[terms.task_of_term[j]]
+        raise ValueError(
+            f"predicate {j - int(np.flatnonzero(terms.task_of_term == terms.task_of_term[j])[0])}"
+            f" of task {task.name!r} ({task.formula}) has relative degree above 2 on system"
+            f" {system.name!r}: no input appears in its first two time derivatives, so the"
+            " CBFs here cannot enforce it"
+        )
+    return deg
+
+
+def relative_degree(system, terms: TermSet, samples: int = 16, seed: int = 0) -> int:
+    """The largest relative degree of the terms (1 when there are none)."""
+    deg = relative_degrees(system, terms, samples, seed)
+    return int(deg.max()) if deg.size else 1
 
 
 class StepProgram:
@@ -128,7 +170,9 @@ class StepProgram:
     """
 
     def __init__(self, system, objective_terms: TermSet, cbf_terms: TermSet,
-                 config: ProgramConfig, discrete_fn: ca.Function):
+                 config: ProgramConfig, discrete_fn: ca.Function, warm_shift: int = 1):
+        if config.step_dt is None:
+            raise ValueError("config.step_dt must be set (controllers default it to their dt)")
         self.system = system
         self.config = config
         self.obj_terms = objective_terms
@@ -139,7 +183,21 @@ class StepProgram:
         self.n_e, self.n_c = n_e, n_c
         cbf_kind = config.cbf if n_c > 0 else "none"
         self.cbf_kind = cbf_kind
-        self.order = relative_degree(system, cbf_terms) if cbf_kind == "hocbf" else 0
+        # HOCBF rows are built per relative degree: one composed b over the degree-1 terms
+        # (first-order condition) and one over the degree-2 terms (second order). A single
+        # global order would drop u from the rows of the terms of the other degree.
+        if cbf_kind == "hocbf":
+            self.degrees = relative_degrees(system, cbf_terms)
+            self.groups = [np.flatnonzero(self.degrees == d) for d in (1, 2)
+                           if np.any(self.degrees == d)]
+            self.group_orders = [d for d in (1, 2) if np.any(self.degrees == d)]
+        else:
+            self.degrees = np.zeros(n_c, dtype=int)
+            self.groups = [np.arange(n_c)] if cbf_kind == "dcbf" else []
+            self.group_orders = [0] * len(self.groups)
+        self.order = max(self.group_orders, default=0)
+        self.n_groups = len(self.groups)
+        self.warm_shift = int(warm_shift)
 
         U = ca.SX.sym("U", m, N)
         x0 = ca.SX.sym("x0", n)
@@ -150,7 +208,7 @@ class StepProgram:
         G1 = ca.SX.sym("G1", n_c, K)
         G2 = ca.SX.sym("G2", n_c, K)
         CM = ca.SX.sym("CM", n_c, K)
-        n_rows = N if cbf_kind != "none" else 0
+        n_rows = N * self.n_groups  # stage-major: all groups of stage 0, then stage 1, ...
         S = ca.SX.sym("S", n_rows)
 
         xs = [x0]
@@ -179,11 +237,12 @@ class StepProgram:
 
         g_rows = []
         if cbf_kind == "hocbf":
-            row_fn = self._hocbf_row_fn()
+            row_fns = [self._hocbf_row_fn(order, members)
+                       for order, members in zip(self.group_orders, self.groups, strict=True)]
             for k in range(N):
-                g_rows.append(
-                    row_fn(xs[k], U[:, k], G0[:, k], G1[:, k], G2[:, k], CM[:, k]) + S[k]
-                )
+                for i, row_fn in enumerate(row_fns):
+                    row = row_fn(xs[k], U[:, k], G0[:, k], G1[:, k], G2[:, k], CM[:, k])
+                    g_rows.append(row + S[k * self.n_groups + i])
         elif cbf_kind == "dcbf":
             b_fn = self._b_fn()
             for k in range(N):
@@ -215,7 +274,8 @@ class StepProgram:
         b = smooth_min_sx(self.cbf_terms.h(x) - gam + (1 - mask) * OFF, self.config.eta2)
         return ca.Function("b", [x, gam, mask], [b])
 
-    def _hocbf_row_fn(self) -> ca.Function:
+    def _hocbf_row_fn(self, order: int, members: np.ndarray) -> ca.Function:
+        """HOCBF row of the given order on the composed b of the terms ``members``."""
         n, m, n_c = self.n, self.m, self.n_c
         cfg = self.config
         x = ca.SX.sym("x", n)
@@ -226,14 +286,16 @@ class StepProgram:
         g2 = ca.SX.sym("g2", n_c)
         mask = ca.SX.sym("mask", n_c)
         gam = g0 + g1 * tau + 0.5 * g2 * tau**2  # exact to 2nd order at tau = 0
-        b = smooth_min_sx(self.cbf_terms.h(x) - gam + (1 - mask) * OFF, cfg.eta2)
+        idx = [int(j) for j in members]
+        terms = (self.cbf_terms.h(x) - gam + (1 - mask) * OFF)[idx]
+        b = smooth_min_sx(terms, cfg.eta2)
         f = self.system.f_casadi(x)
         xdot = f + ca.mtimes(self.system.g_casadi(x), u)
 
         def ddt(expr, flow):
             return ca.mtimes(ca.jacobian(expr, x), flow) + ca.jacobian(expr, tau)
 
-        if self.order == 1:
+        if order == 1:
             row = ddt(b, xdot) + cfg.k1 * b
         else:
             psi1 = ddt(b, f) + cfg.k1 * b
@@ -283,16 +345,24 @@ class StepProgram:
             "solve_time_s": elapsed,
             "objective": float(sol["f"]),
             "warm": {
-                "x": self._shift(w),
-                "lam_x": np.asarray(sol["lam_x"]).ravel(),
-                "lam_g": np.asarray(sol["lam_g"]).ravel(),
+                "x": self._shift(w, self.m),
+                "lam_x": self._shift(sol["lam_x"].full().ravel(), self.m),
+                "lam_g": self._shift(sol["lam_g"].full().ravel(), 0),
             },
         }
 
-    def _shift(self, w: np.ndarray) -> np.ndarray:
-        """Receding-horizon warm start: drop the applied input, repeat the last one."""
-        m, N = self.m, self.N
-        U = w[: m * N].reshape(N, m)
-        U = np.vstack([U[1:], U[-1:]])
-        S = np.zeros(w.size - m * N)
-        return np.concatenate([U.ravel(), S])
+    def _shift(self, v: np.ndarray, n_u: int) -> np.ndarray:
+        """Receding-horizon warm start of a vector laid out as [N x n_u stage blocks, N x
+        n_groups stage blocks] (the decision vector and its bound multipliers) or, with
+        n_u = 0, [N x n_groups] (the row multipliers): drop ``warm_shift`` stages that the
+        control step has consumed and repeat the last stage."""
+        N, k = self.N, self.warm_shift
+        parts = []
+        for width, block in ((n_u, v[: N * n_u]), (self.n_groups, v[N * n_u:])):
+            if width == 0:
+                continue
+            B = block.reshape(N, width)
+            if 0 < k < N:
+                B = np.vstack([B[k:], np.repeat(B[-1:], k, axis=0)])
+            parts.append(B.ravel())
+        return np.concatenate(parts) if parts else v.copy()

@@ -55,7 +55,7 @@ class TermSet:
 
     def task_robustness(self, x: np.ndarray) -> np.ndarray:
         """Robustness of each task's conjunction at state x (min over its terms)."""
-        vals = np.asarray(self.h(x)).ravel()
+        vals = self.h(x).full().ravel()
         out = np.full(len(self.tasks), np.inf)
         for j, i in enumerate(self.task_of_term):
             out[i] = min(out[i], vals[j])

@@ -68,7 +68,7 @@ def plot_robustness(result, ax=None, regions=None):
     from ..spec.decompose import decompose
 
     ax = _axes(ax, (7, 3.5))
-    dec = decompose(result.spec)
+    dec = decompose(result.spec, result.until)
     for (name, rho), task in zip(result.task_robustness().items(), dec.tasks, strict=True):
         (line,) = ax.plot(result.times, rho, lw=1.2, label=name)
         ax.axvspan(task.a, task.b, color=line.get_color(), alpha=0.06)

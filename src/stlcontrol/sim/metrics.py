@@ -30,7 +30,13 @@ class TaskTime:
 
 @dataclass(frozen=True)
 class Metrics:
+    """Table I numbers. ``satisfied`` and ``violating_samples`` use the run's Until semantics
+    (``until``); ``robustness`` has both. ``covers_horizon`` is False when the run is shorter
+    than the spec's horizon (then empty windows make G vacuously true: undecided)."""
+
     satisfied: bool
+    until: str
+    covers_horizon: bool
     robustness: dict
     violating_samples: int
     violating_time_s: float
@@ -63,21 +69,22 @@ def _index_window(a: float, b: float, dt: float, n: int) -> tuple[int, int]:
     return lo, hi
 
 
-def violating_samples(phi: Formula, trace, dt: float, until: str = "standard") -> int:
-    """Samples at which an active Always constraint of the original formula is violated.
+def violation_mask(phi: Formula, trace, dt: float, until: str = "standard") -> np.ndarray:
+    """Per sample: is some active Always constraint of the original formula violated?
 
     ``G[a,b] psi``: samples in [a, b] where psi is false. ``psi1 U[a,b] psi2``: samples where
     psi1 is false between the start of its window (0 for the standard semantics, a for the
     paper's) and the first time t' in [a, b] that psi2 holds (b when it never does). Other
-    conjuncts (and conjuncts that are not top-level G or U) contribute nothing.
+    conjuncts (and conjuncts that are not top-level G or U) contribute nothing. A sample
+    that violates two conjuncts counts once.
     """
     n = len(next(iter(trace.values())))
-    count = 0
+    bad = np.zeros(n, dtype=bool)
     for c in _conjuncts(phi):
         if isinstance(c, Always):
             ok = satisfaction(c.operand, trace, dt)
             lo, hi = _index_window(c.a, c.b, dt, n)
-            count += int(np.sum(~ok[lo:hi + 1]))
+            bad[lo:hi + 1] |= ~ok[lo:hi + 1]
         elif isinstance(c, Until):
             left = satisfaction(c.left, trace, dt)
             right = satisfaction(c.right, trace, dt)
@@ -85,8 +92,13 @@ def violating_samples(phi: Formula, trace, dt: float, until: str = "standard") -
             hits = np.flatnonzero(right[lo:hi + 1])
             end = lo + int(hits[0]) if hits.size else hi
             start = 0 if until == "standard" else lo
-            count += int(np.sum(~left[start:end + 1]))
-    return count
+            bad[start:end + 1] |= ~left[start:end + 1]
+    return bad
+
+
+def violating_samples(phi: Formula, trace, dt: float, until: str = "standard") -> int:
+    """Number of samples flagged by :func:`violation_mask`."""
+    return int(np.sum(violation_mask(phi, trace, dt, until)))
 
 
 def observable_score(phi: Formula, trace, dt: float) -> float:
@@ -113,9 +125,10 @@ def observable_score(phi: Formula, trace, dt: float) -> float:
     return float(min(scores))
 
 
-def task_times(phi: Formula, trace, dt: float) -> dict[str, TaskTime]:
+def task_times(phi: Formula, trace, dt: float, until: str = "standard"
+               ) -> dict[str, TaskTime]:
     """Satisfaction and first-entry time of every Eventually task of the decomposition."""
-    dec = decompose(phi)
+    dec = decompose(phi, until)
     n = len(next(iter(trace.values())))
     times = np.arange(n) * dt
     out: dict[str, TaskTime] = {}
@@ -156,17 +169,20 @@ def compute_metrics(result) -> Metrics:
     trace = result.trace()
     dt = result.dt
     phi = result.spec
+    until = result.until
     rho_std = float(robustness(phi, trace, dt, until="standard")[0])
     rho_paper = float(robustness(phi, trace, dt, until="paper")[0])
-    viol = violating_samples(phi, trace, dt)
+    viol = violating_samples(phi, trace, dt, until)
     try:
-        times = task_times(phi, trace, dt)
+        times = task_times(phi, trace, dt, until)
     except ValueError:  # outside the fragment: no task times
         times = {}
     pos = result.positions()
     steps = result.steps
     return Metrics(
-        satisfied=bool(satisfied(phi, trace, dt)),
+        satisfied=bool(satisfied(phi, trace, dt, until=until)),
+        until=until,
+        covers_horizon=bool(result.times[-1] + 1e-9 >= phi.horizon),
         robustness={
             "standard": rho_std,
             "paper": rho_paper,

@@ -39,6 +39,7 @@ class SimulationResult:
     wall_time_s: float
     final_state: Any = field(default=None, repr=False)
     setup_time_s: float = 0.0
+    until: str = "standard"
 
     def trace(self) -> dict[str, np.ndarray]:
         """The state trajectory as a trace (state name -> samples) for the semantics."""
@@ -63,7 +64,7 @@ class SimulationResult:
         from ..spec.decompose import decompose
         from ..spec.semantics import robustness
 
-        dec = decompose(self.spec)
+        dec = decompose(self.spec, self.until)
         tr = self.trace()
         return {f"{t.kind[0].upper()}:{t.name}": robustness(t.psi, tr, self.dt)
                 for t in dec.tasks}

@@ -12,6 +12,7 @@ from .result import SimulationResult
 
 
 def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
+             until: str | None = None,
              progress: Callable[[int, int], None] | None = None) -> SimulationResult:
     """Run ``controller`` on ``system`` from ``x0`` for ``t_final`` seconds with period ``dt``.
 
@@ -29,6 +30,8 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         Horizon and control period in seconds; ``t_final / dt`` must be a whole number.
     spec : Formula, optional
         The specification to score; defaults to ``controller.decomposition.original``.
+    until : {"standard", "paper"}, optional
+        Until semantics of the scoring; defaults to the controller's decomposition's.
     progress : callable, optional
         Called as ``progress(k, n_steps)`` after each step (for progress bars).
 
@@ -39,6 +42,8 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     from ..dynamics import discrete_step
 
     x0 = np.asarray(x0, dtype=float).ravel()
+    if not np.all(np.isfinite(x0)):
+        raise ValueError(f"x0 must be finite numbers, got {x0.tolist()}")
     if x0.size != system.n:
         raise ValueError(
             f"x0 has {x0.size} entries but system {system.name!r} has {system.n} states"
@@ -67,8 +72,14 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         if progress is not None:
             progress(k + 1, n_steps)
     wall = time.perf_counter() - wall0
+    dec = getattr(controller, "decomposition", None)
     if spec is None:
-        spec = controller.decomposition.original
+        if dec is None:
+            raise ValueError(f"controller {type(controller).__name__} has no decomposition:"
+                             " pass spec= to score the run")
+        spec = dec.original
+    if until is None:
+        until = dec.until if dec is not None else "standard"
     return SimulationResult(
         system=system,
         spec=spec,
@@ -80,4 +91,5 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         steps=tuple(infos),
         wall_time_s=wall,
         final_state=state,
+        until=until,
     )

@@ -288,4 +288,20 @@ def decompose(phi: Formula | str, until: UntilSemantics = "standard") -> Decompo
         operand = node.left if isinstance(node, Until) else node.operand
         name = _name(node, operand, "G", i)
         always.append(Task("always", a, b, preds, name, origin, node))
+    eventually, always = _unique_names(eventually, always, ev, al)
     return Decomposition(tuple(eventually), tuple(always), until, phi)
+
+
+def _unique_names(eventually, always, ev, al):
+    """Suffix ``#k`` (k: the top-level conjunct) to names that two tasks share, so that
+    metrics keyed by task name never merge two tasks (``let R = ...; F[0,2] R & F[5,6] R``)."""
+    from collections import Counter
+    from dataclasses import replace
+
+    counts = Counter(t.name for t in eventually + always)
+
+    def fix(tasks, raw):
+        return [replace(t, name=f"{t.name}#{r[5]}") if counts[t.name] > 1 else t
+                for t, r in zip(tasks, raw, strict=True)]
+
+    return fix(eventually, ev), fix(always, al)
