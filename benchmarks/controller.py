@@ -4,8 +4,9 @@ For each ``--cbf`` variant x ``--horizons`` value the scenario is simulated once
 :func:`stlcontrol.runner.run_scenario` (method ``decomposition``) and one row is printed:
 set-up time, per-step IPOPT solve time (median, p99, max), wall time of the whole loop, and
 the trajectory's metrics (spec satisfied, path length, violating samples, solver failures).
-``ratio`` is the row's median solve time over the default configuration's (hocbf, horizon
-10, same step_dt); the default is run as a reference even when it is not asked for.
+``ratio`` is the row's median solve time over the scenario's own configuration's (its
+[controller] cbf and horizon, same step_dt), which is run as a reference even when it is not
+asked for.
 
 A configuration that fails the spec (horizon 1 may) is a result, not an error; an exception
 while building or running one is caught and printed in its row.
@@ -177,7 +178,9 @@ def main(argv=None) -> int:
     print(flush=True)
 
     configs = [(c, int(h)) for c in args.cbf for h in args.horizons]
-    ref_key = (DEFAULT_CBF, DEFAULT_HORIZON)
+    # The reference is the scenario's own configuration (what `stlcontrol run` uses).
+    ref_key = (scenario.controller.get("cbf", DEFAULT_CBF),
+               int(scenario.controller.get("horizon", DEFAULT_HORIZON)))
     plan = list(configs) + ([] if ref_key in configs else [ref_key])
     rows = []
     for i, (cbf, horizon) in enumerate(plan, 1):
@@ -195,17 +198,17 @@ def main(argv=None) -> int:
 
     print(format_table(rows))
     print()
-    print(f"ratio = row's median solve time / the default's ({DEFAULT_CBF}, horizon "
-          f"{DEFAULT_HORIZON}, step_dt {step_dt:g}); loop s = closed-loop wall time "
+    print(f"ratio = row's median solve time / the scenario's configuration's ({ref_key[0]}, "
+          f"horizon {ref_key[1]}, step_dt {step_dt:g}); loop s = closed-loop wall time "
           f"(set-up excluded); viol = violating samples; fail = solver failures")
     if ref.get("error") is None:
         share = ref["solve_total_ms"] / 1e3 / ref["loop_s"]
-        print(f"default ({DEFAULT_CBF}, N={DEFAULT_HORIZON}): solve time "
+        print(f"reference ({ref_key[0]}, N={ref_key[1]}): solve time "
               f"{ref['solve_total_ms'] / 1e3:.2f} s of {ref['loop_s']:.2f} s loop wall time "
               f"= {share:.1%} of the loop in IPOPT solves ({ref['steps']} steps)")
         ref["solve_share"] = share
     else:
-        print(f"default ({DEFAULT_CBF}, N={DEFAULT_HORIZON}) failed: {ref['error']}")
+        print(f"reference ({ref_key[0]}, N={ref_key[1]}) failed: {ref['error']}")
 
     if args.json:
         with open(args.json, "w") as fh:
