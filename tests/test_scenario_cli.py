@@ -147,3 +147,12 @@ def test_cli_compare_runs_methods(tmp_path):
     assert (out / "comparison.csv").read_text().startswith("metric,decomposition,robustness")
     res = CliRunner().invoke(main, ["compare", str(p), "--methods", "magic"])
     assert res.exit_code == 2 and "magic" in res.output
+
+
+def test_cli_run_constant_predicate_is_a_clear_error(tmp_path):
+    p = _write(tmp_path, GOOD.replace('text = "F[2, 6] (norm(p - [1.5, 0.5]) <= 0.5)"',
+                                      'text = "F[2, 6] (norm(p - [1.5, 0.5]) <= 0.5) & '
+                                      'G[0, 6] (2 >= 1)"'))
+    res = CliRunner().invoke(main, ["run", str(p), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    assert "does not depend on the state" in res.output and "2 >= 1" in res.output

@@ -10,6 +10,7 @@ The public API::
 """
 
 from .errors import (
+    ControllerError,
     DynamicsError,
     FragmentError,
     ParseError,
@@ -55,7 +56,7 @@ def simulate(system, controller, x0, t_final, dt, **kwargs):
 
 
 __all__ = [
-    "Always", "And", "Decomposition", "DynamicsError", "Eventually", "Formula",
+    "Always", "And", "ControllerError", "Decomposition", "DynamicsError", "Eventually", "Formula",
     "FragmentError", "Implies", "Not", "Or", "ParseError", "Predicate", "STLError",
     "ScenarioError", "SolverError", "Task", "TraceError", "TrueF", "UnknownSignalError",
     "Until", "decompose", "inside_ball", "inside_box", "linear", "norm",

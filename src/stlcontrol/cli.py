@@ -62,7 +62,7 @@ def check(formula: str, trace: str | None, dt: float, until: str) -> None:
             rho = robustness(phi, tr, dt, until=until)
             console.print(f"robustness at t=0: {rho[0]:.6g}; satisfied: "
                           f"{satisfied(phi, tr, dt, until=until)}")
-    except STLError as exc:
+    except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
         _fail(exc)
 
 
@@ -147,7 +147,7 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
             task = bar.add_task(f"{scen.name}: decomposition", total=steps)
             result = run_scenario(scen, progress=lambda k, n: bar.update(task, completed=k),
                                   **overrides)
-    except STLError as exc:
+    except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
         _fail(exc)
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -196,7 +196,7 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
                 results[method] = run_scenario(
                     scen, method, progress=lambda k, n, task=task: bar.update(task, completed=k),
                     **overrides)
-    except STLError as exc:
+    except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
         _fail(exc)
     console.print(metrics_table(results, f"scenario {scen.name}: comparison (Table I)"))
     written = save_comparison(results, Path(out), scen.regions, figures=not no_figures)

@@ -74,5 +74,10 @@ class DynamicsError(STLError):
     """A system definition is malformed (shapes, names, bounds)."""
 
 
+class ControllerError(STLError):
+    """A controller cannot be built for this spec and system (e.g. a CBF predicate whose
+    relative degree the CBF variants do not handle)."""
+
+
 class SolverError(STLError):
     """A solver could not be set up (not raised for failed solves: those are recorded)."""

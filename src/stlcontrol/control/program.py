@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..errors import ControllerError
 from .terms import OFF, TermSet, smooth_min_sx
 
 CBF_KINDS = ("hocbf", "dcbf", "none")
@@ -128,12 +129,14 @@ def relative_degrees(system, terms: TermSet, samples: int = 16, seed: int = 0) -
     dh = ca.jacobian(h, x)
     lg = ca.mtimes(dh, g)
     lglf = ca.mtimes(ca.jacobian(ca.mtimes(dh, f), x), g)
-    fn = ca.Function("lie", [x], [lg, lglf])
+    fn = ca.Function("lie", [x], [dh, lg, lglf])
     rng = np.random.default_rng(seed)
+    m0 = np.zeros(terms.n_terms)
     m1 = np.zeros(terms.n_terms)
     m2 = np.zeros(terms.n_terms)
     for _ in range(samples):
-        a, b = fn(rng.normal(scale=5.0, size=system.n))
+        d, a, b = fn(rng.normal(scale=5.0, size=system.n))
+        m0 = np.maximum(m0, np.max(np.abs(d.full()), axis=1))
         m1 = np.maximum(m1, np.max(np.abs(a.full()), axis=1))
         m2 = np.maximum(m2, np.max(np.abs(b.full()), axis=1))
     deg = np.where(m1 > 1e-10, 1, np.where(m2 > 1e-10, 2, 0))
@@ -141,12 +144,14 @@ def relative_degrees(system, terms: TermSet, samples: int = 16, seed: int = 0) -
     if bad.size:
         j = int(bad[0])
         task = terms.tasks[terms.task_of_term[j]]
-        raise ValueError(
-            f"predicate {j - int(np.flatnonzero(terms.task_of_term == terms.task_of_term[j])[0])}"
-            f" of task {task.name!r} ({task.formula}) has relative degree above 2 on system"
-            f" {system.name!r}: no input appears in its first two time derivatives, so the"
-            " CBFs here cannot enforce it"
-        )
+        k = j - int(np.flatnonzero(terms.task_of_term == terms.task_of_term[j])[0])
+        pred = task.predicates[k]
+        if m0[j] <= 1e-10:
+            why = "does not depend on the state (a constant predicate); remove it"
+        else:
+            why = (f"has relative degree above 2 on system {system.name!r}: no input appears"
+                   " in its first two time derivatives, so the CBFs here cannot enforce it")
+        raise ControllerError(f"predicate `{pred}` of task {task.name!r} {why}")
     return deg
 
 
