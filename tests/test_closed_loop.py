@@ -210,6 +210,8 @@ def test_every_method_on_the_shared_scenarios(method, table):
         milp = res.final_state.result  # the plan the controller replayed
         assert milp.has_solution, milp.status
         assert m.solver_failures == 0
+        info = res.to_dict()["solver_info"]
+        assert info["n_binaries"] == milp.n_binaries > 0 and info["has_solution"]
         grid = milp.trace(scen.system().state_names)
         poly = polygon_formula(scen.formula(), table["milp"]["sides"])
         # The MILP enforces the polygon spec at its grid times ...

@@ -199,6 +199,13 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
     except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
         _fail(exc)
     console.print(metrics_table(results, f"scenario {scen.name}: comparison (Table I)"))
+    for name, r in results.items():
+        if r.solver_info:
+            i = r.solver_info
+            console.print(f"{name}: {escape(i['status'])}, solution found: {i['has_solution']},"
+                          f" gap {i['gap']:.3g}, {i['n_binaries']} binaries,"
+                          f" {i['n_constraints']} rows, solve {i['solve_time_s']:.1f} s",
+                          highlight=False)
     written = save_comparison(results, Path(out), scen.regions, figures=not no_figures)
     console.print(f"wrote {', '.join(p.name for p in written)} to {out}/", highlight=False)
 

@@ -46,4 +46,12 @@ def run_scenario(scenario: Scenario, method: str = "decomposition", progress=Non
     result = simulate(controller.system, controller, np.asarray(scenario.x0),
                       scenario.t_final, scenario.dt, spec=scenario.formula(),
                       until=scenario.until, progress=progress)
-    return replace(result, setup_time_s=setup)
+    info = {}
+    milp = getattr(result.final_state, "result", None)
+    if milp is not None and hasattr(milp, "n_binaries"):
+        info = {"status": milp.status, "has_solution": bool(milp.has_solution),
+                "gap": float(milp.gap), "objective": float(milp.objective),
+                "solve_time_s": float(milp.solve_time_s), "n_binaries": int(milp.n_binaries),
+                "n_continuous": int(milp.n_continuous),
+                "n_constraints": int(milp.n_constraints)}
+    return replace(result, setup_time_s=setup, solver_info=info)

@@ -26,6 +26,8 @@ class SimulationResult:
     steps : tuple of StepInfo, one per control step
     wall_time_s : float
         Wall time of the whole closed loop (controller set-up excluded; see ``setup_time_s``).
+    solver_info : dict
+        Method-specific solver facts (for the MILP: status, gap, model size).
     """
 
     system: Any
@@ -40,6 +42,7 @@ class SimulationResult:
     final_state: Any = field(default=None, repr=False)
     setup_time_s: float = 0.0
     until: str = "standard"
+    solver_info: dict = field(default_factory=dict)
 
     def trace(self) -> dict[str, np.ndarray]:
         """The state trajectory as a trace (state name -> samples) for the semantics."""
@@ -76,6 +79,8 @@ class SimulationResult:
         out = {"controller": self.controller_name, "dt": self.dt,
                "spec": str(self.spec), **self.metrics.to_dict()}
         out["total_time_s"] = float(self.wall_time_s + self.setup_time_s)
+        if self.solver_info:
+            out["solver_info"] = dict(self.solver_info)
         if include_trajectory:
             out["times"] = self.times.tolist()
             out["states"] = self.states.tolist()
