@@ -62,6 +62,12 @@ def test_shipped_scenarios_load():
     (("K_v = 0.5", "K_v = 0.5\nQ = [1, 'a']"), "controller.Q = [1, 'a'] must be"),
     (("[controller]", "[cbf_design]\nmargin = -1.0\n[controller]"),
      "[cbf_design]: margin must be a number >= 0"),
+    (("[controller]", "[milp]\nsides = 2\n[controller]"), "milp.sides = 2 must be"),
+    (("[controller]", "[milp]\ntime_limit = -1\n[controller]"), "milp.time_limit = -1"),
+    (("[controller]", "[milp]\nmode = 'foo'\n[controller]"), "milp.mode = 'foo'"),
+    (("[controller]", "[milp]\ngrid_dt = 0.15\n[controller]"), "milp.grid_dt = 0.15"),
+    (("center = [1.5, 0.5]", "center = [1.5]"), "regions[0].center = [1.5] has 1"),
+    (("F[2, 6] (", "G[0, 2] F[2, 4] ("), "outside the supported fragment"),
 ])
 def test_bad_scenario_names_the_key_and_the_file(tmp_path, edit, key_text):
     old, new = edit

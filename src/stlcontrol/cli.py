@@ -187,6 +187,11 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
         scen = load_scenario(scenario)
         steps = int(round(scen.t_final / scen.dt))
         results = {}
+        if "milp" in chosen and scen.system().linear is None:
+            # Checked before the other methods run, so no work is thrown away.
+            console.print(f"skipping milp: system {scen.system().name!r} is not linear (the"
+                          " MILP baseline needs linear dynamics)", highlight=False)
+            chosen = [m for m in chosen if m != "milp"]
         with _progress() as bar:
             for method in chosen:
                 task = bar.add_task(f"{scen.name}: {method}", total=steps)

@@ -268,7 +268,50 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
                             f" {sys_.m} positive numbers (one per input {list(sys_.input_names)})")
     scen.program_config()
     scen.cbf()
+    _check_milp(scen, sys_, source)
+    pos = tuple(getattr(sys_, "position_names", ()) or ())
+    for i, reg in enumerate(scen.regions):
+        if len(reg.center) != len(pos):
+            raise ScenarioError(
+                f"{source}: regions[{i}].center = {list(reg.center)} has {len(reg.center)}"
+                f" entries; the plot plane of system {sys_.name!r} has {len(pos)}"
+                f" ({', '.join(pos)})"
+            )
+    from .spec.decompose import decompose
+
+    try:
+        # From the text, so that the error shows a caret under the offending sub-formula.
+        decompose(scen.spec_text, until=scen.until)
+    except STLError as exc:
+        raise ScenarioError(f"{source}: [spec] text: {exc}") from exc
     return scen
+
+
+def _check_milp(scen: Scenario, sys_, source: str) -> None:
+    """Range checks of [milp] (its controller is only built by `compare`)."""
+    m = scen.milp
+
+    def bad(key, what):
+        raise ScenarioError(f"{source}: milp.{key} = {m[key]!r} {what}")
+
+    if "sides" in m and m["sides"] < 3:
+        bad("sides", "must be an integer >= 3")
+    for key in ("time_limit", "grid_dt", "mpc_horizon"):
+        if key in m and not m[key] > 0:
+            bad(key, "must be positive")
+    if "mip_gap" in m and m["mip_gap"] < 0:
+        bad("mip_gap", "must be >= 0")
+    if "mode" in m and m["mode"] not in ("open_loop", "mpc"):
+        bad("mode", "is not 'open_loop' or 'mpc'")
+    if "grid_dt" in m:
+
+        def whole(r):
+            return abs(r - round(r)) <= 1e-9 * max(1.0, abs(r))
+
+        if not whole(m["grid_dt"] / scen.dt):
+            bad("grid_dt", f"must be a whole number of simulation.dt = {scen.dt:g}")
+        if not whole(scen.t_final / m["grid_dt"]):
+            bad("grid_dt", f"must divide simulation.t_final = {scen.t_final:g}")
 
 
 def _check_intervals(phi: Formula, dt: float, source: str) -> None:

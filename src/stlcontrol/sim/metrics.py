@@ -195,5 +195,5 @@ def compute_metrics(result) -> Metrics:
         solve_time_ms=solve_time_summary(np.array([s.solve_time_s for s in steps])),
         solver_failures=int(sum(not s.success for s in steps)),
         max_slack=float(max((s.slack for s in steps), default=0.0)),
-        total_time_s=float(result.wall_time_s),
+        total_time_s=float(result.wall_time_s + result.setup_time_s),
     )

@@ -78,7 +78,6 @@ class SimulationResult:
     def to_dict(self, include_trajectory: bool = False) -> dict:
         out = {"controller": self.controller_name, "dt": self.dt,
                "spec": str(self.spec), **self.metrics.to_dict()}
-        out["total_time_s"] = float(self.wall_time_s + self.setup_time_s)
         if self.solver_info:
             out["solver_info"] = dict(self.solver_info)
         if include_trajectory:
