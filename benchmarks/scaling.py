@@ -253,6 +253,11 @@ def main(argv=None) -> int:
     ap.add_argument("--Ts", type=_ints, default=[50, 100, 200, 400],
                     help="sweep 2: horizons in s at fixed --k-fixed (default 50,100,200,400)")
     ap.add_argument("--k-fixed", type=int, default=3, help="k of sweep 2 (default 3)")
+    ap.add_argument("--ks-at-fixed-T", type=_ints, default=[1, 2, 4, 8, 16],
+                    help="sweep 3: chain lengths all at T = --fixed-T, so that the number of"
+                         " steps is the same (default 1,2,4,8,16; empty string: skip)")
+    ap.add_argument("--fixed-T", type=float, default=240.0,
+                    help="T of sweep 3 in s (default 240, the time a chain of 16 needs)")
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--milp-time-limit", type=float, default=30.0,
                     help="HiGHS time limit per instance in s (default 30)")
@@ -287,9 +292,12 @@ def main(argv=None) -> int:
 
     sweep_k = [get(m, k, chain_time(k)) for m in methods for k in args.ks]
     sweep_t = [get(m, args.k_fixed, float(T)) for m in methods for T in args.Ts]
+    sweep_kT = [get(m, k, float(args.fixed_T)) for m in methods for k in args.ks_at_fixed_T
+                if chain_time(k) <= args.fixed_T + 1e-9]
 
     for title, rows in ((f"sweep 1: k tasks at T = {SEGMENT_TIME:g} k", sweep_k),
-                        (f"sweep 2: T at k = {args.k_fixed}", sweep_t)):
+                        (f"sweep 2: T at k = {args.k_fixed}", sweep_t),
+                        (f"sweep 3: k tasks at fixed T = {args.fixed_T:g}", sweep_kT)):
         print(f"\n{title}")
         print(HEAD)
         for r in rows:
@@ -304,7 +312,10 @@ def main(argv=None) -> int:
     print("\n".join(growth(sweep_k, "k", "k")))
     print(" vs T (k fixed):")
     print("\n".join(growth(sweep_t, "T", "T")))
-    bad = [r for r in sweep_k + sweep_t
+    if sweep_kT:
+        print(f" vs k at fixed T = {args.fixed_T:g} (same number of steps):")
+        print("\n".join(growth(sweep_kT, "k", "k")))
+    bad = [r for r in sweep_k + sweep_t + sweep_kT
            if r["method"] == "decomposition" and ("error" in r or not r.get("satisfied"))]
     if "decomposition" in methods:
         print(f"\ndecomposition instances not satisfied: {len(bad)}"
@@ -313,7 +324,7 @@ def main(argv=None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         payload = {"machine": {"node": platform.node(), "platform": platform.platform(),
                                "cpu": cpu_model(), "cpus": os.cpu_count()},
-                   "sweep_k": sweep_k, "sweep_T": sweep_t}
+                   "sweep_k": sweep_k, "sweep_T": sweep_t, "sweep_k_fixed_T": sweep_kT}
         args.json.write_text(json.dumps(_finite(payload), indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0
