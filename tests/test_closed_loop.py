@@ -249,3 +249,17 @@ def test_result_json_has_stable_keys(paper_result, tmp_path):
     assert paper_result.setup_time_s > 0
     assert set(data["task_times"]) == {"reach1", "reach2", "reach3"}
     replace(paper_result)  # frozen dataclass stays copyable
+
+
+def test_spec_written_with_the_system_alias_is_scored():
+    """A formula built with the alias p (not expanded by the parser) runs and is scored."""
+    system = double_integrator(2)
+    phi = sc.parse("F[5, 20] (norm(p - [6, -4]) <= 0.8)")
+    assert "p" in phi.signals()
+    ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(K_v=2.0))
+    res = sc.simulate(system, ctrl, np.zeros(4), 20.0, 0.1)
+    assert res.spec.signals() == {"x", "y"}
+    d = np.linalg.norm(res.states[:, :2] - np.array([6.0, -4.0]), axis=1)
+    assert res.metrics.satisfied == bool(d[50:].min() <= 0.8)
+    assert res.metrics.satisfied
+    assert "distance" in res.to_json()

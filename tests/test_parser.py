@@ -499,3 +499,15 @@ def test_system_aliases_expand_to_vectors_and_let_takes_precedence():
     assert own == parse("F[0, 1] (norm([y, x] - [1, 2]) <= 1)")
     with pytest.raises(UnknownSignalError, match="known signals: x, y, p"):
         parse("F[0, 1] (norm(q - [1, 2]) <= 1)", signals={"x", "y"}, aliases=aliases)
+
+
+def test_expand_aliases_rewrites_every_node_and_keeps_labels():
+    from stlcontrol.spec.rewrite import expand_aliases
+
+    phi = parse("let r = norm(p - [1, 2]) <= 1; F[0, 1] r & (p - p + [0, 0] >= 0 | false) -> "
+                "G[0, 2] !(norm(-p) >= 3)".replace("p - p + [0, 0] >= 0", "norm(p) >= 0"))
+    out = expand_aliases(phi, {"p": ("x", "y")})
+    assert out.signals() == {"x", "y"}
+    assert "p" not in str(out) and str(out).count("[x, y]") == 3
+    assert out.left.operands[0].operand.label == "r"
+    assert expand_aliases(out, {"p": ("x", "y")}) is out  # nothing left to expand

@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..control.base import StepInfo
+from ..spec.rewrite import expand_aliases
 from .result import SimulationResult
 
 
@@ -80,6 +81,9 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         spec = dec.original
     if until is None:
         until = dec.until if dec is not None else "standard"
+    # The trace holds one array per state; a spec reading a vector alias (p = [x, y])
+    # is scored with the alias written out.
+    spec = expand_aliases(spec, getattr(system, "aliases", {}) or {})
     return SimulationResult(
         system=system,
         spec=spec,
