@@ -77,6 +77,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "rho_min": (_NUM, "a number (robustness margin required at the grid times)"),
         "mode": (str, "'open_loop' or 'mpc'"),
         "mpc_horizon": (_NUM, "a positive number of seconds"),
+        "highs_options": (dict, "a table of HiGHS options (name = value)"),
     },
 }
 
