@@ -381,6 +381,24 @@ class ControlAffineSystem:
                 f"system {self.name!r}: state has shape {x.shape}, expected ({self.n}, 1)"
             )
 
+    def _call_user(self, fn, fname: str, x):
+        """Call a user function (f_fn or g_fn) on a state symbol; errors name the system."""
+        self._check_state_sym(x)
+        try:
+            raw = fn(x)
+        except DynamicsError:
+            raise
+        except Exception as exc:  # user code: report which system and function failed
+            raise DynamicsError(
+                f"system {self.name!r}: {fname} failed on a CasADi symbol: {exc}"
+            ) from exc
+        try:
+            return _to_casadi(raw)
+        except DynamicsError as exc:
+            raise DynamicsError(
+                f"system {self.name!r}: {fname} returned a bad value: {exc}"
+            ) from None
+
     def f_casadi(self, x):
         """Drift ``f(x)`` as a CasADi column of shape ``(n, 1)``.
 
@@ -394,19 +412,7 @@ class ControlAffineSystem:
         casadi.SX or casadi.MX
             Same symbolic type as ``x``.
         """
-        self._check_state_sym(x)
-        try:
-            raw = self.f_fn(x)
-        except DynamicsError:
-            raise
-        except Exception as exc:  # user code: report which system and function failed
-            raise DynamicsError(
-                f"system {self.name!r}: f_fn failed on a CasADi symbol: {exc}"
-            ) from exc
-        try:
-            val = _to_casadi(raw)
-        except DynamicsError as exc:
-            raise DynamicsError(f"system {self.name!r}: f_fn returned a bad value: {exc}") from None
+        val = self._call_user(self.f_fn, "f_fn", x)
         n = self.n
         if val.shape == (1, n):
             val = val.T
@@ -430,19 +436,7 @@ class ControlAffineSystem:
         casadi.SX or casadi.MX
             Same symbolic type as ``x``.
         """
-        self._check_state_sym(x)
-        try:
-            raw = self.g_fn(x)
-        except DynamicsError:
-            raise
-        except Exception as exc:
-            raise DynamicsError(
-                f"system {self.name!r}: g_fn failed on a CasADi symbol: {exc}"
-            ) from exc
-        try:
-            val = _to_casadi(raw)
-        except DynamicsError as exc:
-            raise DynamicsError(f"system {self.name!r}: g_fn returned a bad value: {exc}") from None
+        val = self._call_user(self.g_fn, "g_fn", x)
         n, m = self.n, self.m
         if val.shape == (m, n) and (n == 1 or m == 1):
             val = val.T
