@@ -1,4 +1,4 @@
-"""Time :func:`stlcontrol.spec.semantics.robustness` on random traces, and rtamt if installed.
+"""Time :func:`stlcontrol.stl.semantics.robustness` on random traces, and rtamt if installed.
 
 Formulas (dt = 1, intervals in samples):
 
@@ -30,9 +30,9 @@ import time
 
 import numpy as np
 
-from stlcontrol.spec.ast import Always, Eventually, Until
-from stlcontrol.spec.expr import signal
-from stlcontrol.spec.semantics import robustness
+from stlcontrol.stl.ast import Always, Eventually, Until
+from stlcontrol.stl.expr import signal
+from stlcontrol.stl.semantics import robustness
 
 x, y = signal("x"), signal("y")
 

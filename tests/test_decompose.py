@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stlcontrol as sc
-from stlcontrol.spec.ast import Always, And, Eventually, Not, Predicate, TrueF, Until
-from stlcontrol.spec.decompose import check_fragment, decompose
+from stlcontrol.stl.ast import Always, And, Eventually, Not, Predicate, TrueF, Until
+from stlcontrol.stl.decompose import check_fragment, decompose
 
 PAPER = """
 let p = [x, y];

@@ -22,7 +22,7 @@ from stlcontrol.control.milp_encoding import MILPEncodingError, linear_form  # n
 from stlcontrol.dynamics import double_integrator, single_integrator, unicycle  # noqa: E402
 from stlcontrol.errors import SolverError  # noqa: E402
 from stlcontrol.sim.simulate import simulate  # noqa: E402
-from stlcontrol.spec.ast import (  # noqa: E402
+from stlcontrol.stl.ast import (  # noqa: E402
     Always,
     And,
     Eventually,
@@ -32,9 +32,9 @@ from stlcontrol.spec.ast import (  # noqa: E402
     Predicate,
     Until,
 )
-from stlcontrol.spec.expr import Const, Var, Vector, norm, signal  # noqa: E402
-from stlcontrol.spec.predicates import inside_ball, outside_ball  # noqa: E402
-from stlcontrol.spec.semantics import robustness, satisfied  # noqa: E402
+from stlcontrol.stl.expr import Const, Var, Vector, norm, signal  # noqa: E402
+from stlcontrol.stl.predicates import inside_ball, outside_ball  # noqa: E402
+from stlcontrol.stl.semantics import robustness, satisfied  # noqa: E402
 
 XY = ("x", "y")
 
@@ -162,7 +162,7 @@ def test_polygons_are_inner_and_outer_approximations():
     pts = rng.uniform(-3, 3, size=(4000, 2)) + np.asarray(c)
     tr = {"x": pts[:, 0], "y": pts[:, 1]}
     d = np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1])
-    from stlcontrol.spec.semantics import satisfaction
+    from stlcontrol.stl.semantics import satisfaction
 
     in_poly = satisfaction(pin, tr)
     out_poly = satisfaction(pout, tr)
@@ -282,7 +282,7 @@ def test_nonlinear_predicate_is_rejected_with_its_text():
 
 
 def abs_x_le_1() -> Predicate:
-    from stlcontrol.spec.expr import Call
+    from stlcontrol.stl.expr import Call
 
     return Predicate(Call("abs", Var("x")), "<=", Const(1.0))
 

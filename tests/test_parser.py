@@ -1,4 +1,4 @@
-"""Tests of the STL grammar, parser and printer (stlcontrol.spec.parser / printer)."""
+"""Tests of the STL grammar, parser and printer (stlcontrol.stl.parser / printer)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from stlcontrol.errors import ParseError, UnknownSignalError
-from stlcontrol.spec.ast import (
+from stlcontrol.stl.ast import (
     Always,
     And,
     Eventually,
@@ -19,9 +19,9 @@ from stlcontrol.spec.ast import (
     TrueF,
     Until,
 )
-from stlcontrol.spec.expr import BinOp, Call, Const, Neg, Var, Vector
-from stlcontrol.spec.parser import MAX_NESTING, parse
-from stlcontrol.spec.printer import expr_to_text, to_text
+from stlcontrol.stl.expr import BinOp, Call, Const, Neg, Var, Vector
+from stlcontrol.stl.parser import MAX_NESTING, parse
+from stlcontrol.stl.printer import expr_to_text, to_text
 
 X, Y, Z = Var("x"), Var("y"), Var("z")
 A = Predicate(X, ">", Const(0))
@@ -502,7 +502,7 @@ def test_system_aliases_expand_to_vectors_and_let_takes_precedence():
 
 
 def test_expand_aliases_rewrites_every_node_and_keeps_labels():
-    from stlcontrol.spec.rewrite import expand_aliases
+    from stlcontrol.stl.rewrite import expand_aliases
 
     phi = parse("let r = norm(p - [1, 2]) <= 1; F[0, 1] r & (p - p + [0, 0] >= 0 | false) -> "
                 "G[0, 2] !(norm(-p) >= 3)".replace("p - p + [0, 0] >= 0", "norm(p) >= 0"))

@@ -1,4 +1,4 @@
-"""Tests of the sampled-trace semantics (stlcontrol.spec.semantics) and sliding windows."""
+"""Tests of the sampled-trace semantics (stlcontrol.stl.semantics) and sliding windows."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stlcontrol.errors import STLError, TraceError
-from stlcontrol.spec import sliding
-from stlcontrol.spec.ast import (
+from stlcontrol.stl import sliding
+from stlcontrol.stl.ast import (
     Always,
     And,
     Eventually,
@@ -22,8 +22,8 @@ from stlcontrol.spec.ast import (
     TrueF,
     Until,
 )
-from stlcontrol.spec.expr import Const, signal
-from stlcontrol.spec.semantics import (
+from stlcontrol.stl.expr import Const, signal
+from stlcontrol.stl.semantics import (
     observable_robustness,
     robustness,
     satisfaction,
@@ -31,7 +31,7 @@ from stlcontrol.spec.semantics import (
     smooth_max,
     smooth_min,
 )
-from stlcontrol.spec.sliding import window_max, window_min
+from stlcontrol.stl.sliding import window_max, window_min
 
 INF = math.inf
 x, y = signal("x"), signal("y")
@@ -125,7 +125,7 @@ def test_satisfied_uses_until_keyword():
 
 
 def test_constant_predicate_and_vector_norm():
-    from stlcontrol.spec.expr import norm
+    from stlcontrol.stl.expr import norm
 
     tr = {"x": [3.0, 0.0], "y": [4.0, 1.0]}
     _eq(robustness(Predicate(Const(1.0), ">=", Const(0.0)), tr), [1, 1])

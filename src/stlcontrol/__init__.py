@@ -20,7 +20,7 @@ from .errors import (
     TraceError,
     UnknownSignalError,
 )
-from .spec.ast import (
+from .stl.ast import (
     Always,
     And,
     Eventually,
@@ -32,11 +32,11 @@ from .spec.ast import (
     TrueF,
     Until,
 )
-from .spec.decompose import Decomposition, Task, decompose
-from .spec.expr import norm, signal, signals
-from .spec.parser import parse
-from .spec.predicates import inside_ball, inside_box, linear, outside_ball
-from .spec.semantics import (
+from .stl.decompose import Decomposition, Task, decompose
+from .stl.expr import norm, signal, signals
+from .stl.parser import parse
+from .stl.predicates import inside_ball, inside_box, linear, outside_ball
+from .stl.semantics import (
     observable_robustness,
     robustness,
     satisfaction,

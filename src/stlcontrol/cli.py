@@ -40,9 +40,9 @@ def check(formula: str, trace: str | None, dt: float, until: str) -> None:
     on a trace if one is given."""
     import numpy as np
 
-    from .spec.decompose import decompose
-    from .spec.parser import parse
-    from .spec.semantics import robustness, satisfied
+    from .stl.decompose import decompose
+    from .stl.parser import parse
+    from .stl.semantics import robustness, satisfied
 
     text = Path(formula).read_text() if Path(formula).is_file() else formula
     try:

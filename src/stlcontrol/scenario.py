@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ScenarioError, STLError
-from .spec.ast import Formula
+from .stl.ast import Formula
 
 _NUM = (int, float)
 
@@ -121,7 +121,7 @@ class Scenario:
             raise ScenarioError(f"{self.source}: [system]: {exc}") from exc
 
     def formula(self) -> Formula:
-        from .spec.parser import parse
+        from .stl.parser import parse
 
         # The system's vector aliases (p = [x, y]) are expanded while parsing, so the formula
         # names states only and evaluates on a trajectory's trace (one array per state).
@@ -278,7 +278,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
                 f" entries; the plot plane of system {sys_.name!r} has {len(pos)}"
                 f" ({', '.join(pos)})"
             )
-    from .spec.decompose import decompose
+    from .stl.decompose import decompose
 
     try:
         # From the text, so that the error shows a caret under the offending sub-formula.

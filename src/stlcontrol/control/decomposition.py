@@ -8,7 +8,7 @@ Choices the paper leaves open (see docs/method.md for the reasons):
   conjunction has rho >= 0 at a sample inside its window, and then leaves the objective.
 * Always tasks: one CBF term per predicate, ``h_j(x) - gamma_j(t)`` with the C^2 ramp of
   :mod:`~stlcontrol.control.gamma` (``h_j >= margin`` on [a, b]); a task leaves after b.
-* Until: rewritten by :func:`~stlcontrol.spec.decompose.decompose` (sound for the chosen
+* Until: rewritten by :func:`~stlcontrol.stl.decompose.decompose` (sound for the chosen
   semantics).
 """
 
@@ -18,8 +18,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..spec.ast import Formula
-from ..spec.decompose import Decomposition, decompose
+from ..stl.ast import Formula
+from ..stl.decompose import Decomposition, decompose
 from .base import StepInfo, StepOutput, TaskProgress, active_eventually, update_satisfied
 from .gamma import Ramp, design_ramp
 from .program import ProgramConfig, StepProgram

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SolverError
-from ..spec.ast import Formula
+from ..stl.ast import Formula
 from .base import StepInfo, StepOutput
 from .milp_encoding import (
     MILPEncodingError,
@@ -377,7 +377,7 @@ class MILPController:
                 " None); the MILP baseline needs linear dynamics xdot = A x + B u"
             )
         if isinstance(spec, str):
-            from ..spec.parser import parse
+            from ..stl.parser import parse
 
             spec = parse(spec)
         if mode not in ("open_loop", "mpc"):

@@ -31,7 +31,7 @@ Predicates at known states (``x_0``; the past in MPC) are evaluated numerically.
 use ``rho_min + NUMERIC_MARGIN`` (1e-6) so that a solution within HiGHS's tolerances still
 satisfies ``h >= rho_min`` at the grid.
 
-End-of-grid convention (as in :mod:`stlcontrol.spec.semantics`): windows running past ``K``
+End-of-grid convention (as in :mod:`stlcontrol.stl.semantics`): windows running past ``K``
 are truncated; an empty ``F``/``U`` window is false and an empty ``G`` window true.
 
 Negation of a predicate flips its comparison (``~(h >= 0)`` becomes ``h <= 0``); the two
@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SolverError, STLError
-from ..spec.ast import (
+from ..stl.ast import (
     Always,
     And,
     Eventually,
@@ -63,7 +63,7 @@ from ..spec.ast import (
     TrueF,
     Until,
 )
-from ..spec.expr import BinOp, Call, Const, Expr, Var, Vector
+from ..stl.expr import BinOp, Call, Const, Expr, Var, Vector
 
 __all__ = [
     "MILPEncodingError",
@@ -381,7 +381,7 @@ def polygon_formula(phi: Formula, sides: int = 8, *,
     Formula
         An ordinary formula in negation normal form (``Not`` only as ``Not(TrueF())``, the
         constant false) over scalar signals, to be evaluated with
-        :mod:`stlcontrol.spec.semantics`.
+        :mod:`stlcontrol.stl.semantics`.
 
     Raises
     ------
@@ -900,7 +900,7 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
             " the MILP baseline needs linear dynamics xdot = A x + B u"
         )
     if isinstance(phi, str):
-        from ..spec.parser import parse
+        from ..stl.parser import parse
 
         phi = parse(phi)
     K = _check_grid(T, grid_dt)

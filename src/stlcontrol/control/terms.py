@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..spec.decompose import Task
+from ..stl.decompose import Task
 
 #: Offset that switches a term off inside a smooth minimum.
 OFF = 1.0e4

@@ -65,7 +65,7 @@ def plot_cbf(result, ax=None, regions=None):
 
 def plot_robustness(result, ax=None, regions=None):
     """rho(psi)(t) of every task, with each task's window shaded."""
-    from ..spec.decompose import decompose
+    from ..stl.decompose import decompose
 
     ax = _axes(ax, (7, 3.5))
     dec = decompose(result.spec, result.until)

@@ -10,9 +10,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..spec.ast import Always, And, Eventually, Formula, Until
-from ..spec.decompose import decompose
-from ..spec.semantics import observable_robustness, robustness, satisfaction, satisfied
+from ..stl.ast import Always, And, Eventually, Formula, Until
+from ..stl.decompose import decompose
+from ..stl.semantics import observable_robustness, robustness, satisfaction, satisfied
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..control.base import StepInfo
-from ..spec.ast import Formula
+from ..stl.ast import Formula
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,8 +64,8 @@ class SimulationResult:
 
     def task_robustness(self) -> dict[str, np.ndarray]:
         """rho(psi)(t) of every task's predicate conjunction (the paper's Fig. 4 curves)."""
-        from ..spec.decompose import decompose
-        from ..spec.semantics import robustness
+        from ..stl.decompose import decompose
+        from ..stl.semantics import robustness
 
         dec = decompose(self.spec, self.until)
         tr = self.trace()

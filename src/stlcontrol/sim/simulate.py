@@ -8,7 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..control.base import StepInfo
-from ..spec.rewrite import expand_aliases
+from ..stl.rewrite import expand_aliases
 from .result import SimulationResult
 
 

@@ -52,7 +52,7 @@ Intervals and complexity
 Interval bounds are seconds and must be whole multiples of ``dt`` (relative tolerance 1e-9);
 they become sample counts ``round(a / dt)``. Every node of the formula tree is evaluated once
 (a node object that occurs twice is evaluated once). ``F`` and ``G`` cost O(n) whatever the
-window (:mod:`stlcontrol.spec.sliding`). Until uses, with ``U0_c`` the standard Until on
+window (:mod:`stlcontrol.stl.sliding`). Until uses, with ``U0_c`` the standard Until on
 ``[0, c]``:
 
 * paper: ``U[a,b](t) = U0_{b-a}(t + a)``;
@@ -436,8 +436,8 @@ def robustness(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
 
     Examples
     --------
-    >>> from stlcontrol.spec.ast import Eventually
-    >>> from stlcontrol.spec.expr import signal
+    >>> from stlcontrol.stl.ast import Eventually
+    >>> from stlcontrol.stl.expr import signal
     >>> robustness(Eventually(signal("x") >= 1, 0, 1), {"x": [0.0, 2.0, 0.5]})
     array([ 1. ,  1. , -0.5])
     """

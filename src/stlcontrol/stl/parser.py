@@ -1,4 +1,4 @@
-"""Parse the text syntax of STL specifications into :mod:`stlcontrol.spec.ast` formulas.
+"""Parse the text syntax of STL specifications into :mod:`stlcontrol.stl.ast` formulas.
 
 The syntax is defined by ``grammar.lark`` next to this module (lark, Earley parser). A program
 is zero or more ``let NAME = formula-or-expression;`` bindings followed by one formula::

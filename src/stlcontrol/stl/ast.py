@@ -280,7 +280,7 @@ class Until(Formula):
     """``left U[a,b] right``: right holds at some t' in [t+a, t+b] and left holds before.
 
     Whether "before" starts at t (standard STL) or at t+a (the paper's Section II-B) is a
-    choice of the semantics, not of the node: see :mod:`stlcontrol.spec.semantics`.
+    choice of the semantics, not of the node: see :mod:`stlcontrol.stl.semantics`.
     """
 
     left: Formula

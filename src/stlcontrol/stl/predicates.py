@@ -1,6 +1,6 @@
 """Builders for the common predicates: half-planes, balls and boxes.
 
-Each returns an ordinary :class:`~stlcontrol.spec.ast.Predicate` (or an :class:`And` of them
+Each returns an ordinary :class:`~stlcontrol.stl.ast.Predicate` (or an :class:`And` of them
 for a box), so it prints, parses back, evaluates on numpy traces and builds CasADi expressions
 exactly like a predicate written as text.
 """
