@@ -1,0 +1,59 @@
+"""Cooperative interruption of long computations (a Ctrl-C that solvers cannot swallow).
+
+Native solvers either swallow a SIGINT (CasADi turns it into a failed IPOPT solve and goes on)
+or ignore it until they return (HiGHS). Inside :func:`deferred_sigint` the first Ctrl-C only
+sets a flag; the code polls it at safe points (after each control step, in a solver callback)
+and raises :class:`KeyboardInterrupt` there with :func:`check`. A second Ctrl-C raises at once.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+_flag = threading.Event()
+
+
+def request() -> None:
+    """Ask the running computation to stop at its next safe point."""
+    _flag.set()
+
+
+def requested() -> bool:
+    """True once an interrupt has been requested (and not cleared)."""
+    return _flag.is_set()
+
+
+def clear() -> None:
+    _flag.clear()
+
+
+def check() -> None:
+    """Raise :class:`KeyboardInterrupt` if an interrupt was requested."""
+    if _flag.is_set():
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def deferred_sigint() -> Iterator[None]:
+    """Within the block, the first SIGINT sets the flag, a second one raises immediately.
+
+    Only the main thread can install signal handlers; elsewhere the block changes nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if _flag.is_set():
+            raise KeyboardInterrupt
+        _flag.set()
+
+    previous = signal.signal(signal.SIGINT, handler)
+    clear()
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
