@@ -28,6 +28,8 @@ class SimulationResult:
         Wall time of the whole closed loop (controller set-up excluded; see ``setup_time_s``).
     solver_info : dict
         Method-specific solver facts (for the MILP: status, gap, model size).
+    uncertainty : dict
+        The run's noise, disturbances and model mismatch (empty for the nominal plant).
     """
 
     system: Any
@@ -43,6 +45,7 @@ class SimulationResult:
     setup_time_s: float = 0.0
     until: str = "standard"
     solver_info: dict = field(default_factory=dict)
+    uncertainty: dict = field(default_factory=dict)
 
     def trace(self) -> dict[str, np.ndarray]:
         """The state trajectory as a trace (state name -> samples) for the semantics."""
@@ -80,6 +83,8 @@ class SimulationResult:
                "spec": str(self.spec), **self.metrics.to_dict()}
         if self.solver_info:
             out["solver_info"] = dict(self.solver_info)
+        if self.uncertainty:
+            out["uncertainty"] = dict(self.uncertainty)
         if include_trajectory:
             out["times"] = self.times.tolist()
             out["states"] = self.states.tolist()

@@ -10,11 +10,13 @@ import numpy as np
 from ..control.base import StepInfo
 from ..stl.rewrite import expand_aliases
 from .result import SimulationResult
+from .uncertainty import Plant, Uncertainty
 
 
 def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
              until: str | None = None,
-             progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+             progress: Callable[[int, int], None] | None = None,
+             uncertainty: Uncertainty | None = None) -> SimulationResult:
     """Run ``controller`` on ``system`` from ``x0`` for ``t_final`` seconds with period ``dt``.
 
     The input is held constant over each period (zero-order hold) and the plant is advanced
@@ -35,6 +37,10 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         Until semantics of the scoring; defaults to the controller's decomposition's.
     progress : callable, optional
         Called as ``progress(k, n_steps)`` after each step (for progress bars).
+    uncertainty : Uncertainty, optional
+        Noise, disturbances and model mismatch of the true plant (see
+        :mod:`~stlcontrol.sim.uncertainty`); the controller sees the measured state, the spec
+        is scored on the true one. Recorded in the result.
 
     Returns
     -------
@@ -55,7 +61,8 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     n_steps = int(round(t_final / dt))
     if abs(n_steps * dt - t_final) > 1e-9 * max(1.0, t_final):
         raise ValueError(f"t_final={t_final} is not a whole number of steps of dt={dt}")
-    plant = discrete_step(system, dt)
+    noisy = uncertainty is not None and uncertainty.active
+    plant = Plant(system, dt, uncertainty) if noisy else discrete_step(system, dt)
     states = np.empty((n_steps + 1, system.n))
     inputs = np.empty((n_steps, system.m))
     infos: list[StepInfo] = []
@@ -64,12 +71,13 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     state = controller.init(x0, 0.0)
     for k in range(n_steps):
         t = k * dt
-        out = controller.step(state, states[k], t)
+        seen = plant.measure(states[k]) if noisy else states[k]
+        out = controller.step(state, seen, t)
         state = out.state
         u = np.asarray(out.u, dtype=float).ravel()
         inputs[k] = u
         infos.append(out.info)
-        states[k + 1] = plant.step(states[k], u)
+        states[k + 1] = plant.step(states[k], u, t) if noisy else plant.step(states[k], u)
         if progress is not None:
             progress(k + 1, n_steps)
     wall = time.perf_counter() - wall0
@@ -96,4 +104,5 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         wall_time_s=wall,
         final_state=state,
         until=until,
+        uncertainty=uncertainty.to_dict() if uncertainty is not None else {},
     )
