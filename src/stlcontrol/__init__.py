@@ -7,6 +7,7 @@ The public API::
     ok = stlcontrol.satisfied(phi, trace, dt=0.1)
     dec = stlcontrol.decompose(phi)                      # .eventually, .always
     result = stlcontrol.simulate(system, controller, x0, t_final, dt)
+    table = stlcontrol.sweep("paper", samples=200, workers=2)   # Monte Carlo, on Dask
 """
 
 from .errors import (
@@ -55,11 +56,19 @@ def simulate(system, controller, x0, t_final, dt, **kwargs):
     return _simulate(system, controller, x0, t_final, dt, **kwargs)
 
 
+def sweep(scenario, **kwargs):
+    """Monte Carlo study / parameter sweep of a scenario's ``[sweep]`` table; returns a pandas
+    DataFrame with one row per run. See :func:`stlcontrol.sweeps.api.sweep`."""
+    from .sweeps.api import sweep as _sweep
+
+    return _sweep(scenario, **kwargs)
+
+
 __all__ = [
     "Always", "And", "ControllerError", "Decomposition", "DynamicsError", "Eventually", "Formula",
     "FragmentError", "Implies", "Not", "Or", "ParseError", "Predicate", "STLError",
     "ScenarioError", "SolverError", "Task", "TraceError", "TrueF", "UnknownSignalError",
     "Until", "decompose", "inside_ball", "inside_box", "linear", "norm",
     "observable_robustness", "outside_ball", "parse", "robustness", "satisfaction",
-    "satisfied", "signal", "signals", "simulate", "smooth_max", "smooth_min",
+    "satisfied", "signal", "signals", "simulate", "smooth_max", "smooth_min", "sweep",
 ]

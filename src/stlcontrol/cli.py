@@ -215,5 +215,14 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
     console.print(f"wrote {', '.join(p.name for p in written)} to {out}/", highlight=False)
 
 
+def _register_sweep() -> None:
+    from .cli_sweep import sweep_command
+
+    main.add_command(sweep_command)
+
+
+_register_sweep()
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

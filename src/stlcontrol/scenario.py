@@ -32,6 +32,9 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "controller": (dict, "a table"),
         "cbf_design": (dict, "a table"),
         "milp": (dict, "a table"),
+        # read by `stlcontrol sweep` (validated there, see stlcontrol.sweeps.spec); `run`
+        # ignores it
+        "sweep": (dict, "a table"),
     },
     "simulation": {
         "x0": (list, "an array of numbers"),
@@ -330,8 +333,8 @@ def _check_intervals(phi: Formula, dt: float, source: str) -> None:
                 )
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load a shipped scenario by name (``paper``) or a TOML file by path."""
+def read_scenario_table(name_or_path: str | Path) -> tuple[dict, str]:
+    """The raw table of a scenario (as read from TOML) and its source name, unvalidated."""
     p = Path(name_or_path)
     if p.suffix != ".toml" and not p.exists():
         root = resources.files("stlcontrol") / "scenarios" / f"{name_or_path}.toml"
@@ -346,7 +349,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(f"scenario file {str(p)!r} does not exist")
         text, source = p.read_text(), str(p)
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from exc
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a shipped scenario by name (``paper``) or a TOML file by path."""
+    data, source = read_scenario_table(name_or_path)
     return parse_scenario(data, source)

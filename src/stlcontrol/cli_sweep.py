@@ -1,0 +1,82 @@
+"""``stlcontrol sweep``: a Monte Carlo study / parameter sweep with a progress bar over runs."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+out_console = Console(soft_wrap=True)
+err_console = Console(soft_wrap=True, stderr=True)
+
+
+def _positive_int(ctx, param, value):
+    if value is not None and value < 1:
+        raise click.BadParameter(f"{value!r} must be a positive integer")
+    return value
+
+
+@click.command("sweep")
+@click.argument("scenario")
+@click.option("--samples", type=int, default=None, callback=_positive_int,
+              help="Number of runs (default: the [sweep] table's samples).")
+@click.option("--seed", type=click.IntRange(min=0), default=None,
+              help="Seed of the draws and the noise (default: the table's seed).")
+@click.option("--workers", type=click.IntRange(min=0), default=None,
+              help="Dask LocalCluster worker processes (0: run in this process; default 2).")
+@click.option("--scheduler", default=None, help="Address of a running Dask scheduler.")
+@click.option("--out", "out", type=click.Path(file_okay=False), default="out/sweep",
+              show_default=True, help="Directory for runs.parquet, summary.json, figures;"
+              " rerunning with the same directory resumes.")
+@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Seconds per run (default: the table's time_limit).")
+@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, no_figures):
+    """Run the [sweep] table of SCENARIO: one row per run in OUT/runs.parquet, the success
+    rate with its 95% Wilson interval in OUT/summary.json."""
+    from .errors import STLError
+    from .sweeps.api import sweep
+
+    if workers is not None and scheduler is not None:
+        err_console.print("[bold red]error:[/] give --workers or --scheduler, not both")
+        sys.exit(2)
+    progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                        TextColumn("{task.completed}/{task.total} runs"),
+                        TextColumn("{task.fields[failed]} not satisfied"),
+                        TimeElapsedColumn(), console=out_console)
+    state = {"task": None, "failed": 0}
+
+    def on_row(row, finished, total):
+        if state["task"] is None:
+            state["task"] = progress.add_task(f"sweep {scenario}", total=total, failed=0)
+        state["failed"] += not row.get("satisfied")
+        progress.update(state["task"], completed=finished, failed=state["failed"])
+
+    try:
+        with progress:
+            sweep(scenario, samples=samples, seed=seed, out=out, workers=workers,
+                  scheduler=scheduler, time_limit=time_limit, figures=not no_figures,
+                  on_row=on_row)
+    except KeyboardInterrupt:
+        err_console.print(f"interrupted: sweep {escape(scenario)}; the finished runs are in "
+                          f"{escape(out)}/runs.parquet (rerun the same command to resume)",
+                          highlight=False)
+        sys.exit(130)
+    except (STLError, OSError) as exc:
+        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
+        sys.exit(2)
+    import json
+    from pathlib import Path
+
+    s = json.loads((Path(out) / "summary.json").read_text())
+    lo, hi = s["success_rate_wilson95"]
+    out_console.print(
+        f"{s['runs']} runs: success rate {s['success_rate']:.3f} (95% Wilson interval "
+        f"{lo:.3f}-{hi:.3f}), {s['errors']} errors, "
+        f"{s['violations']['runs_with_violations']} runs with violating samples; "
+        f"{s['timing']['runs_per_s']:.3g} runs/s ({s['resumed_runs']} resumed)",
+        highlight=False)
+    out_console.print(f"wrote runs.parquet, summary.json to {escape(out)}/", highlight=False)

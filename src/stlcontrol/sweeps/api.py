@@ -1,0 +1,184 @@
+"""``stlcontrol.sweep(scenario, ...)``: a Monte Carlo study or parameter sweep, resumable."""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ..errors import ScenarioError
+from .run import Job, run_key, run_seed
+from .spec import SweepSpec, parse_sweep
+from .store import RunStore
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95% Wilson score interval of a success rate (``(0, 1)`` when ``n = 0``)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def load_sweep(scenario: str | Path) -> tuple[dict, str, SweepSpec]:
+    """The scenario's raw table, its source name and its validated ``[sweep]`` table."""
+    from ..scenario import _SCHEMA, parse_scenario, read_scenario_table
+
+    data, source = read_scenario_table(scenario)
+    scen = parse_scenario(data, source)  # the scenario itself must be valid
+    if "sweep" not in data:
+        raise ScenarioError(f"{source}: no [sweep] table: add one to say what varies (see "
+                            "docs/scenarios.md, section Sweeps)")
+    spec = parse_sweep(data["sweep"], source, tuple(scen.system().state_names),
+                       tuple(_SCHEMA["controller"]), tuple(_SCHEMA["cbf_design"]),
+                       scen.spec_text)
+    return data, source, spec
+
+
+def plan_jobs(data: dict, spec: SweepSpec, samples: int | None = None,
+              seed: int | None = None, time_limit: float | None = None) -> list[Job]:
+    """Every run of the sweep, in order, with its key."""
+    seed = spec.seed if seed is None else seed
+    adds = tuple(p.name for p in spec.parameters if p.add)
+    jobs = []
+    for i, params in enumerate(spec.draws(samples, seed)):
+        s = run_seed(seed, i)
+        jobs.append(Job(i, run_key(data, params, s, spec.method), data, params, s, spec.method,
+                        spec.time_limit if time_limit is None else time_limit,
+                        spec.uncertainty, adds))
+    return jobs
+
+
+def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any) -> dict:
+    """The numbers of ``summary.json``."""
+    n = len(rows)
+    ok = [r for r in rows if not r.get("error")]
+    sat = sum(bool(r.get("satisfied")) for r in rows)
+    lo, hi = wilson_interval(sat, n)
+    viol = [int(r.get("violating_samples") or 0) for r in ok]
+    times = sorted(float(r["total_time_s"]) for r in ok if r.get("total_time_s") is not None)
+    med = times[len(times) // 2] if times else float("nan")
+    return {
+        "runs": n,
+        "satisfied": sat,
+        "success_rate": sat / n if n else float("nan"),
+        "success_rate_wilson95": [lo, hi],
+        "errors": n - len(ok),
+        "error_kinds": sorted({str(r["error"]).split(":")[0] for r in rows if r.get("error")}),
+        "violations": {
+            "runs_with_violations": sum(v > 0 for v in viol),
+            "mean_violating_samples": (sum(viol) / len(viol)) if viol else float("nan"),
+            "max_violating_samples": max(viol) if viol else 0,
+        },
+        "timing": {"wall_s": wall_s, "runs_per_s": n / wall_s if wall_s > 0 else float("nan"),
+                   "run_total_s_median": med, "workers": workers},
+        "design": spec.design,
+        "parameters": [p.name for p in spec.parameters],
+    }
+
+
+def sweep(scenario: str | Path, *, samples: int | None = None, seed: int | None = None,
+          out: str | Path | None = None, workers: int | None = None,
+          scheduler: str | None = None, client=None, time_limit: float | None = None,
+          figures: bool = True, on_row: Callable[[dict, int, int], None] | None = None):
+    """Run the ``[sweep]`` of ``scenario`` and return one row per run (a pandas DataFrame).
+
+    Parameters
+    ----------
+    scenario : str or path
+        A shipped scenario name or a TOML file with a ``[sweep]`` table.
+    samples, seed, time_limit : optional
+        Override the table's values.
+    out : path, optional
+        Directory for ``runs.parquet``, ``summary.json`` and the figures. Rerunning with the
+        same directory skips the runs already there. Default: a temporary directory.
+    workers : int, optional
+        ``0`` runs in this process; ``K >= 1`` starts a Dask ``LocalCluster`` of K worker
+        processes (default 2 when no ``scheduler``/``client`` is given).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``).
+    client : dask.distributed.Client, optional
+        Use this client (a user's own cluster, e.g. from dask-jobqueue).
+    on_row : callable, optional
+        ``on_row(row, finished, total)`` after every finished run (progress bars).
+    """
+    from .. import interrupt
+    from .engine import execute_dask, execute_serial
+
+    data, source, spec = load_sweep(scenario)
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
+                                or samples < 1):
+        raise ScenarioError(f"samples = {samples!r} must be a positive integer")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 0):
+        raise ScenarioError(f"workers = {workers!r} must be an integer >= 0")
+    jobs = plan_jobs(data, spec, samples, seed, time_limit)
+    outdir = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="stlsweep-"))
+    store = RunStore(outdir)
+    done = store.done_keys()
+    todo = [j for j in jobs if j.key not in done]
+    finished = len(jobs) - len(todo)
+    total = len(jobs)
+
+    def record(row: dict) -> None:
+        nonlocal finished
+        store.append(row)
+        finished += 1
+        if on_row is not None:
+            on_row(row, finished, total)
+
+    mode: Any = "serial" if workers == 0 else (
+        scheduler or ("client" if client is not None else (workers or 2)))
+    t0 = time.perf_counter()
+    try:
+        with interrupt.deferred_sigint():
+            if not todo:
+                pass
+            elif workers == 0 and client is None and scheduler is None:
+                execute_serial(todo, record)
+            else:
+                execute_dask(todo, record, workers=workers or 2, scheduler=scheduler,
+                             client=client)
+    finally:
+        table = store.consolidate()  # a valid runs.parquet of what finished, also on Ctrl-C
+    wall = time.perf_counter() - t0
+    keys = {j.key for j in jobs}
+    rows = [r for r in table.to_pylist() if r.get("key") in keys]
+    summary = summarise(rows, spec, wall, mode)
+    summary.update({"scenario": source, "resumed_runs": len(jobs) - len(todo),
+                    "method": spec.method})
+    _write_json(outdir / "summary.json", summary)
+    if figures and rows:
+        from ..report.sweep_plots import save_sweep_figures
+        from ..scenario import parse_scenario
+
+        save_sweep_figures(rows, parse_scenario(data, source), outdir)
+    import pandas as pd
+
+    return pd.DataFrame(rows)
+
+
+def _write_json(path: Path, obj: dict) -> None:
+    import os
+
+    text = json.dumps(_jsonable(obj), indent=2) + "\n"
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj

@@ -1,0 +1,198 @@
+"""One run of a sweep, as a pure function of a :class:`Job` (what a Dask worker executes).
+
+A job carries the scenario's raw table (as read from TOML), the run's parameter values and
+its seed; :func:`run_job` applies the values, simulates, and returns one row (a flat dict).
+Any exception, and a run past its time limit, becomes a row with ``error`` set: a run is never
+a missing row. Controllers are cached per worker process by everything that shapes them
+(system, spec text, controller and CBF tables, method), so runs that differ only in x0 or
+noise reuse one built program.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+import re
+import time
+import traceback
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..sim.uncertainty import Uncertainty
+
+#: Positions kept per row for the overlay figure: every n-th sample.
+TRACE_STRIDE = 5
+
+
+class RunTimeout(Exception):
+    """A run exceeded its per-run time limit."""
+
+
+@dataclass(frozen=True)
+class Job:
+    """Everything one run needs; picklable."""
+
+    index: int
+    key: str
+    data: dict
+    params: dict
+    seed: int
+    method: str
+    time_limit: float
+    fixed_uncertainty: tuple = ()
+    adds: tuple[str, ...] = ()
+
+
+def run_key(data: dict, params: dict, seed: int, method: str) -> str:
+    """A stable key of a run: the scenario (without its [sweep] table), values, seed, method."""
+    base = {k: v for k, v in data.items() if k != "sweep"}
+    blob = json.dumps({"scenario": base, "params": params, "seed": seed, "method": method},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def run_seed(sweep_seed: int, index: int) -> int:
+    """The noise seed of run ``index`` (independent streams per run)."""
+    return int(np.random.SeedSequence([sweep_seed, index]).generate_state(1)[0])
+
+
+def _format_value(v) -> str:
+    if isinstance(v, tuple | list):
+        return "[" + ", ".join(repr(float(x)) for x in v) + "]"
+    return repr(float(v))
+
+
+def apply_params(data: dict, params: dict, seed: int, fixed: tuple = (),
+                 adds: tuple[str, ...] = ()):
+    """The scenario table with the run's values applied, and the run's Uncertainty.
+
+    Parameters named in ``adds`` are added to the scenario's own value instead of replacing
+    it (x0 entries and controller keys).
+    """
+    data = copy.deepcopy(data)
+    data.pop("sweep", None)
+    unc: dict[str, Any] = dict(fixed)
+    unc["drag"] = dict(unc.get("drag", {}))
+    state_names = None
+    for name, value in params.items():
+        head, _, rest = name.partition(".")
+        add = name in adds
+        if head == "x0" or name.startswith("x0["):
+            m = re.fullmatch(r"x0\[(\d+)\]", name)
+            if m is None and state_names is None:
+                from ..dynamics import make_system
+
+                params_ = {k: v for k, v in data["system"].items() if k != "kind"}
+                state_names = list(make_system(data["system"]["kind"], **params_).state_names)
+            i = int(m.group(1)) if m else state_names.index(rest)
+            x0 = list(data["simulation"]["x0"])
+            x0[i] = (x0[i] + float(value)) if add else float(value)
+            data["simulation"]["x0"] = x0
+        elif head == "spec":
+            text = data["spec"]["text"]
+            pattern = re.compile(rf"(\blet\s+{re.escape(rest)}\s*=\s*)([^;]*)(;)")
+            if not pattern.search(text):
+                raise ScenarioError(f"sweep parameter {name!r}: no `let {rest} = ...;` in the"
+                                    " spec text")
+            data["spec"]["text"] = pattern.sub(
+                lambda mm: mm.group(1) + _format_value(value) + mm.group(3), text, count=1)
+        elif head in ("controller", "cbf_design"):
+            table = data.setdefault(head, {})
+            table[rest] = (table.get(rest, 0) + value) if add else value
+        elif head == "uncertainty":
+            if rest.startswith("drag."):
+                unc["drag"][rest[5:]] = float(value)
+            else:
+                unc[rest] = value
+        else:  # checked when the [sweep] table was parsed
+            raise ScenarioError(f"sweep parameter {name!r} names nothing that can vary")
+    unc["seed"] = seed
+    for k in ("process_noise", "input_noise", "measurement_noise"):
+        if isinstance(unc.get(k), list):
+            unc[k] = tuple(unc[k])
+    return data, Uncertainty(**unc)
+
+
+_CACHE: dict[str, Any] = {}
+
+
+def _controller(scenario, method: str):
+    shape = json.dumps({"system": scenario.system_spec, "spec": scenario.spec_text,
+                        "until": scenario.until, "controller": scenario.controller,
+                        "cbf": scenario.cbf_design, "dt": scenario.dt, "method": method},
+                       sort_keys=True, default=str)
+    if shape not in _CACHE:
+        from ..runner import build_controller
+
+        if len(_CACHE) > 8:
+            _CACHE.clear()
+        _CACHE[shape] = build_controller(scenario, method)
+    return _CACHE[shape]
+
+
+def run_job(job: Job) -> dict:
+    """Run one job and return its row (never raises for a failed run)."""
+    from ..scenario import parse_scenario
+    from ..sim.simulate import simulate
+
+    row: dict[str, Any] = {"key": job.key, "index": job.index, "seed": job.seed,
+                           "method": job.method, "worker_pid": os.getpid()}
+    row.update({f"param:{k}": _cell(v) for k, v in job.params.items()})
+    t0 = time.perf_counter()
+    try:
+        data, unc = apply_params(job.data, job.params, job.seed, job.fixed_uncertainty,
+                                 job.adds)
+        scen = parse_scenario(data, f"<sweep run {job.index}>")
+        t_setup = time.perf_counter()
+        ctrl = _controller(scen, job.method)
+        setup = time.perf_counter() - t_setup
+        deadline = t0 + job.time_limit
+
+        def progress(k, n):
+            if time.perf_counter() > deadline:
+                raise RunTimeout(f"run exceeded its time limit of {job.time_limit:g} s at step"
+                                 f" {k} of {n}")
+
+        res = simulate(ctrl.system, ctrl, np.asarray(scen.x0), scen.t_final, scen.dt,
+                       spec=scen.formula(), until=scen.until, progress=progress,
+                       uncertainty=unc)
+        res = replace(res, setup_time_s=setup)
+        m = res.metrics
+        row.update({
+            "satisfied": bool(m.satisfied),
+            "robustness": float(m.robustness["standard"]),
+            "violating_samples": int(m.violating_samples),
+            "distance": float(m.distance),
+            "solve_ms_median": float(m.solve_time_ms["median"]),
+            "solve_ms_p99": float(m.solve_time_ms["p99"]),
+            "solver_failures": int(m.solver_failures),
+            "total_time_s": float(res.wall_time_s + setup),
+            "error": None,
+        })
+        for task, tt in m.task_times.items():
+            row[f"t_satisfied:{task}"] = (None if tt.satisfied_at is None
+                                          else float(tt.satisfied_at))
+        pos = res.positions()
+        if pos is not None:
+            row["trace_x"] = [float(v) for v in pos[::TRACE_STRIDE, 0]]
+            if pos.shape[1] > 1:
+                row["trace_y"] = [float(v) for v in pos[::TRACE_STRIDE, 1]]
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a failed run is a row, never a missing one
+        kind = "timeout" if isinstance(exc, RunTimeout) else type(exc).__name__
+        row.update({"satisfied": False, "error": f"{kind}: {exc}",
+                    "error_traceback": "".join(traceback.format_exception(exc))[-2000:],
+                    "total_time_s": time.perf_counter() - t0})
+    return row
+
+
+def _cell(v):
+    if isinstance(v, tuple | list):
+        return json.dumps([float(x) for x in v])
+    return v

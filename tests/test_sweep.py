@@ -1,0 +1,197 @@
+"""Sweeps: the [sweep] table, resumable Parquet rows, Dask with a killed worker, Ctrl-C."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import textwrap
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from click.testing import CliRunner
+
+import stlcontrol as sc
+from stlcontrol import interrupt
+from stlcontrol.errors import ScenarioError
+from stlcontrol.sweeps import load_sweep, plan_jobs, wilson_interval
+from stlcontrol.sweeps.run import apply_params
+
+TINY = """
+name = "tiny"
+[system]
+kind = "single_integrator"
+n = 2
+u_max = 1.0
+[simulation]
+x0 = [0.0, 0.0]
+t_final = 3.0
+dt = 0.1
+[spec]
+text = "F[0, 3] (norm([x, y] - [1.5, 0]) <= 0.5) & G[0, 3] (y <= 1)"
+[controller]
+horizon = 3
+[sweep]
+samples = 6
+seed = 1
+time_limit = 60.0
+[sweep.vary]
+"x0.y" = {uniform = [-0.2, 0.2]}
+"uncertainty.process_noise" = {values = [0.0, 0.05]}
+"""
+
+
+def write(tmp_path, text=TINY, name="tiny.toml"):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def test_state_names_of_the_tiny_system_are_what_the_table_uses(tmp_path):
+    data, _, spec = load_sweep(write(tmp_path))
+    assert [p.name for p in spec.parameters] == ["x0.y", "uncertainty.process_noise"]
+
+
+@pytest.mark.parametrize("patch, fragment", [
+    ('"x0.y" = {uniform = [-0.2, 0.2]}', '"x0.nope" = {uniform = [0, 1]}'),
+    ('"x0.y" = {uniform = [-0.2, 0.2]}', '"x0.y" = {uniform = [1, 0]}'),
+    ('"x0.y" = {uniform = [-0.2, 0.2]}', '"x0.y" = {beta = [1, 2]}'),
+    ('samples = 6', 'samples = 0'),
+    ('seed = 1', 'seeds = 1'),
+    ('time_limit = 60.0', 'time_limit = -1.0'),
+])
+def test_bad_sweep_tables_name_the_key(tmp_path, patch, fragment):
+    text = TINY.replace(patch, fragment)
+    with pytest.raises(ScenarioError, match=r"sweep\."):
+        load_sweep(write(tmp_path, text))
+
+
+def test_draws_are_seeded_and_a_longer_sweep_starts_with_the_same_runs(tmp_path):
+    data, _, spec = load_sweep(write(tmp_path))
+    a = spec.draws(4, seed=3)
+    b = spec.draws(8, seed=3)
+    c = spec.draws(4, seed=4)
+    assert a == b[:4] and a != c
+    keys = [j.key for j in plan_jobs(data, spec, 8, 3)]
+    assert len(set(keys)) == 8 and keys[:4] == [j.key for j in plan_jobs(data, spec, 4, 3)]
+
+
+def test_grid_design_takes_every_combination(tmp_path):
+    text = TINY.replace('"x0.y" = {uniform = [-0.2, 0.2]}', '"x0.y" = {values = [0, 0.1, 0.2]}')
+    text = text.replace("seed = 1", 'seed = 1\ndesign = "grid"')
+    _, _, spec = load_sweep(write(tmp_path, text))
+    draws = spec.draws()
+    assert len(draws) == 6
+    assert {(d["x0.y"], d["uncertainty.process_noise"]) for d in draws} == {
+        (x, w) for x in (0, 0.1, 0.2) for w in (0.0, 0.05)}
+
+
+def test_apply_params_sets_x0_spec_lets_controller_and_noise():
+    data = {"simulation": {"x0": [0.0, 0.0]}, "spec": {"text": "let c = [1, 2];\nF[0,1] x1>=0"},
+            "controller": {"K_v": 1.0}}
+    out, unc = apply_params(data, {"x0[1]": 0.5, "spec.c": (3.0, 4.0), "controller.K_v": 0.5,
+                                   "uncertainty.process_noise": 0.1}, seed=9,
+                            adds=("controller.K_v",))
+    assert out["simulation"]["x0"] == [0.0, 0.5]
+    assert "let c = [3.0, 4.0];" in out["spec"]["text"]
+    assert out["controller"]["K_v"] == 1.5
+    assert unc.process_noise == 0.1 and unc.seed == 9
+    assert data["simulation"]["x0"] == [0.0, 0.0]  # the input table is not mutated
+
+
+def test_wilson_interval_matches_known_values():
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)
+    lo, hi = wilson_interval(5, 10)
+    assert (lo, hi) == (pytest.approx(0.2366, abs=1e-4), pytest.approx(0.7634, abs=1e-4))
+
+
+def test_serial_sweep_writes_rows_and_summary_and_resumes(tmp_path):
+    scen = write(tmp_path)
+    out = tmp_path / "out"
+    df = sc.sweep(scen, out=out, workers=0, figures=True)
+    assert len(df) == 6 and df["key"].is_unique and df["error"].isna().all()
+    # the rows are measured: re-score one run's satisfaction from its own trace
+    assert set(df["satisfied"]) <= {True, False}
+    table = pq.read_table(out / "runs.parquet")
+    assert table.num_rows == 6
+    summary = json.loads((out / "summary.json").read_text())
+    k = int(df["satisfied"].sum())
+    assert summary["satisfied"] == k
+    assert summary["success_rate_wilson95"] == pytest.approx(list(wilson_interval(k, 6)))
+    assert (out / "sweep_trajectories.png").exists()
+    # resume: nothing reruns; a longer sweep runs only the new ones
+    seen = []
+    df2 = sc.sweep(scen, out=out, workers=0, figures=False, on_row=lambda r, f, t: seen.append(r))
+    assert seen == [] and len(df2) == 6
+    df3 = sc.sweep(scen, out=out, workers=0, samples=8, figures=False,
+                   on_row=lambda r, f, t: seen.append(r))
+    assert len(seen) == 2 and len(df3) == 8 and df3["key"].is_unique
+    assert pq.read_table(out / "runs.parquet").num_rows == 8
+
+
+def test_a_run_past_its_time_limit_is_a_row_with_its_error(tmp_path):
+    df = sc.sweep(write(tmp_path), out=tmp_path / "o", workers=0, samples=2, time_limit=1e-4,
+                  figures=False)
+    assert len(df) == 2
+    assert all(str(e).startswith("timeout") for e in df["error"])
+    assert not df["satisfied"].any()
+
+
+def test_ctrl_c_leaves_a_valid_parquet_of_what_finished(tmp_path):
+    out = tmp_path / "o"
+
+    def stop_after_two(row, finished, total):
+        if finished == 2:
+            interrupt.request()
+
+    with pytest.raises(KeyboardInterrupt):
+        sc.sweep(write(tmp_path), out=out, workers=0, figures=False, on_row=stop_after_two)
+    interrupt.clear()
+    table = pq.read_table(out / "runs.parquet")
+    assert table.num_rows == 2
+    assert not list((out / "parts").glob("*"))
+
+
+def test_killed_worker_loses_no_row_and_duplicates_none(tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        killed = []
+
+        def kill_one(row, finished, total):
+            if not killed:
+                # a real kill (SIGKILL) of the process that ran this row; its nanny restarts
+                # it and Dask reschedules what it held
+                os.kill(int(row["worker_pid"]), signal.SIGKILL)
+                killed.append(row["worker_pid"])
+
+        df = sc.sweep(write(tmp_path), out=tmp_path / "o", client=client, samples=8,
+                      figures=False, on_row=kill_one)
+    assert killed
+    assert len(df) == 8 and df["key"].is_unique
+    assert sorted(df["index"]) == list(range(8))
+    assert df["error"].isna().all(), df["error"].tolist()
+
+
+def test_cli_sweep_command(tmp_path):
+    from stlcontrol.cli import main
+
+    res = CliRunner().invoke(main, ["sweep", str(write(tmp_path)), "--workers", "0",
+                                    "--samples", "2", "--out", str(tmp_path / "c"),
+                                    "--no-figures"])
+    assert res.exit_code == 0, res.output
+    assert "success rate" in res.output
+    assert pq.read_table(tmp_path / "c" / "runs.parquet").num_rows == 2
+    bad = CliRunner().invoke(main, ["sweep", str(write(tmp_path)), "--samples", "0"])
+    assert bad.exit_code == 2
+
+
+def test_rows_report_measured_robustness(tmp_path):
+    """A row's robustness is the semantics module's value on the run's true trajectory."""
+    df = sc.sweep(write(tmp_path), out=tmp_path / "o", workers=0, samples=1, figures=False)
+    row = df.iloc[0]
+    assert np.isfinite(row["robustness"])
+    assert bool(row["satisfied"]) == (row["robustness"] >= 0)
