@@ -99,8 +99,9 @@ def apply_params(data: dict, params: dict, seed: int, fixed: tuple = (),
             if not pattern.search(text):
                 raise ScenarioError(f"sweep parameter {name!r}: no `let {rest} = ...;` in the"
                                     " spec text")
+            new_value = _format_value(value)
             data["spec"]["text"] = pattern.sub(
-                lambda mm: mm.group(1) + _format_value(value) + mm.group(3), text, count=1)
+                lambda mm, v=new_value: mm.group(1) + v + mm.group(3), text, count=1)
         elif head in ("controller", "cbf_design"):
             table = data.setdefault(head, {})
             table[rest] = (table.get(rest, 0) + value) if add else value
