@@ -27,11 +27,17 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def load_sweep(scenario: str | Path) -> tuple[dict, str, SweepSpec]:
-    """The scenario's raw table, its source name and its validated ``[sweep]`` table."""
+def load_sweep(scenario: str | Path | dict) -> tuple[dict, str, SweepSpec]:
+    """The scenario's raw table, its source name and its validated ``[sweep]`` table.
+
+    ``scenario`` is a shipped name, a TOML path, or a table as :mod:`tomllib` reads one.
+    """
     from ..scenario import _SCHEMA, parse_scenario, read_scenario_table
 
-    data, source = read_scenario_table(scenario)
+    if isinstance(scenario, dict):
+        data, source = scenario, str(scenario.get("name", "<table>"))
+    else:
+        data, source = read_scenario_table(scenario)
     scen = parse_scenario(data, source)  # the scenario itself must be valid
     if "sweep" not in data:
         raise ScenarioError(f"{source}: no [sweep] table: add one to say what varies (see "
@@ -84,7 +90,7 @@ def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any) ->
     }
 
 
-def sweep(scenario: str | Path, *, samples: int | None = None, seed: int | None = None,
+def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int | None = None,
           out: str | Path | None = None, workers: int | None = None,
           scheduler: str | None = None, client=None, time_limit: float | None = None,
           figures: bool = True, on_row: Callable[[dict, int, int], None] | None = None):
@@ -92,8 +98,9 @@ def sweep(scenario: str | Path, *, samples: int | None = None, seed: int | None 
 
     Parameters
     ----------
-    scenario : str or path
-        A shipped scenario name or a TOML file with a ``[sweep]`` table.
+    scenario : str, path or dict
+        A shipped scenario name, a TOML file with a ``[sweep]`` table, or such a table as
+        :func:`tomllib.loads` returns it.
     samples, seed, time_limit : optional
         Override the table's values.
     out : path, optional

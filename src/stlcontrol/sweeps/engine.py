@@ -22,15 +22,19 @@ def _error_row(job: Job, exc: BaseException) -> dict:
             "error": f"{type(exc).__name__}: {exc}"}
 
 
-def execute_serial(jobs: Iterable[Job], on_row: Callable[[dict], None]) -> None:
+def execute_serial(jobs: Iterable[Job], on_row: Callable[[dict], None],
+                   fn: Callable[[Job], dict] = run_job) -> None:
+    """Run ``jobs`` one after the other in this process (``fn`` runs one job)."""
     for job in jobs:
         interrupt.check()
-        on_row(run_job(job))
+        on_row(fn(job))
 
 
 def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: int | None = None,
-                 scheduler: str | None = None, client=None) -> None:
-    """Run ``jobs`` on Dask; ``on_row`` is called in this process for every finished run."""
+                 scheduler: str | None = None, client=None,
+                 fn: Callable[[Job], dict] = run_job) -> None:
+    """Run ``jobs`` on Dask; ``on_row`` is called in this process for every finished run
+    (``fn`` runs one job on a worker: the engine's overhead is measured with a no-op)."""
     from dask.distributed import Client, LocalCluster, as_completed
 
     own_cluster = own_client = None
@@ -44,7 +48,7 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
     try:
         by_key = {}
         for job in jobs:
-            fut = client.submit(run_job, job, key=f"stlcontrol-run-{job.key}", pure=False,
+            fut = client.submit(fn, job, key=f"stlcontrol-run-{job.key}", pure=False,
                                 retries=1)
             by_key[fut.key] = (fut, job)
         pending = as_completed([fut for fut, _ in by_key.values()])

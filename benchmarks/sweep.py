@@ -1,0 +1,164 @@
+"""Sweep throughput and a noise study on `paper` (a benchmark, not a test).
+
+Three parts, each printed as a table (``--json PATH`` writes them all):
+
+1. throughput: runs per second of the same runs (``paper``, jittered start, no noise) in this
+   process, on a Dask LocalCluster of 1 worker and of 2 workers; the ratio to serial;
+2. engine overhead: seconds per run of a run that does nothing, serial and on 2 workers;
+3. noise study: ``paper`` with Gaussian process noise at several levels, N runs each, success
+   rate with its 95% Wilson interval (also drawn to ``--figure``).
+
+    python benchmarks/sweep.py --runs 200 --levels 0,0.05,0.1,0.2 --json out/sweep_bench.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import platform
+import tempfile
+import time
+
+from stlcontrol.scenario import read_scenario_table
+from stlcontrol.sweeps import sweep, wilson_interval
+from stlcontrol.sweeps.api import load_sweep, plan_jobs
+from stlcontrol.sweeps.engine import execute_dask, execute_serial
+
+
+def noop(job):
+    return {"key": job.key, "index": job.index}
+
+
+def paper_table(level: float | None, samples: int) -> dict:
+    data, _ = read_scenario_table("paper")
+    data = copy.deepcopy(data)
+    data["sweep"] = {"samples": samples, "seed": 0, "time_limit": 300.0,
+                     "vary": {"x0.x": {"uniform": [-0.5, 0.5]},
+                              "x0.y": {"uniform": [-0.5, 0.5]}}}
+    if level is not None:
+        data["sweep"]["uncertainty"] = {"process_noise": level}
+    return data
+
+
+def throughput(runs: int) -> list[dict]:
+    rows = []
+    data = paper_table(None, runs)
+    for label, workers in (("serial", 0), ("1 worker", 1), ("2 workers", 2)):
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            df = sweep(data, out=out, workers=workers, figures=False)
+            wall = time.perf_counter() - t0
+        rows.append({"mode": label, "runs": len(df), "wall_s": wall,
+                     "runs_per_s": len(df) / wall, "satisfied": int(df["satisfied"].sum())})
+    base = rows[0]["runs_per_s"]
+    for r in rows:
+        r["speedup_vs_serial"] = r["runs_per_s"] / base
+    return rows
+
+
+def overhead(runs: int) -> list[dict]:
+    data, _, spec = load_sweep(paper_table(None, runs))
+    jobs = plan_jobs(data, spec, runs)
+    out = []
+    t0 = time.perf_counter()
+    execute_serial(jobs, lambda r: None, fn=noop)
+    out.append({"mode": "serial", "runs": runs,
+                "s_per_run": (time.perf_counter() - t0) / runs})
+    t0 = time.perf_counter()
+    execute_dask(jobs, lambda r: None, workers=2, fn=noop)
+    total = time.perf_counter() - t0
+    out.append({"mode": "2 workers (incl. cluster start)", "runs": runs,
+                "s_per_run": total / runs})
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        t0 = time.perf_counter()
+        execute_dask(jobs, lambda r: None, client=client, fn=noop)
+        out.append({"mode": "2 workers (cluster running)", "runs": runs,
+                    "s_per_run": (time.perf_counter() - t0) / runs})
+    return out
+
+
+def noise_study(levels: list[float], runs: int, workers: int) -> list[dict]:
+    rows = []
+    for level in levels:
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            df = sweep(paper_table(level, runs), out=out, workers=workers, figures=False)
+            wall = time.perf_counter() - t0
+        k, n = int(df["satisfied"].sum()), len(df)
+        lo, hi = wilson_interval(k, n)
+        viol = df["violating_samples"].fillna(0)
+        rows.append({"process_noise": level, "runs": n, "satisfied": k, "success_rate": k / n,
+                     "wilson95_lo": lo, "wilson95_hi": hi,
+                     "runs_with_violations": int((viol > 0).sum()),
+                     "errors": int(df["error"].notna().sum()), "wall_s": wall})
+    return rows
+
+
+def table(title: str, rows: list[dict]) -> None:
+    print(f"\n{title}")
+    if not rows:
+        return
+    cols = list(rows[0])
+    print(" | ".join(f"{c:>14}" for c in cols))
+    for r in rows:
+        print(" | ".join(f"{r[c]:>14.4g}" if isinstance(r[c], float) else f"{r[c]!s:>14}"
+                         for c in cols))
+
+
+def figure(rows: list[dict], path: str) -> None:
+    from matplotlib.figure import Figure
+
+    ax = Figure(figsize=(6, 4)).add_subplot()
+    x = [r["process_noise"] for r in rows]
+    y = [r["success_rate"] for r in rows]
+    err = [[r["success_rate"] - r["wilson95_lo"] for r in rows],
+           [r["wilson95_hi"] - r["success_rate"] for r in rows]]
+    ax.errorbar(x, y, yerr=err, fmt="o-", capsize=3, color="#7570b3")
+    ax.set_xlabel("process noise std per state (m/s, m/s^2)")
+    ax.set_ylabel("success rate (95% Wilson interval)")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_title(f"paper: success rate under process noise ({rows[0]['runs']} runs each)")
+    ax.grid(alpha=0.3)
+    ax.figure.savefig(path, dpi=120, bbox_inches="tight")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--throughput-runs", type=int, default=20)
+    ap.add_argument("--overhead-runs", type=int, default=200)
+    ap.add_argument("--runs", type=int, default=200, help="runs per noise level")
+    ap.add_argument("--levels", default="0,0.05,0.1,0.2")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--skip", default="", help="comma list of parts to skip: "
+                    "throughput,overhead,noise")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--figure", default="sweep_noise.png")
+    args = ap.parse_args()
+    skip = set(filter(None, args.skip.split(",")))
+    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}")
+    report = {}
+    if "throughput" not in skip:
+        report["throughput"] = throughput(args.throughput_runs)
+        table("throughput (paper, jittered start, no noise)", report["throughput"])
+    if "overhead" not in skip:
+        report["overhead"] = overhead(args.overhead_runs)
+        table("engine overhead per run (a run that does nothing)", report["overhead"])
+    if "noise" not in skip:
+        levels = [float(v) for v in args.levels.split(",")]
+        report["noise"] = noise_study(levels, args.runs, args.workers)
+        table("paper under process noise", report["noise"])
+        figure(report["noise"], args.figure)
+        print(f"figure: {args.figure}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(report, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
