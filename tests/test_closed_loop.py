@@ -131,10 +131,10 @@ def test_failed_solve_applies_the_solver_iterate():
     out = ctrl.step(state, np.zeros(4), 0.0)
     assert not out.info.success
     # The same solve again (deterministic) gives the iterate; the controller applied it.
-    G, M = ctrl._cbf_stage_data(state.ramps, 0.0, {id(t): True for t in
-                                                  ctrl.decomposition.eventually})
-    emask = ctrl.obj_terms.term_mask(np.ones(len(ctrl.obj_tasks), dtype=bool))
-    again = ctrl.program.solve(np.zeros(4), emask, G[0], G[1], G[2], M)
+    sup = ctrl.supervisor
+    decision, _ = sup.step(state.supervisor, sup.measure(np.zeros(4)), 0.0)
+    G, M = decision.gamma, decision.barrier_mask
+    again = ctrl.program.solve(np.zeros(4), decision.objective_mask, G[0], G[1], G[2], M)
     assert np.array_equal(out.u, again["U"][0])
     assert np.any(out.u != 0)
 

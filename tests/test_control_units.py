@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stlcontrol as sc
-from stlcontrol.control.base import active_eventually, update_satisfied
+from stlcontrol.control.supervisor import active_eventually, update_satisfied
 from stlcontrol.control.gamma import Ramp, design_ramp
 from stlcontrol.control.program import (
     ProgramConfig,

@@ -77,44 +77,15 @@ def list_scenarios() -> None:
 
 
 def metrics_table(results: dict, title: str) -> Table:
-    """Table I: one column per method."""
+    """Table I: one column per method (rows from :func:`stlcontrol.report.tables.table_rows`)."""
+    from .report.tables import table_rows
+
     table = Table(title=title)
     table.add_column("metric")
     for name in results:
-        table.add_column(name, justify="right")
-    first = next(iter(results.values()))
-    rows: list[tuple[str, list[str]]] = []
-    for task in first.metrics.task_times:
-        cells = []
-        for r in results.values():
-            tt = r.metrics.task_times.get(task)
-            cells.append("None" if tt is None or tt.satisfied_at is None
-                         else f"{tt.satisfied_at:g}")
-        rows.append((f"t({task}) satisfied [s]", cells))
-        cells = []
-        for r in results.values():
-            tt = r.metrics.task_times.get(task)
-            cells.append("None" if tt is None or tt.first_entry is None
-                         else f"{tt.first_entry:g}")
-        rows.append((f"t({task}) first entry [s]", cells))
-
-    def row(label, fn):
-        rows.append((label, [fn(r) for r in results.values()]))
-
-    row("satisfied", lambda r: str(r.metrics.satisfied))
-    row("distance", lambda r: f"{r.metrics.distance:.3f}")
-    row("violating samples", lambda r: str(r.metrics.violating_samples))
-    row("violating time [s]", lambda r: f"{r.metrics.violating_time_s:g}")
-    row("rho(phi) at t=0", lambda r: f"{r.metrics.robustness['standard']:.4f}")
-    row("rho(phi), paper's Until", lambda r: f"{r.metrics.robustness['paper']:.4f}")
-    row("rho_o score", lambda r: f"{r.metrics.robustness['observable']:.4f}")
-    row("solve time median [ms]", lambda r: f"{r.metrics.solve_time_ms['median']:.2f}")
-    row("solve time p99 [ms]", lambda r: f"{r.metrics.solve_time_ms['p99']:.2f}")
-    row("total time [s]", lambda r: f"{r.wall_time_s + r.setup_time_s:.2f}")
-    row("solver failures", lambda r: str(r.metrics.solver_failures))
-    row("max CBF slack", lambda r: f"{max(r.metrics.max_slack, 0.0):.2g}")
-    for label, cells in rows:
-        table.add_row(escape(label), *cells)
+        table.add_column(escape(name), justify="right")
+    for row in table_rows(results):
+        table.add_row(escape(row.label), *row.shown)
     return table
 
 
@@ -171,12 +142,18 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
               show_default=True, help="Directory for comparison.json/.csv and figures.")
 @click.option("--milp-time-limit", type=float, default=None,
               help="Override the scenario's MILP time limit [s].")
+@click.option("--preset", type=click.Choice(["shared", "paper-pure"]), default="shared",
+              show_default=True,
+              help="shared: every NLP method with the scenario's shared settings; paper-pure:"
+                   " the paper's forms, without the motion cost (K_v = 0).")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None,
-            no_figures: bool) -> None:
-    """Run every method on SCENARIO and print the paper's Table I, one column per method."""
+            preset: str, no_figures: bool) -> None:
+    """Run every method on SCENARIO and print the paper's Table I, one column per method,
+    and under it every setting in which a method differs from the decomposition."""
     from .report.compare import save_comparison
-    from .runner import METHODS, run_scenario
+    from .report.tables import settings_differences
+    from .runner import METHODS, method_label, run_scenario
     from .scenario import load_scenario
 
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
@@ -194,22 +171,32 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
             chosen = [m for m in chosen if m != "milp"]
         with _progress() as bar:
             for method in chosen:
-                task = bar.add_task(f"{scen.name}: {method}", total=steps)
+                label = method_label(method, preset)
+                task = bar.add_task(f"{scen.name}: {label}", total=steps)
                 overrides = {}
                 if method == "milp" and milp_time_limit is not None:
                     overrides["time_limit"] = milp_time_limit
-                results[method] = run_scenario(
+                results[label] = run_scenario(
                     scen, method, progress=lambda k, n, task=task: bar.update(task, completed=k),
-                    **overrides)
+                    preset=preset, **overrides)
     except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
         _fail(exc)
-    console.print(metrics_table(results, f"scenario {scen.name}: comparison (Table I)"))
+    title = f"scenario {scen.name}: comparison (Table I), preset {preset}"
+    console.print(metrics_table(results, title))
+    console.print("[bold]settings[/] (every setting in which a method differs from the"
+                  " reference):")
+    for line in settings_differences(results):
+        console.print(f"  {escape(line)}", highlight=False)
     for name, r in results.items():
-        if r.solver_info:
-            i = r.solver_info
-            console.print(f"{name}: {escape(i['status'])}, solution found: {i['has_solution']},"
-                          f" gap {i['gap']:.3g}, {i['n_binaries']} binaries,"
-                          f" {i['n_constraints']} rows, solve {i['solve_time_s']:.1f} s",
+        i = r.solver_info
+        if "status" in i:
+            first = i.get("time_to_first_plan_s")
+            first_text = ("" if first is None else
+                          f", time to first satisfying plan {first:.1f} s")
+            console.print(f"{name}: {escape(str(i['status']))}, solution found:"
+                          f" {i.get('has_solution')}, gap {i.get('gap', float('nan')):.3g},"
+                          f" {i.get('n_binaries')} binaries, {i.get('n_constraints')} rows,"
+                          f" solve {i.get('solve_time_s', float('nan')):.1f} s{first_text}",
                           highlight=False)
     written = save_comparison(results, Path(out), scen.regions, figures=not no_figures)
     console.print(f"wrote {', '.join(p.name for p in written)} to {out}/", highlight=False)

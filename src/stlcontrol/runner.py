@@ -7,41 +7,60 @@ from dataclasses import replace
 
 import numpy as np
 
+from .control.methods import PRESETS, method_value
+from .errors import ScenarioError
 from .scenario import Scenario
 from .sim.simulate import simulate
 
 #: Every method, in the order of the comparison table's columns.
 METHODS = ("decomposition", "cbf_only", "robustness", "milp")
 
+#: The comparison presets (``shared``: every NLP method with the scenario's shared settings;
+#: ``paper-pure``: the paper's forms without the motion cost, K_v = 0).
+PRESET_NAMES = tuple(PRESETS)
 
-def build_controller(scenario: Scenario, method: str = "decomposition", **overrides):
-    """The controller of ``method`` for ``scenario`` (its [controller] table, then overrides).
 
-    The NLP methods share the scenario's [controller] and [cbf_design] tables, so they are
-    compared with the same horizon, weights and CBF gains; ``milp`` reads [milp].
+def method_label(method: str, preset: str = "shared") -> str:
+    """The name a method's results carry under ``preset`` (``cbf_only_pure`` ...)."""
+    return "milp" if method == "milp" else method_value(method, preset).name
+
+
+def build_controller(scenario: Scenario, method: str = "decomposition",
+                     preset: str = "shared", **overrides):
+    """The controller of ``method`` for ``scenario``.
+
+    The NLP methods' program settings are, in order: the scenario's shared [controller]
+    table, the scenario's ``[methods.<name>]`` table for this method (if any), then
+    ``overrides``, then the method's own definition (the ``paper-pure`` forms set K_v = 0,
+    whatever the tables say). All of them read [cbf_design]. ``milp`` reads [milp] (then
+    ``overrides``).
     """
     if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+        raise ScenarioError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+    if preset not in PRESETS:
+        raise ScenarioError(f"unknown preset {preset!r}; known presets:"
+                            f" {', '.join(PRESETS)}")
     if method == "milp":
         from .control.milp import MILPController
 
         params = {**scenario.milp, **overrides}
         return MILPController(scenario.system(), scenario.formula(), scenario.t_final,
                               **params)
-    from .control.baselines import CBFOnlyController, RobustnessController
-    from .control.decomposition import DecompositionController
+    from .control.controller import StepController
 
-    cls = {"decomposition": DecompositionController, "cbf_only": CBFOnlyController,
-           "robustness": RobustnessController}[method]
-    return cls(scenario.system(), scenario.formula(), scenario.dt,
-               scenario.program_config(**overrides), scenario.cbf(), until=scenario.until)
+    value = method_value(method, preset)
+    # StepController applies the method's own overrides (its definition) over this.
+    config = scenario.program_config(method=value.name, **overrides)
+    return StepController(scenario.system(), scenario.formula(), scenario.dt, method=value,
+                          config=config, cbf_design=scenario.cbf(), until=scenario.until)
 
 
 def run_scenario(scenario: Scenario, method: str = "decomposition", progress=None,
-                 **overrides):
-    """Simulate ``scenario`` closed loop; the result's ``setup_time_s`` is the build time."""
+                 preset: str = "shared", **overrides):
+    """Simulate ``scenario`` closed loop; the result's ``setup_time_s`` is the build time and
+    its ``settings`` the settings the controller ran with (scenario key names)."""
     t0 = time.perf_counter()
-    controller = build_controller(scenario, method, **overrides)
+    controller = build_controller(scenario, method, preset, **overrides)
     setup = time.perf_counter() - t0
     result = simulate(controller.system, controller, np.asarray(scenario.x0),
                       scenario.t_final, scenario.dt, spec=scenario.formula(),
@@ -54,4 +73,10 @@ def run_scenario(scenario: Scenario, method: str = "decomposition", progress=Non
                 "solve_time_s": float(milp.solve_time_s), "n_binaries": int(milp.n_binaries),
                 "n_continuous": int(milp.n_continuous),
                 "n_constraints": int(milp.n_constraints)}
-    return replace(result, setup_time_s=setup, solver_info=info)
+        first = getattr(milp, "time_to_first_plan_s", None)
+        if first is not None:
+            info["time_to_first_plan_s"] = float(first)
+    settings = getattr(controller, "settings", None)
+    if settings is None:  # the MILP: its [milp] parameters
+        settings = {**scenario.milp, **overrides}
+    return replace(result, setup_time_s=setup, solver_info=info, settings=dict(settings))

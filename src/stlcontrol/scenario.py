@@ -31,6 +31,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "regions": (list, "an array of tables"),
         "controller": (dict, "a table"),
         "cbf_design": (dict, "a table"),
+        "methods": (dict, "a table of per-method [controller] overrides"),
         "milp": (dict, "a table"),
     },
     "simulation": {
@@ -62,6 +63,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "k2": (_NUM, "a positive number"),
         "dcbf_rate": (_NUM, "a number in (0, 1]"),
         "slack_penalty": (_NUM, "a positive number"),
+        "motion_states": (list, "an array of state names"),
     },
     "cbf_design": {
         "margin": (_NUM, "a number >= 0"),
@@ -109,6 +111,8 @@ class Scenario:
     controller: dict = field(default_factory=dict)
     cbf_design: dict = field(default_factory=dict)
     milp: dict = field(default_factory=dict)
+    #: Per NLP method (by name), [controller] keys that override the shared table for it.
+    methods: dict = field(default_factory=dict)
 
     def system(self):
         """The dynamics model (built fresh each call)."""
@@ -132,10 +136,14 @@ class Scenario:
         except STLError as exc:
             raise ScenarioError(f"{self.source}: [spec] text: {exc}") from exc
 
-    def program_config(self, **overrides):
+    def program_config(self, method: str | None = None, **overrides):
+        """The program settings: [controller], then [methods.<method>], then ``overrides``."""
         from .control.program import ProgramConfig
 
-        params = {"step_dt": self.dt, **self.controller, **overrides}
+        own = self.methods.get(method, {}) if method else {}
+        params = {"step_dt": self.dt, **self.controller, **own, **overrides}
+        if "motion_states" in params and isinstance(params["motion_states"], list):
+            params["motion_states"] = tuple(params["motion_states"])
         if "Q" in params and not isinstance(params["Q"], list | tuple):
             params["Q"] = (float(params["Q"]),)
         elif "Q" in params:
@@ -143,10 +151,11 @@ class Scenario:
         try:
             return ProgramConfig(**params)
         except (TypeError, ValueError) as exc:
-            raise ScenarioError(f"{self.source}: [controller]: {exc}") from exc
+            where = f"[controller] with [methods.{method}]" if own else "[controller]"
+            raise ScenarioError(f"{self.source}: {where}: {exc}") from exc
 
     def cbf(self):
-        from .control.decomposition import CBFDesign
+        from .control.supervisor import CBFDesign
 
         try:
             return CBFDesign(**self.cbf_design)
@@ -225,6 +234,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
                               _positive(reg["radius"], where + "radius", source), kind))
     for sec in ("controller", "cbf_design", "milp"):
         _check_keys(data.get(sec, {}), sec, sec + ".", source)
+    methods = _check_methods(data.get("methods", {}), source)
     scen = Scenario(
         name=data.get("name", Path(source).stem),
         description=data.get("description", ""),
@@ -239,6 +249,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         controller=dict(data.get("controller", {})),
         cbf_design=dict(data.get("cbf_design", {})),
         milp=dict(data.get("milp", {})),
+        methods=methods,
     )
     # Check everything that can be checked before a run starts.
     sys_ = scen.system()
@@ -260,14 +271,27 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
             f"{source}: simulation.t_final = {scen.t_final:g} is shorter than the spec's"
             f" horizon {phi.horizon:g} s: the run could not decide the spec"
         )
-    q = scen.controller.get("Q")
-    if isinstance(q, list) and (
-        not all(isinstance(v, _NUM) and not isinstance(v, bool) and v > 0 for v in q)
-        or len(q) not in (1, sys_.m)
-    ):
-        raise ScenarioError(f"{source}: controller.Q = {q!r} must be a positive number or"
-                            f" {sys_.m} positive numbers (one per input {list(sys_.input_names)})")
+    tables = {"controller": scen.controller,
+              **{f"methods.{k}": v for k, v in scen.methods.items()}}
+    for where, table in tables.items():
+        q = table.get("Q")
+        if isinstance(q, list) and (
+            not all(isinstance(v, _NUM) and not isinstance(v, bool) and v > 0 for v in q)
+            or len(q) not in (1, sys_.m)
+        ):
+            raise ScenarioError(f"{source}: {where}.Q = {q!r} must be a positive number or"
+                                f" {sys_.m} positive numbers (one per input"
+                                f" {list(sys_.input_names)})")
+        names = table.get("motion_states")
+        if names is not None:
+            bad = [n for n in names if n not in sys_.state_names]
+            if bad or not names:
+                raise ScenarioError(f"{source}: {where}.motion_states = {names!r} must name"
+                                    f" states of system {sys_.name!r}"
+                                    f" ({', '.join(sys_.state_names)})")
     scen.program_config()
+    for name in scen.methods:
+        scen.program_config(method=name)
     scen.cbf()
     _check_milp(scen, sys_, source)
     pos = tuple(getattr(sys_, "position_names", ()) or ())
@@ -286,6 +310,23 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     except STLError as exc:
         raise ScenarioError(f"{source}: [spec] text: {exc}") from exc
     return scen
+
+
+def _check_methods(table: dict, source: str) -> dict:
+    """``[methods.<name>]`` tables: NLP method names, each with [controller] keys."""
+    from .control.methods import NLP_METHODS
+
+    out = {}
+    for name, sub in table.items():
+        if name not in NLP_METHODS:
+            raise ScenarioError(f"{source}: unknown method [methods.{name}]; NLP methods:"
+                                f" {', '.join(NLP_METHODS)}")
+        if not isinstance(sub, dict):
+            raise ScenarioError(f"{source}: methods.{name} must be a table of [controller]"
+                                " keys")
+        _check_keys(sub, "controller", f"methods.{name}.", source)
+        out[name] = dict(sub)
+    return out
 
 
 def _check_milp(scen: Scenario, sys_, source: str) -> None:

@@ -78,6 +78,9 @@ class ProgramConfig:
     k2: float = 1.0
     dcbf_rate: float = 0.3
     slack_penalty: float = 1.0e4
+    #: States whose predicted speed the motion cost K_v penalises; None: the system's
+    #: ``position_names`` (all states when it has none).
+    motion_states: tuple[str, ...] | None = None
     ipopt: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -107,11 +110,24 @@ class ProgramConfig:
             raise ValueError(f"Q must be positive numbers (the diagonal of Q), got {self.Q!r}")
         if not (0 < self.dcbf_rate <= 1):
             raise ValueError(f"dcbf_rate must lie in (0, 1], got {self.dcbf_rate!r}")
+        if self.motion_states is not None:
+            names = self.motion_states
+            if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+                raise ValueError(f"motion_states must be a list of state names, got {names!r}")
+            object.__setattr__(self, "motion_states", tuple(names))
 
 
-def _position_index(system) -> list[int]:
-    names = tuple(getattr(system, "position_names", ()) or ()) or tuple(system.state_names)
-    return [list(system.state_names).index(n) for n in names]
+def motion_state_names(system, config: ProgramConfig) -> tuple[str, ...]:
+    """The states of the motion cost: ``config.motion_states``, else the system's
+    ``position_names``, else every state. An unknown name is a ControllerError."""
+    names = config.motion_states
+    if names is None:
+        names = tuple(getattr(system, "position_names", ()) or ()) or tuple(system.state_names)
+    unknown = [n for n in names if n not in system.state_names]
+    if unknown:
+        raise ControllerError(f"motion_states {list(unknown)} are not states of system"
+                              f" {system.name!r}; its states are {list(system.state_names)}")
+    return tuple(names)
 
 
 def relative_degrees(system, terms: TermSet, samples: int = 16, seed: int = 0) -> np.ndarray:
@@ -229,11 +245,13 @@ class StepProgram:
                 vals = objective_terms.h(xs[k]) + (1 - emask) * OFF
                 rho = smooth_min_sx(vals, config.eta1)
                 J += 0.5 * config.K_F * ca.fmax(0, config.target - rho) ** 2 / N
+        self.motion_states = motion_state_names(system, config)
         if config.K_v > 0:
-            # Motion cost on the predicted speed of the position states. The paper has none;
-            # without it a double integrator orbits each target (the potential is a spring
-            # with no damper) and coasts away once the last task is met.
-            idx = _position_index(system)
+            # Motion cost on the predicted speed of the motion states (by default the
+            # position). The paper has none; without it a double integrator orbits each
+            # target (the potential is a spring with no damper) and coasts away once the last
+            # task is met.
+            idx = [list(system.state_names).index(n) for n in self.motion_states]
             for k in range(N):
                 dp = (xs[k + 1][idx] - xs[k][idx]) / config.step_dt
                 J += config.K_v * ca.sumsqr(dp) / N

@@ -5,48 +5,25 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..sim.result import _clean
+from ..jsonsafe import json_safe
+from .tables import table_rows
 
 
 def comparison_dict(results: dict) -> dict:
-    """One object per method under its name, each with the keys of ``results.json``."""
-    return {name: _clean(r.to_dict()) for name, r in results.items()}
+    """One object per method under its name, each with the keys of ``results.json`` and
+    ``settings`` (the settings it ran with, under the scenario's key names)."""
+    return {name: json_safe(r.to_dict()) for name, r in results.items()}
 
 
 def comparison_rows(results: dict) -> list[list[str]]:
     """The table as rows (metric, one value per method) for the CSV file."""
-    names = list(results)
-    rows = [["metric", *names]]
-    first = next(iter(results.values()))
-    for task in first.metrics.task_times:
-        for key in ("satisfied_at", "first_entry"):
-            vals = []
-            for r in results.values():
-                tt = r.metrics.task_times.get(task)
-                v = None if tt is None else getattr(tt, key)
-                vals.append("" if v is None else f"{v:g}")
-            rows.append([f"{task}.{key}", *vals])
-    for label, fn in (
-        ("satisfied", lambda r: str(r.metrics.satisfied)),
-        ("distance", lambda r: f"{r.metrics.distance:.6g}"),
-        ("violating_samples", lambda r: str(r.metrics.violating_samples)),
-        ("violating_time_s", lambda r: f"{r.metrics.violating_time_s:g}"),
-        ("robustness.standard", lambda r: f"{r.metrics.robustness['standard']:.6g}"),
-        ("robustness.paper", lambda r: f"{r.metrics.robustness['paper']:.6g}"),
-        ("robustness.observable", lambda r: f"{r.metrics.robustness['observable']:.6g}"),
-        ("solve_time_ms.median", lambda r: f"{r.metrics.solve_time_ms['median']:.4g}"),
-        ("solve_time_ms.p99", lambda r: f"{r.metrics.solve_time_ms['p99']:.4g}"),
-        ("total_time_s", lambda r: f"{r.wall_time_s + r.setup_time_s:.4g}"),
-        ("solver_failures", lambda r: str(r.metrics.solver_failures)),
-    ):
-        rows.append([label, *[fn(r) for r in results.values()]])
+    rows = [["metric", *results]]
+    rows += [[row.key, *row.exact] for row in table_rows(results)]
     return rows
 
 
 def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = True) -> list:
-    import matplotlib.pyplot as plt
-
-    from .plots import draw_regions, plot_cbf, plot_robustness, plot_trajectory
+    from .plots import draw_regions, file_axes, plot_cbf, plot_robustness, plot_trajectory
 
     outdir.mkdir(parents=True, exist_ok=True)
     paths = [outdir / "comparison.json", outdir / "comparison.csv"]
@@ -55,7 +32,8 @@ def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = T
     if not figures:
         return paths
     # Fig. 2: all trajectories overlaid.
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, axs = file_axes((6, 6))
+    ax = axs[0][0]
     draw_regions(ax, regions)
     for r in results.values():
         plot_trajectory(r, ax=ax, marks=False)
@@ -63,11 +41,10 @@ def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = T
     ax.set_title("trajectories")
     fig.tight_layout()
     fig.savefig(outdir / "trajectories.png", dpi=110)
-    plt.close(fig)
     paths.append(outdir / "trajectories.png")
     # Figs. 3-4: one column per method (trajectory, CBF value, task robustness).
     n = len(results)
-    fig, axes = plt.subplots(3, n, figsize=(4.2 * n, 11), squeeze=False)
+    fig, axes = file_axes((4.2 * n, 11), 3, n)
     for col, r in enumerate(results.values()):
         plot_trajectory(r, ax=axes[0][col], regions=regions)
         axes[0][col].set_title(r.controller_name)
@@ -75,6 +52,5 @@ def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = T
         plot_robustness(r, ax=axes[2][col])
     fig.tight_layout()
     fig.savefig(outdir / "panels.png", dpi=100)
-    plt.close(fig)
     paths.append(outdir / "panels.png")
     return paths

@@ -1,29 +1,42 @@
 """The paper's figures: trajectory with regions (Figs. 2-3), CBF value (Fig. 4a) and task
 robustness over time (Fig. 4b-c). Regions are any objects with ``name``, ``center``,
-``radius`` and ``kind`` ("target" or "obstacle")."""
+``radius`` and ``kind`` ("target" or "obstacle").
+
+No backend is chosen here: ``result.plot()`` in a notebook uses the notebook's. The files
+written by :func:`save_run_figures` (and the comparison's) are drawn on
+:class:`matplotlib.figure.Figure` objects made without pyplot, which need no backend and open
+no window.
+"""
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")  # figures are written to files; no screen is assumed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 COLORS = {"target": "#2ca02c", "obstacle": "#d62728"}
 
 
 def _axes(ax, figsize=(6, 5)):
     if ax is None:
+        import matplotlib.pyplot as plt  # interactive use only: the user's backend
+
         _, ax = plt.subplots(figsize=figsize)
     return ax
+
+
+def file_axes(figsize, rows: int = 1, cols: int = 1):
+    """A figure for a file (no pyplot, no backend) and its axes, as ``plt.subplots`` gives
+    with ``squeeze=False``."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, squeeze=False)
 
 
 def draw_regions(ax, regions) -> None:
     for r in regions or ():
         c = COLORS.get(r.kind, "#7f7f7f")
-        ax.add_patch(plt.Circle(tuple(r.center[:2]), r.radius, color=c, alpha=0.3, lw=0))
-        ax.add_patch(plt.Circle(tuple(r.center[:2]), r.radius, color=c, fill=False, lw=1))
+        ax.add_patch(Circle(tuple(r.center[:2]), r.radius, color=c, alpha=0.3, lw=0))
+        ax.add_patch(Circle(tuple(r.center[:2]), r.radius, color=c, fill=False, lw=1))
         ax.annotate(r.name, tuple(r.center[:2]), ha="center", va="center", fontsize=8)
 
 
@@ -90,15 +103,14 @@ def save_run_figures(result, outdir, regions=None) -> list:
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for kind, fn in (("trajectory", plot_trajectory), ("cbf", plot_cbf),
-                     ("robustness", plot_robustness)):
-        ax = fn(result, regions=regions)
+    for kind, fn, size in (("trajectory", plot_trajectory, (6, 5)), ("cbf", plot_cbf, (7, 3)),
+                           ("robustness", plot_robustness, (7, 3.5))):
+        fig, axes = file_axes(size)
+        ax = fn(result, ax=axes[0][0], regions=regions)
         if kind == "trajectory":
             ax.legend(fontsize=8)
-        fig = ax.figure
         fig.tight_layout()
         p = outdir / f"{kind}.png"
         fig.savefig(p, dpi=110)
-        plt.close(fig)
         paths.append(p)
     return paths

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..control.base import StepInfo
+from ..jsonsafe import json_safe
 from ..stl.ast import Formula
 
 
@@ -28,6 +29,9 @@ class SimulationResult:
         Wall time of the whole closed loop (controller set-up excluded; see ``setup_time_s``).
     solver_info : dict
         Method-specific solver facts (for the MILP: status, gap, model size).
+    settings : dict
+        The settings the controller ran with, under the scenario's key names (filled by
+        :func:`stlcontrol.runner.run_scenario`; empty for a bare :func:`simulate`).
     """
 
     system: Any
@@ -43,6 +47,7 @@ class SimulationResult:
     setup_time_s: float = 0.0
     until: str = "standard"
     solver_info: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
 
     def trace(self) -> dict[str, np.ndarray]:
         """The state trajectory as a trace (state name -> samples) for the semantics."""
@@ -80,6 +85,8 @@ class SimulationResult:
                "spec": str(self.spec), **self.metrics.to_dict()}
         if self.solver_info:
             out["solver_info"] = dict(self.solver_info)
+        if self.settings:
+            out["settings"] = dict(self.settings)
         if include_trajectory:
             out["times"] = self.times.tolist()
             out["states"] = self.states.tolist()
@@ -88,7 +95,7 @@ class SimulationResult:
 
     def to_json(self, path: str | Path | None = None, include_trajectory: bool = False) -> str:
         """JSON text of the metrics (and optionally the trajectory); written if ``path``."""
-        text = json.dumps(_clean(self.to_dict(include_trajectory)), indent=2)
+        text = json.dumps(json_safe(self.to_dict(include_trajectory)), indent=2)
         if path is not None:
             Path(path).write_text(text + "\n")
         return text
@@ -115,7 +122,11 @@ class SimulationResult:
 
     def plot(self, kind: str = "trajectory", ax=None, regions=None):
         """Draw one of the paper's figures: ``trajectory`` (Fig. 2/3), ``cbf`` (Fig. 4a) or
-        ``robustness`` (Fig. 4b/c). Returns the matplotlib Axes."""
+        ``robustness`` (Fig. 4b/c). Returns the matplotlib Axes.
+
+        A convenience entry to :mod:`stlcontrol.report.plots` (imported here, at call time:
+        the simulation layer does not depend on the report layer at import).
+        """
         from ..report import plots
 
         kinds = {"trajectory": plots.plot_trajectory, "cbf": plots.plot_cbf,
@@ -123,16 +134,3 @@ class SimulationResult:
         if kind not in kinds:
             raise ValueError(f"unknown plot kind {kind!r}; use one of {sorted(kinds)}")
         return kinds[kind](self, ax=ax, regions=regions)
-
-
-def _clean(obj):
-    """JSON-safe copy: tuples to lists, numpy scalars to floats, inf/nan to strings."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    return obj

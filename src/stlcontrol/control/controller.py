@@ -1,0 +1,162 @@
+"""One step controller for every NLP method: supervisor decisions, then one program solve.
+
+``StepController(system, spec, dt, method=DECOMPOSITION)`` runs the paper's method;
+``method=CBF_ONLY`` or ``method=ROBUSTNESS`` the baselines (see
+:mod:`~stlcontrol.control.methods`). Per step::
+
+    values = supervisor.measure(x)                   # task robustness, barrier-term values
+    decision, sup_state = supervisor.step(sup_state, values, t)
+    plan = program.solve(x, decision.objective_mask, *decision.gamma,
+                         decision.barrier_mask, warm)
+
+The controller owns no rule about tasks (those are in
+:class:`~stlcontrol.control.supervisor.Supervisor`) and the program knows nothing of the
+formula.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from ..errors import ControllerError
+from ..stl.ast import Formula
+from ..stl.decompose import Decomposition, decompose
+from .base import StepInfo, StepOutput
+from .methods import DECOMPOSITION, Method, method_value
+from .program import ProgramConfig, StepProgram
+from .supervisor import CBFDesign, Supervisor, SupervisorState
+from .terms import TermSet, build_terms
+
+
+@dataclass(frozen=True)
+class ControllerState:
+    """Explicit state: the supervisor's task state and the solver's warm start."""
+
+    supervisor: SupervisorState
+    warm: dict | None = field(default=None, compare=False)
+
+    @property
+    def ramps(self):
+        """The barrier terms' gamma ramps (None until switched on)."""
+        return self.supervisor.ramps
+
+    @property
+    def satisfied_at(self):
+        return self.supervisor.satisfied_at
+
+
+class StepController:
+    """A controller that solves one :class:`StepProgram` per step, for any :class:`Method`.
+
+    Parameters
+    ----------
+    system : ControlAffineSystem
+    spec : Formula, str or Decomposition
+        A formula of the fragment (text is parsed; Until is rewritten soundly).
+    dt : float
+        Control period (the simulation step).
+    method : Method or str, optional
+        Which tasks go to the objective and which to barrier rows (default: the paper's
+        decomposition). A name (``"cbf_only"``) is looked up in
+        :data:`~stlcontrol.control.methods.NLP_METHODS`.
+    config : ProgramConfig, optional
+        Horizon, CBF variant, weights; ``step_dt`` defaults to ``dt``. The method's own
+        ``overrides`` are applied over it.
+    cbf_design : CBFDesign, optional
+    until : {"standard", "paper"}
+        Semantics the Until rewriting must be sound for.
+
+    Raises
+    ------
+    ControllerError
+        When the method puts tasks in barrier rows but ``config.cbf`` is ``"none"`` (the
+        tasks would be dropped without a word); the message names them.
+    """
+
+    def __init__(self, system, spec: Formula | str | Decomposition, dt: float,
+                 method: Method | str = DECOMPOSITION, config: ProgramConfig | None = None,
+                 cbf_design: CBFDesign | None = None, until: str = "standard"):
+        from ..dynamics import discrete_step
+
+        self.method = method_value(method)
+        self.name = self.method.name
+        self.system = system
+        self.dt = float(dt)
+        self.decomposition = spec if isinstance(spec, Decomposition) else decompose(spec, until)
+        config = config or ProgramConfig()
+        if config.step_dt is None:
+            config = replace(config, step_dt=self.dt)
+        config = self.method.apply(config)
+        self.config = config
+        self.cbf_design = cbf_design or CBFDesign()
+        dec = self.decomposition
+        self.obj_tasks = tuple(t for t in dec.tasks if t.kind in self.method.objective_kinds)
+        self.cbf_tasks = tuple(t for t in dec.tasks if t.kind in self.method.barrier_kinds)
+        if self.cbf_tasks and config.cbf == "none":
+            names = ", ".join(f"{t.kind} task {t.name!r}" for t in self.cbf_tasks)
+            raise ControllerError(
+                f"method {self.method.name!r} enforces {names} by CBF rows, but cbf = 'none'"
+                " builds no rows: these tasks would be ignored. Use cbf = 'hocbf' or 'dcbf'")
+        self.ev_terms: TermSet = build_terms(dec.eventually, system, "h_ev")
+        self.obj_terms: TermSet = build_terms(self.obj_tasks, system, "h_obj")
+        self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf")
+        self.program = StepProgram(
+            system, self.obj_terms, self.cbf_terms, config,
+            discrete_step(system, config.step_dt).F,
+            # stages of the previous plan used up by one control step (0 when a stage
+            # outlasts two control steps: the old plan is then the better guess)
+            warm_shift=int(round(self.dt / config.step_dt)),
+        )
+        self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,
+                                     self.cbf_terms, config.horizon, config.step_dt,
+                                     self.cbf_design)
+
+    @property
+    def settings(self) -> dict:
+        """Every setting this controller runs with, under the scenario's key names
+        (``[controller]`` and ``[cbf_design]`` keys, then the task assignment)."""
+        out = {}
+        for f in fields(ProgramConfig):
+            if f.name == "ipopt":
+                continue
+            v = getattr(self.config, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        if out.get("motion_states") is None:
+            out["motion_states"] = list(self.program.motion_states)
+        for f in fields(CBFDesign):
+            out[f.name] = getattr(self.cbf_design, f.name)
+        out.update(self.method.assignment())
+        return out
+
+    # -- explicit state -------------------------------------------------------------------
+    def init(self, x0: np.ndarray, t0: float = 0.0) -> ControllerState:
+        x0 = np.asarray(x0, float)
+        if x0.shape != (self.system.n,) or not np.all(np.isfinite(x0)):
+            raise ControllerError(f"x0 must be {self.system.n} finite numbers, got"
+                                  f" {x0.tolist()}")
+        return ControllerState(self.supervisor.init(self.supervisor.measure(x0), t0), None)
+
+    def step(self, state: ControllerState, x: np.ndarray, t: float) -> StepOutput:
+        x = np.asarray(x, float)
+        decision, sup_state = self.supervisor.step(state.supervisor,
+                                                   self.supervisor.measure(x), t)
+        G, M = decision.gamma, decision.barrier_mask
+        res = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, state.warm)
+        rec = decision.record
+        info = StepInfo(
+            success=res["success"],
+            status=res["status"],
+            iterations=res["iterations"],
+            slack=res["slack"],
+            solve_time_s=res["solve_time_s"],
+            cbf_value=self.program.cbf_value(x, G[0][:, 0], M[:, 0]),
+            objective=res["objective"],
+            active=rec.active,
+            met=rec.met,
+            switched_on=rec.switched_on,
+            barrier_on=rec.barrier_on,
+        )
+        new_state = ControllerState(sup_state, res["warm"])
+        return StepOutput(u=res["U"][0].copy(), info=info, state=new_state)

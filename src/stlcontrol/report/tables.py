@@ -1,0 +1,145 @@
+"""The paper's Table I, in one place: rows of (label, CSV key, cells per method), and the list
+of settings in which a method differs from the decomposition.
+
+:mod:`stlcontrol.cli` renders the rows with rich, :mod:`stlcontrol.report.compare` writes
+them to ``comparison.csv``; both read :func:`table_rows`, so the two cannot drift apart.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class TableRow:
+    """One row of Table I.
+
+    Attributes
+    ----------
+    label : str
+        Text for the printed table.
+    key : str
+        Key in ``comparison.csv`` (dotted like the JSON keys).
+    shown : tuple of str
+        One cell per method for the printed table.
+    exact : tuple of str
+        One cell per method for the CSV file (more digits; empty for a missing value).
+    """
+
+    label: str
+    key: str
+    shown: tuple[str, ...]
+    exact: tuple[str, ...]
+
+
+def _fmt(v, spec: str, missing: str) -> str:
+    return missing if v is None else format(v, spec)
+
+
+def _total_time(r) -> float:
+    return r.metrics.total_time_s
+
+
+#: (label, csv key, value of a result, printed format, CSV format)
+_METRIC_ROWS: tuple[tuple[str, str, Callable, str, str], ...] = (
+    ("satisfied", "satisfied", lambda r: r.metrics.satisfied, "", ""),
+    ("distance", "distance", lambda r: r.metrics.distance, ".3f", ".6g"),
+    ("violating samples", "violating_samples", lambda r: r.metrics.violating_samples, "d",
+     "d"),
+    ("violating time [s]", "violating_time_s", lambda r: r.metrics.violating_time_s, "g",
+     "g"),
+    ("rho(phi) at t=0", "robustness.standard", lambda r: r.metrics.robustness["standard"],
+     ".4f", ".6g"),
+    ("rho(phi), paper's Until", "robustness.paper", lambda r: r.metrics.robustness["paper"],
+     ".4f", ".6g"),
+    ("rho_o score", "robustness.observable", lambda r: r.metrics.robustness["observable"],
+     ".4f", ".6g"),
+    ("solve time median [ms]", "solve_time_ms.median",
+     lambda r: r.metrics.solve_time_ms["median"], ".2f", ".4g"),
+    ("solve time p99 [ms]", "solve_time_ms.p99", lambda r: r.metrics.solve_time_ms["p99"],
+     ".2f", ".4g"),
+    ("total time [s]", "total_time_s", _total_time, ".2f", ".4g"),
+    ("solver failures", "solver_failures", lambda r: r.metrics.solver_failures, "d", "d"),
+    ("max CBF slack", "max_slack", lambda r: max(r.metrics.max_slack, 0.0), ".2g", ".4g"),
+)
+
+
+def table_rows(results: dict) -> list[TableRow]:
+    """Table I rows for ``results`` (method name -> SimulationResult), one cell per method.
+
+    Task times first (when each Eventually task was met inside its window, and when its
+    region was first entered at all), then the trajectory's measurements, then times. A MILP
+    result with ``solver_info["time_to_first_plan_s"]`` adds the row "time to first plan".
+    """
+    runs = list(results.values())
+    rows: list[TableRow] = []
+    first = runs[0]
+    for task in first.metrics.task_times:
+        for key, label in (("satisfied_at", "satisfied"), ("first_entry", "first entry")):
+            vals = []
+            for r in runs:
+                tt = r.metrics.task_times.get(task)
+                vals.append(None if tt is None else getattr(tt, key))
+            rows.append(TableRow(f"t({task}) {label} [s]", f"{task}.{key}",
+                                 tuple(_fmt(v, "g", "None") for v in vals),
+                                 tuple(_fmt(v, "g", "") for v in vals)))
+    for label, key, fn, shown, exact in _METRIC_ROWS:
+        vals = [fn(r) for r in runs]
+        rows.append(TableRow(label, key, tuple(_fmt(v, shown, "None") for v in vals),
+                             tuple(_fmt(v, exact, "") for v in vals)))
+    firsts = [r.solver_info.get("time_to_first_plan_s") for r in runs]
+    if any(v is not None for v in firsts):
+        rows.append(TableRow("MILP time to first plan [s]", "time_to_first_plan_s",
+                             tuple(_fmt(v, ".2f", "-") for v in firsts),
+                             tuple(_fmt(v, ".4g", "") for v in firsts)))
+    return rows
+
+
+def _is_nlp(settings: dict) -> bool:
+    return "objective" in settings and "barrier" in settings
+
+
+def _show(v) -> str:
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_show(x) for x in v) + "]" if v else "none"
+    if isinstance(v, float):
+        return format(v, "g")
+    return str(v)
+
+
+def settings_differences(results: dict, reference: str | None = None) -> list[str]:
+    """One line per method: every setting in which it differs from the reference method.
+
+    The reference is ``reference`` if given, else the first result whose method is a form of
+    the decomposition (its settings put Eventually tasks in the objective and Always tasks
+    in barrier rows), else the first NLP result. Keys are the scenario's (``Q``, ``K_v``,
+    ``horizon``, ``step_dt``, ``k1``, ``k2``, ``margin``, ..., and the task assignment
+    ``objective`` / ``barrier``). A method with no barrier rows is said so: its CBF settings
+    then do nothing. The MILP has its own [milp] settings, listed as such.
+    """
+    nlp = {n: r.settings for n, r in results.items() if _is_nlp(r.settings)}
+    if reference is None:
+        reference = next((n for n, s in nlp.items() if s["objective"] == ["eventually"]
+                          and s["barrier"] == ["always"]), next(iter(nlp), None))
+    lines = []
+    ref = nlp.get(reference) if reference is not None else None
+    for name, r in results.items():
+        s = r.settings
+        if not s:
+            continue
+        if not _is_nlp(s):
+            own = ", ".join(f"{k} = {_show(v)}" for k, v in s.items())
+            lines.append(f"{name}: its own [milp] settings ({own or 'defaults'})")
+            continue
+        if ref is None or name == reference:
+            continue
+        keys = list(dict.fromkeys([*ref, *s]))
+        diff = [f"{k} = {_show(s.get(k))} (not {_show(ref.get(k))})" for k in keys
+                if s.get(k) != ref.get(k)]
+        note = "; no CBF rows, by its definition" if not s["barrier"] else ""
+        lines.append(f"{name}: " + ("; ".join(diff) if diff else "no difference") + note)
+    if ref is not None:
+        lines.insert(0, f"settings of {reference} (the reference): "
+                     + ", ".join(f"{k} = {_show(v)}" for k, v in ref.items()))
+    return lines
