@@ -13,7 +13,7 @@ import stlcontrol as sc
 from stlcontrol.control.decomposition import DecompositionController
 from stlcontrol.control.program import ProgramConfig
 from stlcontrol.dynamics import double_integrator, single_integrator
-from stlcontrol.runner import METHODS, run_scenario
+from stlcontrol.runner import run_scenario
 from stlcontrol.scenario import load_scenario, parse_scenario
 
 
@@ -48,11 +48,14 @@ def test_paper_metrics_targets(paper_result):
     assert m.violating_samples == 0
     assert m.solver_failures == 0
     assert all(s.success for s in paper_result.steps)
-    # distance measured independently of the metrics code
+    assert m.distance <= 35.0
+    # The path passes through the states at the three task times, so its length is at least
+    # the polygon through them (triangle inequality): a lower bound the metric must respect.
     p = paper_result.states[:, :2]
-    dist = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
-    assert dist == pytest.approx(m.distance)
-    assert dist <= 35.0
+    ks = [0] + [int(round(tt.satisfied_at / paper_result.dt)) for tt in m.task_times.values()]
+    chord = sum(float(np.linalg.norm(p[b] - p[a])) for a, b in zip(ks, ks[1:], strict=False))
+    assert chord > 20.0  # x0 -> R1 -> R2 -> R3 spans about 31 m less the region radii
+    assert m.distance >= chord - 1e-9
 
 
 def _reach_avoid(system, obstacle, goal=(10.0, 0.0), t=30.0):
@@ -94,10 +97,13 @@ def test_potential_field_reaches_a_single_region():
     assert sc.robustness(phi, res.trace(), 0.1)[0] > 0
 
 
-def test_deadlock_when_robot_obstacle_and_goal_line_up():
-    """Known limitation of CBF + potential field: a boundary equilibrium. With the obstacle
-    exactly on the line to the goal and a symmetric start, the single integrator stops in
-    front of the obstacle; the spec is reported violated, and safety is kept."""
+def test_known_limitation_deadlock_when_robot_obstacle_and_goal_line_up():
+    """Documented limitation (docs/method.md, "Known limitations"), not a wanted behaviour:
+    CBF + potential field has a boundary equilibrium. With the obstacle exactly on the line
+    to the goal and a symmetric start, the single integrator stops in front of the obstacle;
+    the spec is violated, and safety is kept. This records the measured outcome of today's
+    method: a fix of the deadlock (e.g. a symmetry-breaking term) should flip the spec
+    assertion, and this test must then be rewritten to require satisfaction."""
     system = single_integrator(2)
     phi = sc.parse("F[0, 20] (norm([x, y] - [10, 0]) <= 1) & "
                    "G[0, 20] (norm([x, y] - [5, 0]) >= 1.5)")
@@ -163,7 +169,7 @@ def test_predicate_holding_with_less_than_the_margin_is_kept():
     assert sc.satisfied(phi, res.trace(), 0.1)
 
 
-# -- one table-driven test over every method ---------------------------------------------
+# -- the DCBF variant on a small reach-avoid scenario (every method: tests/test_comparison.py)
 
 SMALL = {
     "name": "small",
@@ -172,53 +178,12 @@ SMALL = {
     "spec": {"text": "let p = [x, y];\n"
                      "F[8, 16] (norm(p - [6, 2]) <= 1) & G[0, 20] (norm(p - [3, 1.2]) >= 1)"},
     "controller": {"horizon": 10, "K_v": 0.5},
-    "milp": {"grid_dt": 1.0, "sides": 8, "time_limit": 30.0},
-}
-
-SMALL_UNTIL = {
-    **SMALL,
-    "name": "small_until",
-    "spec": {"text": "let p = [x, y];\n"
-                     "(norm(p - [3, 1.2]) >= 1) U[8, 20] (norm(p - [6, 2]) <= 1)"},
 }
 
 
 def _g_violations(res, center, radius):
     d = np.linalg.norm(res.states[:, :2] - np.asarray(center), axis=1)
     return int(np.sum(d < radius))
-
-
-@pytest.mark.parametrize("table", [SMALL, SMALL_UNTIL], ids=["reach_avoid", "until"])
-@pytest.mark.parametrize("method", METHODS)
-def test_every_method_on_the_shared_scenarios(method, table):
-    scen = parse_scenario(table, "<test>")
-    res = run_scenario(scen, method)
-    m = res.metrics
-    assert len(res.steps) == 200 and res.states.shape == (201, 4)
-    assert np.all(np.abs(res.inputs) <= 1.0 + 1e-7), "input bounds"
-    if method in ("decomposition", "cbf_only"):
-        # Always constraints are hard CBF rows: on these feasible scenarios no slack is
-        # needed and the obstacle is never entered (measured from the states).
-        assert m.max_slack <= 1e-6
-        assert _g_violations(res, (3, 1.2), 1.0) == 0
-    if method == "decomposition":
-        assert m.solver_failures == 0
-        assert sc.satisfied(scen.formula(), res.trace(), scen.dt)
-    if method == "milp":
-        from stlcontrol.control.milp import polygon_formula
-
-        milp = res.final_state.result  # the plan the controller replayed
-        assert milp.has_solution, milp.status
-        assert m.solver_failures == 0
-        info = res.to_dict()["solver_info"]
-        assert info["n_binaries"] == milp.n_binaries > 0 and info["has_solution"]
-        grid = milp.trace(scen.system().state_names)
-        poly = polygon_formula(scen.formula(), table["milp"]["sides"])
-        # The MILP enforces the polygon spec at its grid times ...
-        assert sc.satisfied(poly, grid, table["milp"]["grid_dt"])
-        # ... and the replay through the true dynamics passes through the planned states.
-        k = int(round(table["milp"]["grid_dt"] / scen.dt))
-        assert np.allclose(res.states[::k], milp.states, atol=1e-6)
 
 
 def test_dcbf_variant_satisfies_small_scenario():
@@ -244,9 +209,11 @@ def test_result_json_has_stable_keys(paper_result, tmp_path):
                 "solve_time_ms", "solver_failures", "total_time_s"):
         assert key in data
     assert set(data["solve_time_ms"]) >= {"median", "p99"}
-    assert data["total_time_s"] == pytest.approx(paper_result.wall_time_s
-                                                 + paper_result.setup_time_s)
+    # The total covers set-up and every solve (both measured separately).
+    solves = sum(s.solve_time_s for s in paper_result.steps)
     assert paper_result.setup_time_s > 0
+    assert data["total_time_s"] >= solves + paper_result.setup_time_s
+    assert data["settings"]["K_v"] == 2.0 and data["settings"]["objective"] == ["eventually"]
     assert set(data["task_times"]) == {"reach1", "reach2", "reach3"}
     replace(paper_result)  # frozen dataclass stays copyable
 

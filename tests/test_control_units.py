@@ -7,7 +7,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stlcontrol as sc
-from stlcontrol.control.supervisor import active_eventually, update_satisfied
 from stlcontrol.control.gamma import Ramp, design_ramp
 from stlcontrol.control.program import (
     ProgramConfig,
@@ -15,6 +14,7 @@ from stlcontrol.control.program import (
     relative_degree,
     relative_degrees,
 )
+from stlcontrol.control.supervisor import active_eventually, update_satisfied
 from stlcontrol.control.terms import build_terms, smooth_min_sx
 from stlcontrol.dynamics import discrete_step, double_integrator, single_integrator, unicycle
 
@@ -76,6 +76,55 @@ def test_update_satisfied_only_inside_window():
     assert update_satisfied(tasks, (None,), np.array([0.0]), 40.0) == (40.0,)
     assert update_satisfied(tasks, (None,), np.array([-0.1]), 50.0) == (None,)
     assert update_satisfied(tasks, (41.0,), np.array([1.0]), 50.0) == (41.0,)
+
+
+def _supervisor(method, text, horizon=3, step_dt=0.5):
+    from stlcontrol.control.supervisor import CBFDesign, Supervisor
+
+    system = double_integrator(2)
+    dec = sc.decompose(sc.parse(text))
+    obj = tuple(t for t in dec.tasks if t.kind in method.objective_kinds)
+    bar = tuple(t for t in dec.tasks if t.kind in method.barrier_kinds)
+    return Supervisor(method, dec, build_terms(dec.eventually, system, "e"),
+                      build_terms(obj, system, "o"), build_terms(bar, system, "b"),
+                      horizon, step_dt, CBFDesign(lead=10.0)), dec
+
+
+def test_supervisor_decisions_are_a_pure_function_of_state_and_values():
+    from stlcontrol.control.methods import CBF_ONLY, DECOMPOSITION
+    from stlcontrol.control.supervisor import TaskValues
+
+    text = "F[0, 10] (x >= 1) & F[20, 30] (y >= 1) & G[25, 40] (x <= 5)"
+    sup, dec = _supervisor(DECOMPOSITION, text)
+    f1, f2 = (t.name for t in dec.eventually)
+    vals = TaskValues(np.array([-1.0, -1.0]), np.array([4.0]))
+    s0 = sup.init(vals, 0.0)
+    assert s0.ramps == (None,)  # G[25, 40] waits until 25 - lead = 15
+    d, s1 = sup.step(s0, vals, 0.0)
+    assert d.record.active == (f1,) and d.record.met == ()
+    assert d.objective_mask.tolist() == [1.0, 0.0] and not d.barrier_mask.any()
+    again, s1b = sup.step(s0, vals, 0.0)  # same inputs, same decision, input state untouched
+    assert s1b == s1 and np.array_equal(again.gamma, d.gamma) and s0.ramps == (None,)
+    # F1 met at t = 2 (inside [0, 10]): it leaves, F2 is pursued from the same step on
+    d, s2 = sup.step(s1, TaskValues(np.array([0.1, -1.0]), np.array([4.0])), 2.0)
+    assert d.record.met == (f1,) and d.record.active == (f2,)
+    assert s2.satisfied_at == (2.0, None)
+    # the Always term is switched on at 15 = a - lead with a ramp reaching the margin at 25
+    d, s3 = sup.step(s2, TaskValues(np.array([0.1, -1.0]), np.array([4.0])), 15.0)
+    assert d.record.switched_on == (dec.always[0].name,)
+    assert d.record.barrier_on == (dec.always[0].name,)
+    ramp = s3.ramps[0]
+    assert (ramp.t0, ramp.t1, ramp.r) == (15.0, 25.0, 0.05)
+    assert d.barrier_mask[0].tolist() == [1.0] * 4
+    assert np.allclose(d.gamma[:, 0, 0], ramp.derivatives(15.0))
+    # CBF-only: an Eventually term gets its ramp when the task becomes active
+    sup, dec = _supervisor(CBF_ONLY, text)
+    vals = TaskValues(np.array([-1.0, -1.0]), np.array([-1.0, -1.0, 4.0]))
+    d, s = sup.step(sup.init(vals, 0.0), vals, 0.0)
+    assert d.record.switched_on == (f1,) and d.objective_mask.size == 0
+    assert s.ramps[0] is not None and s.ramps[1] is None  # F2 not active yet
+    assert s.ramps[0].t1 == 5.0  # a + 0.5 (b - a)
+    assert d.barrier_mask[:, 0].tolist() == [1.0, 0.0, 0.0]
 
 
 @settings(max_examples=60, deadline=None)

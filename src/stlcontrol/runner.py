@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .control.methods import PRESETS, method_value
+from .control.methods import NLP_METHODS, PRESETS, method_value
 from .errors import ScenarioError
 from .scenario import Scenario
 from .sim.simulate import simulate
@@ -29,14 +29,18 @@ def build_controller(scenario: Scenario, method: str = "decomposition",
                      preset: str = "shared", **overrides):
     """The controller of ``method`` for ``scenario``.
 
+    ``method`` is a column of the comparison (:data:`METHODS`, turned into its form under
+    ``preset``) or any named NLP method value (``cbf_only_pure``, ...).
+
     The NLP methods' program settings are, in order: the scenario's shared [controller]
     table, the scenario's ``[methods.<name>]`` table for this method (if any), then
     ``overrides``, then the method's own definition (the ``paper-pure`` forms set K_v = 0,
     whatever the tables say). All of them read [cbf_design]. ``milp`` reads [milp] (then
     ``overrides``).
     """
-    if method not in METHODS:
-        raise ScenarioError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+    if method not in METHODS and method not in NLP_METHODS:
+        known = dict.fromkeys([*METHODS, *NLP_METHODS])
+        raise ScenarioError(f"unknown method {method!r}; known methods: {', '.join(known)}")
     if preset not in PRESETS:
         raise ScenarioError(f"unknown preset {preset!r}; known presets:"
                             f" {', '.join(PRESETS)}")

@@ -101,6 +101,8 @@ def _is_nlp(settings: dict) -> bool:
 
 
 def _show(v) -> str:
+    if v is None:
+        return "unset"
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_show(x) for x in v) + "]" if v else "none"
     if isinstance(v, float):
