@@ -3,11 +3,15 @@
     python benchmarks/compare.py                        # paper, all methods
     python benchmarks/compare.py --methods decomposition,milp --milp-time-limit 120
     python benchmarks/compare.py --json out/compare_bench.json
+    python benchmarks/compare.py --methods decomposition,cbf_only,robustness --preset paper-pure
 
 Total time is the wall time from nothing to the whole trajectory: controller set-up (NLP
 construction, MILP encoding) plus the closed loop (every NLP solve, or the MILP solve and the
 replay through the true dynamics). Satisfaction is measured on the simulated trajectory.
 Ratios are against the decomposition controller in the same run (the machines are noisy).
+Every NLP method runs with the scenario's shared settings (``--preset shared``) or in the
+paper's pure form without the motion cost (``--preset paper-pure``); the settings in which a
+method differs from the decomposition are printed under the table.
 """
 
 from __future__ import annotations
@@ -22,7 +26,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from stlcontrol.runner import METHODS, run_scenario  # noqa: E402
+from stlcontrol.report.tables import settings_differences  # noqa: E402
+from stlcontrol.runner import METHODS, PRESET_NAMES, method_label, run_scenario  # noqa: E402
 from stlcontrol.scenario import load_scenario  # noqa: E402
 
 
@@ -32,6 +37,7 @@ def main(argv=None) -> int:
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--milp-time-limit", type=float, default=None,
                     help="override the scenario's [milp] time_limit (s)")
+    ap.add_argument("--preset", choices=PRESET_NAMES, default="shared")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
 
@@ -41,15 +47,18 @@ def main(argv=None) -> int:
     print(f"date: {datetime.datetime.now().isoformat(timespec='seconds')} | scenario "
           f"{scen.name} | T {scen.t_final:g} s, dt {scen.dt:g} s")
     rows = []
+    results = {}
     for method in methods:
         overrides = {}
         if method == "milp" and args.milp_time_limit is not None:
             overrides["time_limit"] = args.milp_time_limit
         print(f"running {method} ...", file=sys.stderr, flush=True)
-        res = run_scenario(scen, method, **overrides)
+        res = run_scenario(scen, method, preset=args.preset, **overrides)
+        label = method_label(method, args.preset)
+        results[label] = res
         m = res.metrics
         rows.append({
-            "method": method,
+            "method": label,
             "total_time_s": res.wall_time_s + res.setup_time_s,
             "setup_s": res.setup_time_s,
             "satisfied": m.satisfied,
@@ -58,17 +67,30 @@ def main(argv=None) -> int:
             "distance": m.distance,
             "solver_failures": m.solver_failures,
             "median_step_ms": m.solve_time_ms["median"],
+            "task_times": {k: v.satisfied_at for k, v in m.task_times.items()},
+            "time_to_first_plan_s": res.solver_info.get("time_to_first_plan_s"),
+            "settings": res.settings,
         })
-    ref = next((r["total_time_s"] for r in rows if r["method"] == "decomposition"), None)
+    ref = next((r["total_time_s"] for r in rows if r["method"].startswith("decomposition")),
+               None)
     print()
-    print(f"{'method':14s} {'total s':>9s} {'setup s':>8s} {'x decomp':>9s} {'sat':>4s} "
+    print(f"{'method':18s} {'total s':>9s} {'setup s':>8s} {'x decomp':>9s} {'sat':>4s} "
           f"{'rho':>8s} {'viol':>5s} {'dist':>7s} {'fail':>5s}")
     for r in rows:
         ratio = f"{r['total_time_s'] / ref:9.1f}" if ref else f"{'-':>9s}"
-        print(f"{r['method']:14s} {r['total_time_s']:9.2f} {r['setup_s']:8.2f} {ratio} "
+        print(f"{r['method']:18s} {r['total_time_s']:9.2f} {r['setup_s']:8.2f} {ratio} "
               f"{'yes' if r['satisfied'] else 'NO':>4s} {r['robustness']:8.3f} "
               f"{r['violating_samples']:5d} {r['distance']:7.2f} {r['solver_failures']:5d}")
     print("\nx decomp = total time / the decomposition controller's total time, same run")
+    for r in rows:
+        times = ", ".join(f"{k} {'-' if v is None else format(v, 'g')}"
+                          for k, v in r["task_times"].items())
+        first = r["time_to_first_plan_s"]
+        extra = "" if first is None else f"; time to first plan {first:.1f} s"
+        print(f"{r['method']}: task times [s] {times}{extra}")
+    print(f"settings (preset {args.preset}):")
+    for line in settings_differences(results):
+        print(f"  {line}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
