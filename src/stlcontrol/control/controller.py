@@ -17,12 +17,13 @@ formula.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from typing import cast
 
 import numpy as np
 
 from ..errors import ControllerError
 from ..stl.ast import Formula
-from ..stl.decompose import Decomposition, decompose
+from ..stl.decompose import Decomposition, UntilSemantics, decompose
 from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
 from .program import ProgramConfig, StepProgram
@@ -84,12 +85,15 @@ class StepController:
         self.name = self.method.name
         self.system = system
         self.dt = float(dt)
-        self.decomposition = spec if isinstance(spec, Decomposition) else decompose(spec, until)
+        # decompose checks the value; the cast only tells the type checker
+        self.decomposition = (spec if isinstance(spec, Decomposition)
+                              else decompose(spec, cast(UntilSemantics, until)))
         config = config or ProgramConfig()
         if config.step_dt is None:
             config = replace(config, step_dt=self.dt)
         config = self.method.apply(config)
         self.config = config
+        step_dt = float(config.step_dt or self.dt)
         self.cbf_design = cbf_design or CBFDesign()
         dec = self.decomposition
         self.obj_tasks = tuple(t for t in dec.tasks if t.kind in self.method.objective_kinds)
@@ -104,13 +108,13 @@ class StepController:
         self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf")
         self.program = StepProgram(
             system, self.obj_terms, self.cbf_terms, config,
-            discrete_step(system, config.step_dt).F,
+            discrete_step(system, step_dt).F,
             # stages of the previous plan used up by one control step (0 when a stage
             # outlasts two control steps: the old plan is then the better guess)
-            warm_shift=int(round(self.dt / config.step_dt)),
+            warm_shift=int(round(self.dt / step_dt)),
         )
         self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,
-                                     self.cbf_terms, config.horizon, config.step_dt,
+                                     self.cbf_terms, config.horizon, step_dt,
                                      self.cbf_design)
 
     @property
