@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import ControllerError
+
 
 @dataclass(frozen=True)
 class Ramp:
@@ -27,7 +29,7 @@ class Ramp:
 
     def __post_init__(self):
         if self.t1 < self.t0:
-            raise ValueError(f"ramp end t1={self.t1} is before its start t0={self.t0}")
+            raise ControllerError(f"ramp end t1={self.t1} is before its start t0={self.t0}")
 
     def derivatives(self, t: float) -> tuple[float, float, float]:
         """gamma(t), gamma'(t), gamma''(t)."""
@@ -57,7 +59,7 @@ def design_ramp(h0: float, t_start: float, a: float, r: float, relax: float,
         h(x0) at the controller's start time ``t_start``.
     t_start : float
         When the CBF term is switched on (the controller's start, or for a task whose
-        interval starts later, ``a - lead``: see :class:`~stlcontrol.control.decomposition.
+        interval starts later, ``a - lead``: see :class:`~stlcontrol.control.supervisor.
         CBFDesign`).
     a : float
         Start of the task's interval: gamma must be at ``r`` from ``a`` on.
