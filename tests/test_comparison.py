@@ -301,7 +301,7 @@ K_v = 1.0
                                     "decomposition,cbf_only,robustness", "--out", str(out),
                                     "--no-figures"])
     assert res.exit_code == 0, res.output
-    assert "cbf_only: K_v = 1 (not 0.5)" in res.output
+    assert "cbf_only: K_v = 1 (decomposition: 0.5)" in res.output
     assert "no CBF rows, by its definition" in res.output
     data = json.loads((out / "comparison.json").read_text())
     assert data["cbf_only"]["settings"]["K_v"] == 1.0

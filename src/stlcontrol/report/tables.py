@@ -137,7 +137,7 @@ def settings_differences(results: dict, reference: str | None = None) -> list[st
         if ref is None or name == reference:
             continue
         keys = list(dict.fromkeys([*ref, *s]))
-        diff = [f"{k} = {_show(s.get(k))} (not {_show(ref.get(k))})" for k in keys
+        diff = [f"{k} = {_show(s.get(k))} ({reference}: {_show(ref.get(k))})" for k in keys
                 if s.get(k) != ref.get(k)]
         note = "; no CBF rows, by its definition" if not s["barrier"] else ""
         lines.append(f"{name}: " + ("; ".join(diff) if diff else "no difference") + note)
