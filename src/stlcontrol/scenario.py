@@ -20,6 +20,12 @@ from .stl.ast import Formula
 
 _NUM = (int, float)
 
+#: Most simulation steps (``t_final / dt``) a scenario may ask for. A run stores every state
+#: and every step's solver record, and each step solves an NLP in about 2 ms: a million steps
+#: is about half an hour and a few hundred MB. Past it the run is surely a typo (``dt = 1e-9``)
+#: and would end in a memory error or never, so it is refused before anything is built.
+MAX_STEPS = 1_000_000
+
 # section -> key -> (type check, description). A missing section/key takes the default.
 _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
     "": {
@@ -241,6 +247,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         milp=dict(data.get("milp", {})),
     )
     # Check everything that can be checked before a run starts.
+    _check_step_count(scen, source)
     sys_ = scen.system()
     if len(scen.x0) != sys_.n:
         raise ScenarioError(
@@ -268,6 +275,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{source}: controller.Q = {q!r} must be a positive number or"
                             f" {sys_.m} positive numbers (one per input {list(sys_.input_names)})")
     scen.program_config()
+    _check_prediction_horizon(scen, "controller.horizon", source)
     scen.cbf()
     _check_milp(scen, sys_, source)
     pos = tuple(getattr(sys_, "position_names", ()) or ())
@@ -286,6 +294,58 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     except STLError as exc:
         raise ScenarioError(f"{source}: [spec] text: {exc}") from exc
     return scen
+
+
+def _check_step_count(scen: Scenario, source: str) -> None:
+    """The run must have at most :data:`MAX_STEPS` steps (checked before anything is built)."""
+    steps = scen.t_final / scen.dt
+    if steps > MAX_STEPS:
+        raise ScenarioError(
+            f"{source}: simulation.t_final = {scen.t_final:g} with simulation.dt ="
+            f" {scen.dt:g} is {steps:.3g} steps; at most {MAX_STEPS:,} are allowed"
+            " (raise dt or shorten t_final)"
+        )
+
+
+def _check_prediction_horizon(scen: Scenario, key: str, source: str) -> None:
+    """An explicit controller.horizon must not predict past the end of the run: the NLP grows
+    with the horizon (horizon 400 took minutes per run) and gains nothing beyond t_final."""
+    if "horizon" not in scen.controller:
+        return
+    n = scen.controller["horizon"]
+    step_dt = scen.controller.get("step_dt", scen.dt)
+    steps = int(round(scen.t_final / scen.dt))
+    if n * step_dt > scen.t_final * (1 + 1e-9):
+        raise ScenarioError(
+            f"{source}: {key} = {n} prediction steps of {step_dt:g} s ({n * step_dt:g} s) is"
+            f" longer than the run (simulation.t_final = {scen.t_final:g} s, {steps} steps)"
+        )
+
+
+def override(scen: Scenario, flag: str, section: str, key: str, value) -> Scenario:
+    """``scen`` with ``[section] key = value`` (a command-line flag), validated exactly as the
+    same key in the file would be; an error names ``flag`` in place of the file.
+
+    Parameters
+    ----------
+    scen : Scenario
+    flag : str
+        The flag that gave the value (``--horizon``), used in error messages.
+    section : {"controller", "milp"}
+    key : str
+    value : object
+    """
+    from dataclasses import replace
+
+    _check_keys({key: value}, section, f"{section}.", flag)
+    new = replace(scen, **{section: {**getattr(scen, section), key: value}})
+    as_flag = replace(new, source=flag)
+    if section == "controller":
+        as_flag.program_config()
+        _check_prediction_horizon(as_flag, f"{section}.{key}", flag)
+    elif section == "milp":
+        _check_milp(as_flag, None, flag)
+    return new
 
 
 def _check_milp(scen: Scenario, sys_, source: str) -> None:
@@ -342,9 +402,13 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             )
         text, source = root.read_text(), f"{name_or_path}.toml"
     else:
+        if p.is_dir():
+            raise ScenarioError(f"scenario {str(p)!r} is a directory, not a TOML file")
         if not p.is_file():
             raise ScenarioError(f"scenario file {str(p)!r} does not exist")
-        text, source = p.read_text(), str(p)
+        from .traceio import read_text
+
+        text, source = read_text(p, ScenarioError), str(p)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

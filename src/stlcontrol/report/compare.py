@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..outputs import save_figure, write_text
 from ..sim.result import _clean
 
 
@@ -50,8 +51,8 @@ def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = T
 
     outdir.mkdir(parents=True, exist_ok=True)
     paths = [outdir / "comparison.json", outdir / "comparison.csv"]
-    paths[0].write_text(json.dumps(comparison_dict(results), indent=2) + "\n")
-    paths[1].write_text("\n".join(",".join(r) for r in comparison_rows(results)) + "\n")
+    write_text(paths[0], json.dumps(comparison_dict(results), indent=2) + "\n")
+    write_text(paths[1], "\n".join(",".join(r) for r in comparison_rows(results)) + "\n")
     if not figures:
         return paths
     # Fig. 2: all trajectories overlaid.
@@ -62,7 +63,7 @@ def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = T
     ax.legend(fontsize=8)
     ax.set_title("trajectories")
     fig.tight_layout()
-    fig.savefig(outdir / "trajectories.png", dpi=110)
+    save_figure(fig, outdir / "trajectories.png", dpi=110)
     plt.close(fig)
     paths.append(outdir / "trajectories.png")
     # Figs. 3-4: one column per method (trajectory, CBF value, task robustness).
@@ -74,7 +75,7 @@ def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = T
         plot_cbf(r, ax=axes[1][col])
         plot_robustness(r, ax=axes[2][col])
     fig.tight_layout()
-    fig.savefig(outdir / "panels.png", dpi=100)
+    save_figure(fig, outdir / "panels.png", dpi=100)
     plt.close(fig)
     paths.append(outdir / "panels.png")
     return paths

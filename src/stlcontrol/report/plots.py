@@ -87,6 +87,8 @@ def save_run_figures(result, outdir, regions=None) -> list:
     """Write trajectory.png, cbf.png and robustness.png to ``outdir``; return the paths."""
     from pathlib import Path
 
+    from ..outputs import save_figure
+
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -98,7 +100,7 @@ def save_run_figures(result, outdir, regions=None) -> list:
         fig = ax.figure
         fig.tight_layout()
         p = outdir / f"{kind}.png"
-        fig.savefig(p, dpi=110)
+        save_figure(fig, p, dpi=110)
         plt.close(fig)
         paths.append(p)
     return paths

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..control.base import StepInfo
+from ..outputs import write_text
 from ..stl.ast import Formula
 
 
@@ -90,7 +91,7 @@ class SimulationResult:
         """JSON text of the metrics (and optionally the trajectory); written if ``path``."""
         text = json.dumps(_clean(self.to_dict(include_trajectory)), indent=2)
         if path is not None:
-            Path(path).write_text(text + "\n")
+            write_text(path, text + "\n")
         return text
 
     def to_csv(self, path: str | Path) -> None:
@@ -111,7 +112,7 @@ class SimulationResult:
                 us = [""] * len(inputs)
                 extra = [""] * 5
             rows.append(",".join([f"{t:.6g}", *xs, *us, *extra]))
-        Path(path).write_text("\n".join(rows) + "\n")
+        write_text(path, "\n".join(rows) + "\n")
 
     def plot(self, kind: str = "trajectory", ax=None, regions=None):
         """Draw one of the paper's figures: ``trajectory`` (Fig. 2/3), ``cbf`` (Fig. 4a) or

@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .. import interrupt
 from ..control.base import StepInfo
 from ..stl.rewrite import expand_aliases
 from .result import SimulationResult
@@ -65,6 +66,7 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     for k in range(n_steps):
         t = k * dt
         out = controller.step(state, states[k], t)
+        interrupt.check()  # a Ctrl-C during this solve: discard the step, never record it
         state = out.state
         u = np.asarray(out.u, dtype=float).ravel()
         inputs[k] = u
