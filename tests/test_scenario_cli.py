@@ -133,7 +133,8 @@ def test_cli_check_prints_decomposition_and_fragment_errors(tmp_path):
     assert res.exit_code == 0
     assert "outside the supported fragment" in res.output
     trace = _write(tmp_path, "x,y\n0,1\n2,1\n0.5,1\n", "t.csv")
-    res = CliRunner().invoke(main, ["check", "F[0, 2] (x >= 1)", "--trace", str(trace)])
+    res = CliRunner().invoke(main, ["check", "F[0, 2] (x >= 1)", "--trace", str(trace),
+                                    "--dt", "1"])
     assert "robustness at t=0: 1" in res.output and "satisfied: True" in res.output
     res = CliRunner().invoke(main, ["check", "F[0, 2] (x >= "])
     assert res.exit_code == 2 and "^" in res.output

@@ -1,7 +1,17 @@
-"""The ``stlcontrol`` command: ``check`` a formula, ``run`` a scenario, list ``scenarios``."""
+"""The ``stlcontrol`` command: ``check`` a formula, ``run`` a scenario, list ``scenarios``.
+
+Every command is wrapped by :func:`_command`: bad input (an :class:`STLError`, an
+:class:`OSError` or a :class:`UnicodeError`) prints ``error: ...`` on stderr and exits with
+status 2, and Ctrl-C prints what was interrupted and exits with status 130. Any other
+exception is a bug and keeps its traceback.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import math
+import re
 import sys
 from pathlib import Path
 
@@ -11,15 +21,71 @@ from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from . import interrupt
 from .errors import STLError
 
 # soft_wrap: never break a formula or a caret line in the middle (the caret must line up).
 console = Console(soft_wrap=True)
+# Errors and interrupt notes go to stderr, so that stdout holds only the command's report.
+err_console = Console(stderr=True, soft_wrap=True)
+
+#: Files ``run`` writes (results.json is moved into place last) and its figures.
+RUN_FIGURES = ("trajectory.png", "cbf.png", "robustness.png")
+RUN_FILES = ("results.json", "trajectory.csv", *RUN_FIGURES)
+#: Files ``compare`` writes.
+COMPARE_FIGURES = ("trajectories.png", "panels.png")
+COMPARE_FILES = ("comparison.json", "comparison.csv", *COMPARE_FIGURES)
 
 
-def _fail(exc: Exception) -> None:
-    console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
+@dataclasses.dataclass
+class _Activity:
+    """What the command is doing now, for the message printed on Ctrl-C (CLI-only state)."""
+
+    doing: str = "starting"
+    scenario: str | None = None
+    method: str | None = None
+    step: int = 0
+    n_steps: int = 0
+    dt: float = 0.0
+    note: str = "nothing was written"
+
+    def describe(self) -> str:
+        if self.method is None:
+            return f"interrupted while {self.doing}; {self.note}"
+        return (f"interrupted: scenario {self.scenario}, method {self.method}, during step"
+                f" {self.step + 1} of {self.n_steps} (t = {self.step * self.dt:g} s);"
+                f" {self.note}")
+
+
+_activity = _Activity()
+
+
+def _fail(exc: BaseException) -> None:
+    err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
     sys.exit(2)
+
+
+def _command(fn):
+    """Run a command with the error and interrupt handling described in the module."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        global _activity
+        _activity = _Activity()
+        try:
+            return fn(*args, **kwargs)
+        except KeyboardInterrupt:
+            err_console.print(escape(_activity.describe()), highlight=False)
+            sys.exit(130)
+        except (STLError, OSError, UnicodeError) as exc:
+            _fail(exc)
+
+    return wrapper
+
+
+def _doing(what: str) -> None:
+    _activity.doing = what
+    _activity.method = None
 
 
 @click.group()
@@ -28,49 +94,104 @@ def main() -> None:
     """Signal Temporal Logic specifications to controllers."""
 
 
+# A formula argument that looks like a file name (and has no operator a formula needs).
+_PATH_LIKE = re.compile(r"\.(stl|txt)\s*\Z")
+_FORMULA_CHARS = set("<>=&|()[]!~")
+
+
+def _formula_text(arg: str) -> str:
+    """The formula text of the ``check`` argument: the file's text if it names a file."""
+    from .traceio import read_text
+
+    p = Path(arg)
+    if p.is_dir():
+        raise STLError(f"formula file {arg!r} is a directory")
+    if p.is_file():
+        return read_text(p, STLError)
+    looks_like_path = _PATH_LIKE.search(arg) or (
+        ("/" in arg or "\\" in arg) and not _FORMULA_CHARS & set(arg))
+    if looks_like_path:
+        raise STLError(f"formula file {arg!r} does not exist (pass the formula text itself,"
+                       " or the path of an existing file)")
+    return arg
+
+
+def _positive_flag(value: float | None, flag: str) -> float | None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise STLError(f"{flag} {value!r} must be a positive finite number")
+    return value
+
+
+def _trace_dt(trace, dt: float | None) -> float:
+    """The sample time: ``--dt``, or the step of the trace's time column; both must agree."""
+    col = trace.time_column
+    if dt is None:
+        if trace.dt is None:
+            why = (f"its {col!r} column has a single sample" if col else
+                   "it has no 't' or 'time' column")
+            raise STLError(f"{trace.source}: give --dt (the sample time): {why}")
+        return trace.dt
+    if trace.dt is not None and abs(trace.dt - dt) > 1e-6 * dt:
+        raise STLError(f"--dt {dt:g} disagrees with the {col!r} column of {trace.source},"
+                       f" whose step is {trace.dt:g}")
+    return dt
+
+
 @main.command()
 @click.argument("formula")
 @click.option("--trace", type=click.Path(exists=True, dir_okay=False),
-              help="CSV file with a header of signal names (one column per signal).")
-@click.option("--dt", type=float, default=1.0, show_default=True, help="Trace sample time.")
+              help="CSV file: a header of signal names, one row per sample; a 't' or 'time'"
+                   " column holds the sample times.")
+@click.option("--dt", type=float, default=None,
+              help="Trace sample time [s] (default: the step of the trace's t/time column).")
 @click.option("--until", type=click.Choice(["standard", "paper"]), default="standard",
               show_default=True, help="Until semantics.")
-def check(formula: str, trace: str | None, dt: float, until: str) -> None:
+@_command
+def check(formula: str, trace: str | None, dt: float | None, until: str) -> None:
     """Parse FORMULA (text or a file), show its fragment and decomposition, and evaluate it
     on a trace if one is given."""
-    import numpy as np
-
     from .stl.decompose import decompose
     from .stl.parser import parse
     from .stl.semantics import robustness, satisfied
+    from .traceio import read_trace
 
-    text = Path(formula).read_text() if Path(formula).is_file() else formula
+    _doing("checking the formula")
+    _positive_flag(dt, "--dt")
+    text = _formula_text(formula)
+    phi = parse(text)
+    console.print(f"[bold]formula:[/] {escape(str(phi))}", highlight=False)
+    console.print(f"horizon: {phi.horizon:g} s; signals: {', '.join(sorted(phi.signals()))}")
     try:
-        phi = parse(text)
-        console.print(f"[bold]formula:[/] {escape(str(phi))}", highlight=False)
-        console.print(f"horizon: {phi.horizon:g} s; signals: {', '.join(sorted(phi.signals()))}")
-        try:
-            dec = decompose(text, until=until)
-            console.print("fragment: inside the supported fragment (Problem 1)")
-            console.print(escape(str(dec)), highlight=False)
-        except STLError as exc:
-            console.print(f"fragment: outside the supported fragment\n{escape(str(exc))}",
-                          highlight=False)
-        if trace:
-            data = np.genfromtxt(trace, delimiter=",", names=True)
-            tr = {n: np.atleast_1d(data[n]).astype(float) for n in data.dtype.names}
-            rho = robustness(phi, tr, dt, until=until)
-            console.print(f"robustness at t=0: {rho[0]:.6g}; satisfied: "
-                          f"{satisfied(phi, tr, dt, until=until)}")
-    except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
-        _fail(exc)
+        dec = decompose(text, until=until)
+        console.print("fragment: inside the supported fragment (Problem 1)")
+        console.print(escape(str(dec)), highlight=False)
+    except STLError as exc:
+        console.print(f"fragment: outside the supported fragment\n{escape(str(exc))}",
+                      highlight=False)
+    if trace:
+        tr = read_trace(trace)
+        step = _trace_dt(tr, dt)
+        length = (tr.n_samples - 1) * step
+        if phi.horizon > length + 1e-9 * max(1.0, phi.horizon):
+            # Empty windows would make G vacuously true: the verdict would mean nothing.
+            raise STLError(
+                f"{trace}: the trace lasts {length:g} s ({tr.n_samples} samples of {step:g} s)"
+                f" but the formula's horizon is {phi.horizon:g} s: its value at t = 0 is not"
+                " decided by this trace"
+            )
+        t0 = 0.0 if tr.times is None else float(tr.times[0])
+        rho = robustness(phi, tr.signals, step, until=until)
+        console.print(f"robustness at t={t0:g}: {rho[0]:.6g}; satisfied: "
+                      f"{satisfied(phi, tr.signals, step, until=until)}")
 
 
 @main.command("scenarios")
+@_command
 def list_scenarios() -> None:
     """List the shipped scenarios."""
     from .scenario import load_scenario, shipped_scenarios
 
+    _doing("listing the scenarios")
     for name in shipped_scenarios():
         desc = " ".join(load_scenario(name).description.split())
         console.print(f"[bold]{name}[/]: {escape(desc)}", highlight=False)
@@ -124,6 +245,58 @@ def _progress() -> Progress:
                     console=console, transient=False)
 
 
+def _run_method(scen, method: str, bar: Progress):
+    """One closed-loop run. Ctrl-C only sets a flag while it runs (a solver would swallow
+    the KeyboardInterrupt and record a failed solve); the loop raises it after the step."""
+    from .runner import run_scenario
+
+    steps = int(round(scen.t_final / scen.dt))
+    task = bar.add_task(f"{scen.name}: {method}", total=steps)
+    _activity.scenario, _activity.method = scen.name, method
+    _activity.step, _activity.n_steps, _activity.dt = 0, steps, scen.dt
+
+    def progress(k, n):
+        _activity.step = k
+        bar.update(task, completed=k)
+
+    with interrupt.deferred_sigint():
+        result = run_scenario(scen, method, progress=progress)
+        interrupt.check()
+    _doing("reporting")
+    return result
+
+
+def _load(scenario: str, overrides: tuple = ()):
+    """Load the scenario and apply (flag, section, key, value) overrides, each validated as
+    the same key in the file would be."""
+    from .scenario import load_scenario, override
+
+    _doing(f"loading scenario {scenario}")
+    scen = load_scenario(scenario)
+    for flag, section, key, value in overrides:
+        if value is not None:
+            scen = override(scen, flag, section, key, value)
+    return scen
+
+
+def _write_outputs(outdir: Path, write, last: str, candidates: tuple) -> list[Path]:
+    """Write through a staging directory (``write(dir)`` returns the staged paths in display
+    order), move everything into ``outdir`` at once with ``last`` last, and delete the files
+    among ``candidates`` that an older run left and this one did not write."""
+    from .outputs import StagedOutputs, remove_stale
+
+    _doing(f"writing the outputs to {outdir}/")
+    _activity.note = "no file of this run was written"
+    with StagedOutputs(outdir) as stage:
+        names = [p.name for p in write(stage.dir)]
+        stage.commit(last=[last], before=interrupt.check)
+    stale = remove_stale(outdir, candidates, names)
+    if stale:
+        console.print(f"removed {', '.join(p.name for p in stale)} of an older run (not"
+                      " written by this one)", highlight=False)
+    return [outdir / n for n in names]
+
+
 @main.command()
 @click.argument("scenario")
 @click.option("--out", "out", type=click.Path(file_okay=False), default="out",
@@ -131,36 +304,58 @@ def _progress() -> Progress:
 @click.option("--cbf", type=click.Choice(["hocbf", "dcbf"]), default=None,
               help="CBF variant (default: the scenario's).")
 @click.option("--horizon", type=int, default=None, help="Prediction horizon in steps.")
-@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+@click.option("--no-figures", is_flag=True,
+              help="Skip the PNG figures (and delete an older run's figures in --out).")
+@_command
 def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
         no_figures: bool) -> None:
     """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller."""
+    from .outputs import check_output_dir
     from .report.plots import save_run_figures
-    from .runner import run_scenario
-    from .scenario import load_scenario
 
-    overrides = {k: v for k, v in (("cbf", cbf), ("horizon", horizon)) if v is not None}
-    try:
-        scen = load_scenario(scenario)
-        steps = int(round(scen.t_final / scen.dt))
-        with _progress() as bar:
-            task = bar.add_task(f"{scen.name}: decomposition", total=steps)
-            result = run_scenario(scen, progress=lambda k, n: bar.update(task, completed=k),
-                                  **overrides)
-    except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
-        _fail(exc)
+    scen = _load(scenario, (("--cbf", "controller", "cbf", cbf),
+                            ("--horizon", "controller", "horizon", horizon)))
     outdir = Path(out)
-    outdir.mkdir(parents=True, exist_ok=True)
+    check_output_dir(outdir, RUN_FILES)
+    _activity.note = "no results.json was written"
+    with _progress() as bar:
+        result = _run_method(scen, "decomposition", bar)
     console.print(metrics_table({"decomposition": result}, f"scenario {scen.name}"))
-    (outdir / "results.json").write_text(result.to_json() + "\n")
-    result.to_csv(outdir / "trajectory.csv")
-    written = ["results.json", "trajectory.csv"]
-    if not no_figures:
-        written += [p.name for p in save_run_figures(result, outdir, scen.regions)]
-    console.print(f"wrote {', '.join(written)} to {outdir}/", highlight=False)
+
+    def write(d: Path) -> list[Path]:
+        result.to_json(d / "results.json")
+        result.to_csv(d / "trajectory.csv")
+        paths = [d / "results.json", d / "trajectory.csv"]
+        if not no_figures:
+            paths += save_run_figures(result, d, scen.regions)
+        return paths
+
+    written = _write_outputs(outdir, write, "results.json", RUN_FIGURES)
+    console.print(f"wrote {', '.join(p.name for p in written)} to {outdir}/", highlight=False)
     failures = result.metrics.solver_failures
     if failures:
         console.print(f"[yellow]{failures} solver failures: see results.json[/]")
+
+
+def _save_interrupted(results: dict, outdir: Path, pending: list[str]) -> str:
+    """On Ctrl-C during ``compare``: keep the methods that finished in comparison.json, each
+    marked ``"interrupted": true`` (the comparison they belong to is incomplete); write no
+    CSV or figures, and delete an older comparison's, which would look like this one's.
+    Returns the note for the interrupt message."""
+    import json
+
+    from .report.compare import comparison_dict
+
+    data = {name: {**entry, "interrupted": True}
+            for name, entry in comparison_dict(results).items()}
+
+    def write(d: Path) -> list[Path]:
+        (d / "comparison.json").write_text(json.dumps(data, indent=2) + "\n")
+        return [d / "comparison.json"]
+
+    _write_outputs(outdir, write, "comparison.json", COMPARE_FILES)
+    return (f"kept {', '.join(results)} in {outdir}/comparison.json (marked"
+                      f' "interrupted": true); not finished: {", ".join(pending)}')
 
 
 @main.command()
@@ -171,38 +366,44 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
               show_default=True, help="Directory for comparison.json/.csv and figures.")
 @click.option("--milp-time-limit", type=float, default=None,
               help="Override the scenario's MILP time limit [s].")
-@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+@click.option("--no-figures", is_flag=True,
+              help="Skip the PNG figures (and delete an older comparison's in --out).")
+@_command
 def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None,
             no_figures: bool) -> None:
     """Run every method on SCENARIO and print the paper's Table I, one column per method."""
+    from .outputs import check_output_dir
     from .report.compare import save_comparison
-    from .runner import METHODS, run_scenario
-    from .scenario import load_scenario
+    from .runner import METHODS
 
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
+    if not chosen:
+        raise STLError(f"--methods {methods!r} names no method; choose from"
+                       f" {', '.join(METHODS)}")
     bad = [m for m in chosen if m not in METHODS]
-    if bad or not chosen:
-        _fail(ValueError(f"unknown method(s) {bad}; choose from {', '.join(METHODS)}"))
+    if bad:
+        raise STLError(f"--methods: unknown method(s) {', '.join(map(repr, bad))}; choose from"
+                       f" {', '.join(METHODS)}")
+    scen = _load(scenario, (("--milp-time-limit", "milp", "time_limit", milp_time_limit),))
+    outdir = Path(out)
+    check_output_dir(outdir, COMPARE_FILES)
+    if "milp" in chosen and scen.system().linear is None:
+        # Checked before the other methods run, so no work is thrown away.
+        console.print(f"skipping milp: system {scen.system().name!r} is not linear (the"
+                      " MILP baseline needs linear dynamics)", highlight=False)
+        chosen = [m for m in chosen if m != "milp"]
+    results = {}
     try:
-        scen = load_scenario(scenario)
-        steps = int(round(scen.t_final / scen.dt))
-        results = {}
-        if "milp" in chosen and scen.system().linear is None:
-            # Checked before the other methods run, so no work is thrown away.
-            console.print(f"skipping milp: system {scen.system().name!r} is not linear (the"
-                          " MILP baseline needs linear dynamics)", highlight=False)
-            chosen = [m for m in chosen if m != "milp"]
         with _progress() as bar:
             for method in chosen:
-                task = bar.add_task(f"{scen.name}: {method}", total=steps)
-                overrides = {}
-                if method == "milp" and milp_time_limit is not None:
-                    overrides["time_limit"] = milp_time_limit
-                results[method] = run_scenario(
-                    scen, method, progress=lambda k, n, task=task: bar.update(task, completed=k),
-                    **overrides)
-    except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
-        _fail(exc)
+                results[method] = _run_method(scen, method, bar)
+    except KeyboardInterrupt:
+        if results:
+            where = dataclasses.replace(_activity)  # what was interrupted, for the message
+            where.note = _save_interrupted(results, outdir,
+                                           [m for m in chosen if m not in results])
+            vars(_activity).update(vars(where))
+        raise
     console.print(metrics_table(results, f"scenario {scen.name}: comparison (Table I)"))
     for name, r in results.items():
         if r.solver_info:
@@ -211,7 +412,11 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
                           f" gap {i['gap']:.3g}, {i['n_binaries']} binaries,"
                           f" {i['n_constraints']} rows, solve {i['solve_time_s']:.1f} s",
                           highlight=False)
-    written = save_comparison(results, Path(out), scen.regions, figures=not no_figures)
+
+    def write(d: Path) -> list[Path]:
+        return save_comparison(results, d, scen.regions, figures=not no_figures)
+
+    written = _write_outputs(outdir, write, "comparison.json", COMPARE_FIGURES)
     console.print(f"wrote {', '.join(p.name for p in written)} to {out}/", highlight=False)
 
 

@@ -8,8 +8,12 @@ it came from.
 from __future__ import annotations
 
 
-def caret_excerpt(text: str, line: int, column: int, width: int = 1) -> str:
+def caret_excerpt(text: str, line: int, column: int, width: int = 1, window: int = 80) -> str:
     """Return the 1-based ``line`` of ``text`` with a caret line under ``column``.
+
+    A line longer than ``window`` characters is clipped to ``window`` characters around the
+    column, with ``...`` marking the cut ends, so that a 10,000-character line does not fill
+    the terminal; the caret stays under the same character.
 
     Parameters
     ----------
@@ -19,11 +23,20 @@ def caret_excerpt(text: str, line: int, column: int, width: int = 1) -> str:
         1-based position of the first bad character.
     width : int
         Number of characters to underline (at least one caret is drawn).
+    window : int
+        Most characters of the line shown.
     """
     lines = text.splitlines() or [""]
     line = min(max(line, 1), len(lines))
     src = lines[line - 1]
     width = max(1, min(width, max(1, len(src) - column + 1)))
+    if len(src) > window:
+        start = max(0, min(column - 1 - window // 2, len(src) - window))
+        end = start + window
+        head = "..." if start > 0 else ""
+        src = head + src[start:end] + ("..." if end < len(src) else "")
+        column = len(head) + column - start
+        width = max(1, min(width, len(head) + window - column + 1))
     return f"  {src}\n  {' ' * (column - 1)}{'^' * width}"
 
 

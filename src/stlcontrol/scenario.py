@@ -393,8 +393,10 @@ def _check_intervals(phi: Formula, dt: float, source: str) -> None:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a shipped scenario by name (``paper``) or a TOML file by path."""
     p = Path(name_or_path)
-    if p.suffix != ".toml" and not p.exists():
+    if p.suffix != ".toml" and not p.is_file():
         root = resources.files("stlcontrol") / "scenarios" / f"{name_or_path}.toml"
+        if not root.is_file() and p.is_dir():
+            raise ScenarioError(f"scenario {str(p)!r} is a directory, not a TOML file")
         if not root.is_file():
             raise ScenarioError(
                 f"no scenario {str(name_or_path)!r}: not a file, and not a shipped scenario"

@@ -63,6 +63,7 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     states[0] = x0
     wall0 = time.perf_counter()
     state = controller.init(x0, 0.0)
+    interrupt.check()  # a Ctrl-C during the set-up solve (the MILP plans in init)
     for k in range(n_steps):
         t = k * dt
         out = controller.step(state, states[k], t)
