@@ -400,6 +400,7 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
     except KeyboardInterrupt:
         if results:
             where = dataclasses.replace(_activity)  # what was interrupted, for the message
+            interrupt.clear()  # that Ctrl-C is handled; a new one stops the saving too
             where.note = _save_interrupted(results, outdir,
                                            [m for m in chosen if m not in results])
             vars(_activity).update(vars(where))
