@@ -28,7 +28,8 @@ class _Run:
     """A real ``stlcontrol run`` subprocess whose progress bar is read as it is drawn."""
 
     def __init__(self, args, cwd):
-        env = {**os.environ, "TTY_INTERACTIVE": "1", "COLUMNS": "120"}
+        env = {**os.environ, "TTY_COMPATIBLE": "1", "TTY_INTERACTIVE": "1",
+               "COLUMNS": "120"}
         self.proc = subprocess.Popen([sys.executable, "-m", "stlcontrol.cli", *args], cwd=cwd,
                                      env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.out = b""
@@ -51,10 +52,11 @@ class _Run:
             time.sleep(0.02)
 
 
-@pytest.mark.parametrize("at_step", [0, 700, 1450], ids=["set-up", "mid-run", "near-end"])
+@pytest.mark.parametrize("at_step", [0, 300, 597], ids=["set-up", "mid-run", "near-end"])
 def test_sigint_to_a_real_run_exits_130_without_results(tmp_path, at_step):
     out = tmp_path / "out"
-    run = _Run(["run", "paper", "--out", str(out)], tmp_path)
+    scen = _write(tmp_path, GOOD.replace("t_final = 6.0", "t_final = 60.0"))  # 600 steps
+    run = _Run(["run", str(scen), "--out", str(out)], tmp_path)
     run.wait_for(at_step)
     run.proc.send_signal(signal.SIGINT)
     t0 = time.monotonic()
