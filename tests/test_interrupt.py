@@ -18,7 +18,6 @@ from stlcontrol import interrupt
 from stlcontrol.cli import main
 from stlcontrol.scenario import load_scenario
 from stlcontrol.sim.simulate import simulate
-
 from test_scenario_cli import GOOD, _write
 
 _STEPS = re.compile(rb"(\d+)/(\d+) steps")

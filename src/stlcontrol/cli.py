@@ -104,9 +104,13 @@ def _formula_text(arg: str) -> str:
     from .traceio import read_text
 
     p = Path(arg)
-    if p.is_dir():
+    try:
+        is_dir, is_file = p.is_dir(), p.is_file()
+    except OSError:  # e.g. a formula longer than a file name may be
+        is_dir = is_file = False
+    if is_dir:
         raise STLError(f"formula file {arg!r} is a directory")
-    if p.is_file():
+    if is_file:
         return read_text(p, STLError)
     looks_like_path = _PATH_LIKE.search(arg) or (
         ("/" in arg or "\\" in arg) and not _FORMULA_CHARS & set(arg))
