@@ -23,6 +23,19 @@ from test_scenario_cli import GOOD, _write
 _STEPS = re.compile(rb"(\d+)/(\d+) steps")
 
 
+@pytest.fixture(autouse=True)
+def _clear_the_flag():
+    yield
+    interrupt.clear()  # an interrupt requested in a test must not stop the next one
+
+
+def test_cli_clears_the_flag_after_an_interrupted_command(tmp_path, monkeypatch):
+    _interrupt_at_step(monkeypatch, "decomposition", 5)
+    p = _write(tmp_path, GOOD)
+    assert CliRunner().invoke(main, ["run", str(p), "--out", str(tmp_path)]).exit_code == 130
+    assert not interrupt.requested()
+
+
 class _Run:
     """A real ``stlcontrol run`` subprocess whose progress bar is read as it is drawn."""
 

@@ -79,6 +79,10 @@ def _command(fn):
             sys.exit(130)
         except (STLError, OSError, UnicodeError) as exc:
             _fail(exc)
+        finally:
+            # A Ctrl-C that stopped this command must not stop the next simulate() in the
+            # same process (CliRunner, a notebook).
+            interrupt.clear()
 
     return wrapper
 
