@@ -111,7 +111,7 @@ def test_output_dir_problems_are_found_before_the_run(tmp_path, monkeypatch):
     (out / "comparison.json").mkdir()
     _assert_error(_invoke("compare", p, "--out", out), "comparison.json': it is a directory")
     _assert_error(_invoke("run", p, "--out", "/proc/stlcontrol-test"),
-                  "cannot write to output directory '/proc'")
+                  "cannot create output directory '/proc/stlcontrol-test' in '/proc'")
 
 
 def test_unwritable_output_dir(tmp_path, monkeypatch):

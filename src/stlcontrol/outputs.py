@@ -68,14 +68,13 @@ def save_figure(fig, path: str | Path, **savefig_kw) -> Path:
     return path
 
 
-def _probe(directory: Path) -> None:
+def _probe(directory: Path, what: str) -> None:
     """Create and delete a file in ``directory``: the only reliable writability test (modes,
-    read-only mounts, ACLs and the root user all differ)."""
+    read-only mounts, ACLs and the root user all differ). ``what`` starts the message."""
     try:
         fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, dir=directory)
     except OSError as exc:
-        raise OSError(f"cannot write to output directory '{directory}': "
-                      f"{exc.strerror or exc}") from exc
+        raise OSError(f"{what}: {exc.strerror or exc}") from exc
     os.close(fd)
     os.unlink(tmp)
 
@@ -95,7 +94,7 @@ def check_output_dir(outdir: str | Path, names: Iterable[str]) -> None:
             target = outdir / name
             if target.is_dir():
                 raise OSError(f"cannot write '{target}': it is a directory")
-        _probe(outdir)
+        _probe(outdir, f"cannot write to output directory '{outdir}'")
         return
     parent = outdir.parent
     while not parent.exists():
@@ -103,7 +102,7 @@ def check_output_dir(outdir: str | Path, names: Iterable[str]) -> None:
     if not parent.is_dir():
         raise OSError(f"cannot create output directory '{outdir}': '{parent}' is not a"
                       " directory")
-    _probe(parent)
+    _probe(parent, f"cannot create output directory '{outdir}' in '{parent}'")
 
 
 class StagedOutputs:
