@@ -183,9 +183,9 @@ def check(formula: str, trace: str | None, dt: float | None, until: str) -> None
         if phi.horizon > length + 1e-9 * max(1.0, phi.horizon):
             # Empty windows would make G vacuously true: the verdict would mean nothing.
             raise STLError(
-                f"{trace}: the trace lasts {length:g} s ({tr.n_samples} samples of {step:g} s)"
-                f" but the formula's horizon is {phi.horizon:g} s: its value at t = 0 is not"
-                " decided by this trace"
+                f"{trace}: the trace lasts {length:g} s ({tr.n_samples} sample"
+                f"{'s' * (tr.n_samples != 1)} of {step:g} s) but the formula's horizon is"
+                f" {phi.horizon:g} s: its value at t = 0 is not decided by this trace"
             )
         t0 = 0.0 if tr.times is None else float(tr.times[0])
         rho = robustness(phi, tr.signals, step, until=until)
