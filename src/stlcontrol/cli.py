@@ -270,6 +270,7 @@ def _run_method(scen, method: str, bar: Progress):
     with interrupt.deferred_sigint():
         result = run_scenario(scen, method, progress=progress)
         interrupt.check()
+    interrupt.check()  # a Ctrl-C between the check above and the handler's removal
     _doing(f"reporting the run of scenario {scen.name} with method {method}")
     return result
 
