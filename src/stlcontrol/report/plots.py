@@ -100,6 +100,8 @@ def save_run_figures(result, outdir, regions=None) -> list:
     """Write trajectory.png, cbf.png and robustness.png to ``outdir``; return the paths."""
     from pathlib import Path
 
+    from ..outputs import save_figure
+
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -111,6 +113,6 @@ def save_run_figures(result, outdir, regions=None) -> list:
             ax.legend(fontsize=8)
         fig.tight_layout()
         p = outdir / f"{kind}.png"
-        fig.savefig(p, dpi=110)
+        save_figure(fig, p, dpi=110)
         paths.append(p)
     return paths

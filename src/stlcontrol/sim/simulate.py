@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .. import interrupt
 from ..control.base import StepInfo
 from ..stl.rewrite import expand_aliases
 from .result import SimulationResult
@@ -69,10 +70,12 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     states[0] = x0
     wall0 = time.perf_counter()
     state = controller.init(x0, 0.0)
+    interrupt.check()  # a Ctrl-C during the set-up solve (the MILP plans in init)
     for k in range(n_steps):
         t = k * dt
         seen = plant.measure(states[k]) if noisy else states[k]
         out = controller.step(state, seen, t)
+        interrupt.check()  # a Ctrl-C during this solve: discard the step, never record it
         state = out.state
         u = np.asarray(out.u, dtype=float).ravel()
         inputs[k] = u
