@@ -194,3 +194,35 @@ def test_simulate_discards_the_interrupted_step(monkeypatch):
                  spec=scen.formula())
     assert 21 <= len(seen) <= 25
     assert all(info.success for info in seen), [i.status for i in seen if not i.success]
+
+
+def test_python_api_simulate_raises_keyboard_interrupt_after_the_step():
+    """From Python (no CLI), a SIGINT during a step is raised after it, never swallowed."""
+    import os
+    import signal
+
+    import numpy as np
+
+    import stlcontrol as sc
+    from stlcontrol.control.base import StepInfo, StepOutput
+    from stlcontrol.dynamics import single_integrator
+
+    class Interrupting:
+        name = "interrupting"
+        steps = 0
+
+        def init(self, x0, t0=0.0):
+            return None
+
+        def step(self, state, x, t):
+            Interrupting.steps += 1
+            if Interrupting.steps == 3:
+                os.kill(os.getpid(), signal.SIGINT)  # lands "inside the solver"
+            info = StepInfo(success=True, status="ok", iterations=0, slack=0.0,
+                            solve_time_s=0.0)
+            return StepOutput(u=np.zeros(1), info=info, state=None)
+
+    with pytest.raises(KeyboardInterrupt):
+        sc.simulate(single_integrator(1), Interrupting(), [0.0], 1.0, 0.1,
+                    spec=sc.parse("G[0, 1] (x >= -1)"))
+    assert Interrupting.steps == 3

@@ -36,14 +36,26 @@ def check() -> None:
         raise KeyboardInterrupt
 
 
+_depth = 0
+
+
 @contextmanager
 def deferred_sigint() -> Iterator[None]:
     """Within the block, the first SIGINT sets the flag, a second one raises immediately.
 
-    Only the main thread can install signal handlers; elsewhere the block changes nothing.
+    Re-entrant: a nested block (``simulate`` inside a CLI command) keeps the outer handler and
+    the flag. The outermost block clears the flag on entry, so an interrupt that was handled
+    earlier cannot stop the next computation (a pending one is still seen by ``check`` after
+    the block). Only the main thread can install signal
+    handlers; elsewhere the block changes nothing.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
+    global _depth
+    if threading.current_thread() is not threading.main_thread() or _depth > 0:
+        _depth += 1
+        try:
+            yield
+        finally:
+            _depth -= 1
         return
 
     def handler(signum, frame):
@@ -53,7 +65,9 @@ def deferred_sigint() -> Iterator[None]:
 
     previous = signal.signal(signal.SIGINT, handler)
     clear()
+    _depth += 1
     try:
         yield
     finally:
+        _depth -= 1
         signal.signal(signal.SIGINT, previous)

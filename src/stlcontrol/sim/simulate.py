@@ -69,20 +69,23 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     infos: list[StepInfo] = []
     states[0] = x0
     wall0 = time.perf_counter()
-    state = controller.init(x0, 0.0)
-    interrupt.check()  # a Ctrl-C during the set-up solve (the MILP plans in init)
-    for k in range(n_steps):
-        t = k * dt
-        seen = plant.measure(states[k]) if noisy else states[k]
-        out = controller.step(state, seen, t)
-        interrupt.check()  # a Ctrl-C during this solve: discard the step, never record it
-        state = out.state
-        u = np.asarray(out.u, dtype=float).ravel()
-        inputs[k] = u
-        infos.append(out.info)
-        states[k + 1] = plant.step(states[k], u, t) if noisy else plant.step(states[k], u)
-        if progress is not None:
-            progress(k + 1, n_steps)
+    # Ctrl-C only sets a flag inside the loop (CasADi would turn it into a failed solve);
+    # it is raised at the next check, after the step it interrupted, which is not recorded.
+    with interrupt.deferred_sigint():
+        state = controller.init(x0, 0.0)
+        interrupt.check()  # a Ctrl-C during the set-up solve (the MILP plans in init)
+        for k in range(n_steps):
+            t = k * dt
+            seen = plant.measure(states[k]) if noisy else states[k]
+            out = controller.step(state, seen, t)
+            interrupt.check()  # a Ctrl-C during this solve: discard the step, never record it
+            state = out.state
+            u = np.asarray(out.u, dtype=float).ravel()
+            inputs[k] = u
+            infos.append(out.info)
+            states[k + 1] = plant.step(states[k], u, t) if noisy else plant.step(states[k], u)
+            if progress is not None:
+                progress(k + 1, n_steps)
     wall = time.perf_counter() - wall0
     dec = getattr(controller, "decomposition", None)
     if spec is None:
