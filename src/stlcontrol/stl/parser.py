@@ -1,7 +1,8 @@
 """Parse the text syntax of STL specifications into :mod:`stlcontrol.stl.ast` formulas.
 
-The syntax is defined by ``grammar.lark`` next to this module (lark, Earley parser). A program
-is zero or more ``let NAME = formula-or-expression;`` bindings followed by one formula::
+The syntax is defined by ``grammar.lark`` next to this module (lark, LALR(1) parser: time
+linear in the length of the text). A program is zero or more
+``let NAME = formula-or-expression;`` bindings followed by one formula::
 
     let p = [x, y];
     let reach1 = norm(p - [10, 5]) <= 1.5;
@@ -24,7 +25,13 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 from lark import Lark, Token, Tree
-from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
+from lark.exceptions import (
+    LarkError,
+    UnexpectedCharacters,
+    UnexpectedEOF,
+    UnexpectedInput,
+    UnexpectedToken,
+)
 
 from ..errors import ParseError, UnknownSignalError
 from .ast import (
@@ -62,7 +69,13 @@ def get_parser() -> Lark:
     Returns
     -------
     lark.Lark
-        An Earley parser with ``propagate_positions=True``.
+        An LALR(1) parser with a basic lexer and ``propagate_positions=True``.
+
+    Notes
+    -----
+    Building it takes about 30 ms, so lark's ``cache=True`` (which writes the analysed grammar
+    to a file in the temporary directory) is not used: it would save little and add a file
+    shared between processes.
     """
     global _PARSER
     if _PARSER is None:
@@ -70,8 +83,8 @@ def get_parser() -> Lark:
             if _PARSER is None:
                 _PARSER = Lark(
                     _GRAMMAR_PATH.read_text(encoding="utf-8"),
-                    parser="earley",
-                    lexer="dynamic",
+                    parser="lalr",
+                    lexer="basic",
                     propagate_positions=True,
                     maybe_placeholders=False,
                 )
@@ -121,8 +134,8 @@ def parse(text: str, signals: Iterable[str] | None = None,
 @functools.lru_cache(maxsize=256)
 def _parse_cached(text: str, known: frozenset[str] | None,
                   aliases: tuple[tuple[str, tuple[str, ...]], ...] = ()) -> Formula:
-    # Formulas are immutable, so one text parses to one shared object. Earley parsing of a
-    # multi-line spec takes ~0.2 s; scenarios and metrics parse the same text many times.
+    # Formulas are immutable, so one text parses to one shared object; scenarios and metrics
+    # parse the same text many times.
     _check_nesting(text)
     try:
         tree = get_parser().parse(text)
@@ -130,8 +143,6 @@ def _parse_cached(text: str, known: frozenset[str] | None,
         raise _syntax_error(text, e) from None
     except LarkError as e:  # pragma: no cover - other lark failures are not expected
         raise ParseError(f"cannot parse: {e}", text) from None
-    except RecursionError:  # pragma: no cover - prevented by _check_nesting
-        raise ParseError(f"formula is nested more than {MAX_NESTING} levels deep", text) from None
     _check_depth(tree, text)
     return _Builder(text, known, dict(aliases)).build(tree)
 
@@ -188,16 +199,43 @@ def _check_nesting(text: str) -> None:
             depth = max(depth - 1, 0)
 
 
+#: Binary operators that build one tree level per operand when chained, and how to name them.
+_CHAINS = {
+    "implies": "'->' (right-associative: 'a -> b -> c' is 'a -> (b -> c)')",
+    "until": "'U' (right-associative: 'a U[..] b U[..] c' is 'a U[..] (b U[..] c)')",
+    "add": "'+' and '-' (left-associative: 'x - y - z' is '(x - y) - z')",
+    "sub": "'+' and '-' (left-associative: 'x - y - z' is '(x - y) - z')",
+    "mul": "'*' and '/' (left-associative: 'x / y / z' is '(x / y) / z')",
+    "div": "'*' and '/' (left-associative: 'x / y / z' is '(x / y) / z')",
+}
+
+
 def _check_depth(tree: Tree, text: str) -> None:
-    """Reject a parse tree deeper than MAX_DEPTH, without recursion."""
-    stack = [(tree, 1)]
+    """Reject a parse tree deeper than MAX_DEPTH, without recursion.
+
+    The LALR parser itself never recurses, so this runs after the parse (linear time) and
+    before anything walks the tree recursively. A too long chain of a binary operator that
+    nests (``->``, ``U``, arithmetic) gets a message that says so; ``&`` and ``|`` are n-ary
+    and never nest.
+    """
+    stack = [(tree, 1, None)]
     while stack:
-        node, depth = stack.pop()
+        node, depth, parent = stack.pop()
         if depth > MAX_DEPTH:
+            chain = _CHAINS.get(node.data)
+            if chain is not None and _CHAINS.get(parent) == chain:
+                first = node.children[0]
+                raise _error_at(
+                    text,
+                    f"formula is nested more than {MAX_DEPTH} levels deep: a chain of {chain} "
+                    f"nests one level per operand, so it may have at most about {MAX_DEPTH} "
+                    "operands",
+                    first if isinstance(first, (Tree, Token)) else node,
+                )
             raise _error_at(text, f"formula is nested more than {MAX_DEPTH} levels deep", node)
         for child in node.children:
             if isinstance(child, Tree):
-                stack.append((child, depth + 1))
+                stack.append((child, depth + 1, node.data))
 
 
 # ---------------------------------------------------------------------------- syntax errors
@@ -277,26 +315,109 @@ def _describe_expected(names: Iterable[str]) -> str:
 
 
 def _syntax_error(text: str, e: UnexpectedInput) -> ParseError:
-    if isinstance(e, UnexpectedEOF) or getattr(e, "pos_in_stream", -1) in (-1, None):
+    at_end = isinstance(e, UnexpectedEOF) or (
+        isinstance(e, UnexpectedToken) and e.token.type == "$END"
+    )
+    if at_end:
         if _only_comments(text):
             return ParseError("empty specification: expected a formula", text, 1, 1)
         end = _content_end(text)
-        expected = getattr(e, "expected", None) or ()
         return _error_at(
             text,
-            f"unexpected end of input; expected {_describe_expected(expected)}",
+            f"unexpected end of input; expected {_describe_expected(_expected_at(text, None))}",
             (end, end + 1),
         )
-    pos = e.pos_in_stream
+    pos = e.token.start_pos if isinstance(e, UnexpectedToken) else e.pos_in_stream
     m = _WORD.match(text, pos)
     bad = m.group(0) if m else text[pos : pos + 1]
-    if isinstance(e, UnexpectedCharacters):
-        expected = e.allowed or ()
-    else:  # pragma: no cover - the dynamic Earley lexer reports UnexpectedCharacters
-        expected = getattr(e, "expected", None) or ()
+    expected = _expected_at(text, pos)
     return _error_at(
         text, f"unexpected {bad!r}; expected {_describe_expected(expected)}", (pos, pos + len(bad))
     )
+
+
+def _expected_at(text: str, pos: int | None) -> set[str]:
+    """The terminals that may follow the tokens of ``text`` that start before ``pos``.
+
+    The LALR tables' own expected set at an error is not exact (LALR merges the lookaheads of
+    states with the same core, e.g. it would allow ')' after a name at the top level), so the
+    tokens before the error are fed again to a fresh interactive parser and each terminal is
+    tried there (``accepts``), which is exact. Run only on the error path. ``None`` means the
+    whole text (an error at the end of input). The end of input itself is not listed.
+    """
+    parser = get_parser()
+    interactive = parser.parse_interactive(text)
+    try:
+        for tok in parser.lex(text):
+            if pos is not None and tok.start_pos >= pos:
+                break
+            interactive.feed_token(tok)
+    except UnexpectedCharacters:
+        pass  # the lexer stops at the bad character; everything before it was fed
+    expected = {t for t in interactive.accepts() - {"$END"} if _kind_fits(interactive, t)}
+    if _in_expression(interactive.parser_state.value_stack):
+        expected -= _FORMULA_START
+    return expected
+
+
+#: Tokens after which an operand (maybe after some '(') must be an expression.
+_EXPR_OPERATORS = {"MINUS", "PLUS", "STAR", "SLASH", "CMP", "COMMA", "LSQB"}
+
+
+def _in_expression(values: list) -> bool:
+    """Whether the operand about to start must be an expression (``x + (``, ``norm(``)."""
+    i = len(values) - 1
+    while i >= 0 and isinstance(values[i], Token) and values[i].type == "LPAR":
+        i -= 1
+    prev = values[i] if i >= 0 else None
+    if not isinstance(prev, Token):
+        return False
+    return prev.type in _EXPR_OPERATORS or (prev.type == "NAME" and i < len(values) - 1)
+
+
+#: Terminals whose left operand must be a formula, and those whose left operand must be an
+#: expression (when they follow an operand; a unary '-' follows an operator, which is neither).
+_NEEDS_FORMULA = {"_AND", "_OR", "_IMPLIES", "_UNTIL"}
+_NEEDS_EXPR = {"CMP", "PLUS", "MINUS", "STAR", "SLASH"}
+
+
+def _kind_fits(interactive, terminal: str) -> bool:
+    """Whether ``terminal`` may follow, given the kind of the operand before it.
+
+    The grammar derives formulas and expressions from the same rules, so after ``x + 1`` it
+    accepts ``&`` (which the tree builder then refuses). To list only what can really follow,
+    the terminal is fed to a copy of the parser, which reduces the operand on its left, and
+    that operand's kind is checked.
+    """
+    if terminal not in _NEEDS_FORMULA | _NEEDS_EXPR:
+        return True
+    trial = interactive.copy(deepcopy_values=False)
+    try:
+        trial.feed_token(Token(terminal, ""))
+    except UnexpectedInput:  # pragma: no cover - accepts() said it is accepted
+        return True
+    values = trial.parser_state.value_stack
+    kind = _kind(values[-2]) if len(values) >= 2 else None
+    if terminal in _NEEDS_FORMULA:
+        return kind != "expression"
+    return kind != "formula"
+
+
+def _kind(value) -> str | None:
+    """'formula', 'expression', or None (a bare name, which may be both, or not an operand)."""
+    while isinstance(value, Tree) and value.data == "paren":
+        value = value.children[0]
+    if isinstance(value, Token):
+        return "expression" if value.type == "NUMBER" else None
+    if value.data == "var":
+        return None
+    if value.data in ("not_", "eventually", "always") and _kind(value.children[-1]) == "expression":
+        return "expression"  # '!2.5' cannot be continued by '&': it is already wrong
+    if value.data in _EXPR_RULES:
+        return "expression"
+    if value.data in _FORMULA_RULES:
+        return "formula"
+    return None
 
 
 def _only_comments(text: str) -> bool:
@@ -372,14 +493,14 @@ class _Builder:
                 name_tok,
             )
         inner = body
-        while isinstance(inner, Tree) and inner.data in ("paren_f", "paren_e"):
+        while inner.data == "paren":
             inner = inner.children[0]
-        if isinstance(inner, Tree) and inner.data in ("name_f", "var"):
-            # A bare name derives both as a formula and as an expression: decide by binding.
+        if inner.data == "var":
+            # A bare name is a formula or an expression: decide by what it is bound to.
             tok = inner.children[0]
             bound = self.env.get(str(tok))
             value = bound if isinstance(bound, Formula) else self.var(tok)
-        elif isinstance(body, Tree) and body.data in _EXPR_RULES:
+        elif inner.data in _EXPR_RULES:
             value = self.expr(body)
         else:
             value = self.formula(body)
@@ -390,10 +511,29 @@ class _Builder:
 
     # -- formulas
     def formula(self, tree: Tree) -> Formula:
+        # The grammar derives formulas and expressions from the same rules (see
+        # grammar.lark); here an operand that must be a formula is checked to be one.
         handler = _FORMULA_RULES.get(tree.data)
-        if handler is None:  # pragma: no cover - the grammar has no other formula rules
-            raise self.error(f"internal error: unexpected rule {tree.data!r}", tree)
-        return handler(self, tree)
+        if handler is not None:
+            return handler(self, tree)
+        if tree.data == "var":  # a bare name: a let-bound formula or an error
+            return self.f_name(tree)
+        if tree.data in _EXPR_RULES:
+            src = self.source(tree)
+            raise self.error(
+                f"{src!r} is an expression, not a formula; compare it to get one, "
+                f"e.g. '{src} > 0'",
+                tree,
+            )
+        raise self.error(  # pragma: no cover - the grammar has no other rules
+            f"internal error: unexpected rule {tree.data!r}", tree
+        )
+
+    def source(self, tree: Tree) -> str:
+        """The text of a node, shortened to fit in a message."""
+        meta = tree.meta
+        src = " ".join(self.text[meta.start_pos : meta.end_pos].split())
+        return src if len(src) <= 40 else src[:37] + "..."
 
     def f_true(self, tree):
         return TrueF(span=_span(tree))
@@ -490,9 +630,17 @@ class _Builder:
     # -- expressions
     def expr(self, tree: Tree) -> Expr:
         handler = _EXPR_RULES.get(tree.data)
-        if handler is None:  # pragma: no cover - the grammar has no other expression rules
-            raise self.error(f"internal error: unexpected rule {tree.data!r}", tree)
-        return handler(self, tree)
+        if handler is not None:
+            return handler(self, tree)
+        if tree.data in _FORMULA_RULES:
+            raise self.error(
+                f"{self.source(tree)!r} is a formula; it cannot be used inside an expression "
+                "(only in '&', '|', '->', 'U', '!', 'F', 'G' or parentheses)",
+                tree,
+            )
+        raise self.error(  # pragma: no cover - the grammar has no other rules
+            f"internal error: unexpected rule {tree.data!r}", tree
+        )
 
     def var(self, tok: Token) -> Expr:
         name = str(tok)
@@ -574,8 +722,8 @@ class _Builder:
 _FORMULA_RULES = {
     "true": _Builder.f_true,
     "false": _Builder.f_false,
-    "paren_f": _Builder.f_paren,
-    "name_f": _Builder.f_name,
+    # "paren" is in both tables: its kind is its content's, checked by formula() / expr().
+    "paren": _Builder.f_paren,
     "predicate": _Builder.f_predicate,
     "not_": _Builder.f_not,
     "and_": _Builder.f_and,
@@ -591,7 +739,7 @@ _EXPR_RULES = {
     "number": _Builder.e_number,
     "neg_number": _Builder.e_neg_number,
     "neg": _Builder.e_neg,
-    "paren_e": _Builder.e_paren,
+    "paren": _Builder.e_paren,
     "call": _Builder.e_call,
     "vector": _Builder.e_vector,
     "add": _Builder.e_add,
