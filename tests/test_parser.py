@@ -511,3 +511,110 @@ def test_expand_aliases_rewrites_every_node_and_keeps_labels():
     assert "p" not in str(out) and str(out).count("[x, y]") == 3
     assert out.left.operands[0].operand.label == "r"
     assert expand_aliases(out, {"p": ("x", "y")}) is out  # nothing left to expand
+
+
+# ---------------------------------------------------------------------------- long formulas
+
+
+def _timed(fn, *args):
+    import time
+
+    t0 = time.perf_counter()
+    try:
+        return fn(*args), time.perf_counter() - t0
+    except ParseError as e:
+        return e, time.perf_counter() - t0
+
+
+def _uncached_parse(text):
+    from stlcontrol.stl.parser import _parse_cached
+
+    return _parse_cached.__wrapped__(text, None)
+
+
+def test_2000_predicate_conjunction_parses_fast_and_flat():
+    text = " & ".join(f"s{i} >= {i}" for i in range(2000))
+    phi, seconds = _timed(_uncached_parse, text)
+    assert isinstance(phi, And) and len(phi.operands) == 2000
+    assert phi.operands[1999] == Predicate(Var("s1999"), ">=", Const(1999))
+    assert seconds < 2.0, f"2000-predicate conjunction took {seconds:.2f} s"  # Earley: ~10 s
+
+
+def test_paper_spec_parses_in_milliseconds():
+    best = min(_timed(_uncached_parse, CASE_STUDY)[1] for _ in range(5))
+    assert best < 0.05, f"paper spec took {best * 1e3:.1f} ms"  # Earley: ~50 ms
+
+
+@pytest.mark.parametrize("op, cls", [("&", And), ("|", Or), ("and", And), ("or", Or)])
+def test_3000_operand_and_or_chains_are_not_nesting(op, cls):
+    phi = _uncached_parse(f" {op} ".join(f"x > {i}" for i in range(3000)))
+    assert isinstance(phi, cls) and len(phi.operands) == 3000
+
+
+@pytest.mark.parametrize("text", ["!" * 1000 + "x > 0", "(" * 1000 + "x > 0" + ")" * 1000,
+                                  "G[0, 1] " * 1000 + "x > 0", "-" * 1000 + "x > 0"])
+def test_1000_deep_nesting_is_refused_fast_with_a_parse_error(text):
+    err, seconds = _timed(_uncached_parse, text)
+    assert isinstance(err, ParseError), err
+    assert "nested more than" in str(err)
+    assert err.line == 1 and err.column >= 1 and "^" in str(err)
+    assert seconds < 1.0, f"refusing took {seconds:.2f} s"
+
+
+@pytest.mark.parametrize("op, name", [("->", "'->'"), ("U[0, 1]", "'U'")])
+def test_long_right_associative_chains_are_refused_with_a_clear_message(op, name):
+    short = _uncached_parse(f" {op} ".join(["x > 0", "y > 0", "z > 0"]))
+    assert short == (Implies(A, Implies(B, C)) if op == "->" else Until(A, Until(B, C, 0, 1), 0, 1))
+    ok = _uncached_parse(f" {op} ".join(f"x > {i}" for i in range(100)))
+    depth = 0
+    while isinstance(ok, (Implies, Until)):
+        ok, depth = (ok.right, depth + 1)
+    assert depth == 99 and ok == Predicate(X, ">", Const(99))
+    text = f" {op} ".join(f"x > {i}" for i in range(3000))
+    err, seconds = _timed(_uncached_parse, text)
+    assert isinstance(err, ParseError), err
+    assert f"a chain of {name}" in err.reason and "right-associative" in err.reason
+    assert err.line == 1 and "^" in str(err)
+    assert seconds < 2.0, f"refusing took {seconds:.2f} s"  # Earley: over 100 s
+
+
+# ---------------------------------------------------------------------------- kinds, LALR errors
+
+
+@pytest.mark.parametrize(
+    "text, message, column",
+    [
+        ("x + 1 & y > 0", "'x + 1' is an expression, not a formula", 1),
+        ("F[0, 1] 3", "'3' is an expression, not a formula", 9),
+        ("(x > 0) + 1 > 0", "'x > 0' is a formula; it cannot be used inside an expression", 2),
+        ("norm((x > 0)) < 1", "'x > 0' is a formula; it cannot be used inside an expression", 7),
+        ("let k = x + 1; k & y > 0", "'k' is an expression", 16),
+    ],
+)
+def test_an_operand_of_the_wrong_kind_is_a_parse_error_at_the_operand(text, message, column):
+    with pytest.raises(ParseError) as info:
+        parse(text)
+    assert message in info.value.reason
+    assert (info.value.line, info.value.column) == (1, column)
+    assert _caret_column(info.value) == column
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        # after an expression only what continues an expression (no '&': LALR's own table
+        # would list it, and ')' at the top level)
+        ("0 = 1", "expected a comparison (<=, >=, <, >), '+', '-', '*' or '/'"),
+        ("(x > 0) = 1", "expected '&', '|', '->' or 'U[a, b]'"),
+        ("x - (", "expected an expression"),
+        ("norm((", "expected an expression"),
+        ("x > 0 & (", "expected a formula"),
+        ("x > 0 ) & y > 0", "expected '&', '|', '->', 'U[a, b]', '+', '-', '*' or '/'"),
+        ("x @ 1", "expected a comparison (<=, >=, <, >), '&', '|', '->', 'U[a, b]', '+', '-', "
+                  "'*', '/' or '('"),
+    ],
+)
+def test_syntax_errors_list_exactly_what_may_follow(text, expected):
+    with pytest.raises(ParseError) as info:
+        parse(text)
+    assert str(info.value).splitlines()[0].endswith(expected), str(info.value)
