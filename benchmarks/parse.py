@@ -10,10 +10,13 @@ Usage::
 
     python benchmarks/parse.py [--repeat 5] [--earley] [--budget 20] [--json out.json]
 
-Times are the best of ``--repeat`` runs, in milliseconds, with the parse cache cleared before
-each run and the lark parser built beforehand (its build time is printed on its own).
-``--earley`` also times lark's Earley parser (dynamic lexer, the parser used before) on the
-same grammar file, for the ratio; a case that takes longer than ``--budget`` seconds runs once,
+Times are the best of ``--repeat`` runs, in milliseconds, of the whole
+:func:`~stlcontrol.stl.parser.parse` (lexing, parsing, checks, building the formula), with the
+parse cache cleared before each run and the lark parser built beforehand (its build time is
+printed on its own). The ``parse`` column is the module's own parser (LALR). ``--earley`` also
+times lark's Earley parser (dynamic lexer, the kind of parser used before) on the same grammar
+file, for the ratio (this grammar is harder for Earley than the old one, so these Earley times
+are above the old parser's); a case that takes longer than ``--budget`` seconds runs once,
 and the larger cases of its family are skipped. To time the code of another checkout, put its
 ``src`` first on ``PYTHONPATH``.
 """
@@ -139,8 +142,13 @@ def run(parsers: list[str], repeat: int, budget: float) -> dict:
     return {"build_seconds": build, "rows": rows}
 
 
+#: Column labels: "parse" is the module's own parser (LALR here; Earley in a checkout from
+#: before the switch), "earley" is lark's Earley parser on this checkout's grammar file.
+_LABELS = {"lalr": "parse", "earley": "earley"}
+
+
 def print_header(parsers: list[str]) -> None:
-    cols = "".join(f"{p + ' (ms)':>14}" for p in parsers)
+    cols = "".join(f"{_LABELS[p] + ' (ms)':>14}" for p in parsers)
     ratio = f"{'ratio':>9}" if len(parsers) == 2 else ""
     print(f"{'case':<28}{'chars':>8}{cols}{ratio}  outcome")
 
@@ -154,7 +162,7 @@ def print_row(row: dict, parsers: list[str]) -> None:
     if len(parsers) == 2:
         a, b = row[parsers[0]], row[parsers[1]]
         ratio = f"{b['seconds'] / a['seconds']:>8.0f}x" if a and b else f"{'-':>9}"
-    outcome = row[parsers[0]]["outcome"]
+    outcome = next((row[p]["outcome"] for p in parsers if row[p] is not None), "skipped")
     print(f"{row['case']:<28}{row['chars']:>8}{cells}{ratio}  {outcome}", flush=True)
 
 

@@ -578,6 +578,15 @@ def test_long_right_associative_chains_are_refused_with_a_clear_message(op, name
     assert seconds < 2.0, f"refusing took {seconds:.2f} s"  # Earley: over 100 s
 
 
+def test_long_sum_is_refused_with_a_chain_message():
+    assert len(_uncached_parse(" + ".join(["x"] * 100) + " > 0").signals()) == 1
+    with pytest.raises(ParseError, match=r"a chain of '\+' and '-' \(left-associative"):
+        _uncached_parse(" + ".join(["x"] * 300) + " > 0")
+    with pytest.raises(ParseError) as info:
+        _uncached_parse("!" * 300 + "x > 0 -> y > 0")  # not a chain: the plain message
+    assert info.value.reason == "formula is nested more than 256 levels deep"
+
+
 # ---------------------------------------------------------------------------- kinds, LALR errors
 
 

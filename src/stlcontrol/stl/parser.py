@@ -218,24 +218,24 @@ def _check_depth(tree: Tree, text: str) -> None:
     nests (``->``, ``U``, arithmetic) gets a message that says so; ``&`` and ``|`` are n-ary
     and never nest.
     """
-    stack = [(tree, 1, None)]
+    stack: list[tuple[Tree, int, str | None, str | None]] = [(tree, 1, None, None)]
     while stack:
-        node, depth, parent = stack.pop()
+        node, depth, parent, grandparent = stack.pop()
         if depth > MAX_DEPTH:
-            chain = _CHAINS.get(node.data)
-            if chain is not None and _CHAINS.get(parent) == chain:
-                first = node.children[0]
+            # An operand two levels down a chain of one operator: the chain is the cause.
+            chain = _CHAINS.get(parent)
+            if chain is not None and _CHAINS.get(grandparent) == chain:
                 raise _error_at(
                     text,
                     f"formula is nested more than {MAX_DEPTH} levels deep: a chain of {chain} "
                     f"nests one level per operand, so it may have at most about {MAX_DEPTH} "
                     "operands",
-                    first if isinstance(first, (Tree, Token)) else node,
+                    node,
                 )
             raise _error_at(text, f"formula is nested more than {MAX_DEPTH} levels deep", node)
         for child in node.children:
             if isinstance(child, Tree):
-                stack.append((child, depth + 1, node.data))
+                stack.append((child, depth + 1, node.data, parent))
 
 
 # ---------------------------------------------------------------------------- syntax errors
