@@ -627,3 +627,19 @@ def test_syntax_errors_list_exactly_what_may_follow(text, expected):
     with pytest.raises(ParseError) as info:
         parse(text)
     assert str(info.value).splitlines()[0].endswith(expected), str(info.value)
+
+
+@pytest.mark.parametrize(
+    "text, message, column",
+    [
+        ("1 & & x > 0", "'1' is an expression, not a formula", 1),
+        ("x + 1 & y > 0 & &", "'x + 1' is an expression, not a formula", 1),
+        ("x > 0 | y + 1 | |", "'y + 1' is an expression, not a formula", 9),
+        ("norm((x > 0)) < 1 &", "'x > 0' is a formula; it cannot be used inside an expression", 7),
+    ],
+)
+def test_a_wrong_kind_operand_before_a_syntax_error_is_reported_first(text, message, column):
+    with pytest.raises(ParseError) as info:
+        parse(text)
+    assert message in info.value.reason
+    assert (info.value.line, info.value.column) == (1, column)

@@ -314,6 +314,95 @@ def _describe_expected(names: Iterable[str]) -> str:
     return ", ".join(words[:-1]) + " or " + words[-1]
 
 
+def _source(text: str, tree: Tree) -> str:
+    """The text of a node, shortened to fit in a message."""
+    meta = tree.meta
+    src = " ".join(text[meta.start_pos : meta.end_pos].split())
+    return src if len(src) <= 40 else src[:37] + "..."
+
+
+def _not_a_formula(text: str, tree: Tree) -> str:
+    src = _source(text, tree)
+    return f"{src!r} is an expression, not a formula; compare it to get one, e.g. '{src} > 0'"
+
+
+def _not_an_expression(text: str, tree: Tree) -> str:
+    return (
+        f"{_source(text, tree)!r} is a formula; it cannot be used inside an expression "
+        "(only in '&', '|', '->', 'U', '!', 'F', 'G' or parentheses)"
+    )
+
+
+#: Which children of a node must be formulas, and which must be expressions.
+_FORMULA_OPERANDS = {
+    "and_": None, "or_": None, "implies": None, "until": (0, 2), "not_": (0,),
+    "eventually": (1,), "always": (1,),
+}
+_EXPR_OPERANDS = {
+    "predicate": (0, 2), "add": None, "sub": None, "mul": None, "div": None, "neg": (0,),
+    "call": (1,), "vector": None,
+}
+
+
+def _repeat_helpers() -> dict[str, str]:
+    """lark's names of the helper rules of '(_AND x)+', '(_OR x)+', '("," x)*' -> kind."""
+    kinds = {"__and_f": "formula", "__or_f": "formula", "__atom_nn": "expression"}
+    out = {}
+    for rule in get_parser().rules:
+        name = str(rule.origin.name)
+        for prefix, kind in kinds.items():
+            if name.startswith(prefix + "_"):
+                out[name] = kind
+    return out
+
+
+def _earlier_kind_error(text: str, values: list, pos: int) -> ParseError | None:
+    """The first operand of the wrong kind before ``pos`` in a partial parse, if any.
+
+    The tree builder finds such operands only in a complete parse; when the text also has a
+    syntax error further on, this check of the parser's stack at that error reports the
+    operand that comes first, as the old (typed) grammar did.
+    """
+    found: list[tuple[int, str, Tree]] = []
+    _REPEATS = _repeat_helpers()  # noqa: N806 - a constant of this grammar
+
+    def check(operand, needs: str) -> None:
+        kind = _kind(operand)
+        if isinstance(operand, Tree) and kind is not None and kind != needs:
+            msg = _not_a_formula if needs == "formula" else _not_an_expression
+            while operand.data == "paren":
+                operand = operand.children[0]
+            found.append((operand.meta.start_pos, msg(text, operand), operand))
+
+    for i, value in enumerate(values):
+        if isinstance(value, Token) and i > 0:  # an operator waiting for its right operand
+            if value.type in _NEEDS_FORMULA:
+                check(values[i - 1], "formula")
+            elif value.type in _NEEDS_EXPR and not isinstance(values[i - 1], Token):
+                check(values[i - 1], "expression")
+        elif isinstance(value, Tree) and i > 0 and value.data in _REPEATS:
+            # lark's helper for '(_AND until_f)+' etc. holds the operands after the first
+            check(values[i - 1], _REPEATS[value.data])
+    stack = [v for v in values if isinstance(v, Tree)]
+    while stack:
+        node = stack.pop()
+        if node.data in _REPEATS:
+            for child in node.children:
+                check(child, _REPEATS[node.data])
+        for rules, needs in ((_FORMULA_OPERANDS, "formula"), (_EXPR_OPERANDS, "expression")):
+            if node.data in rules:
+                idx = rules[node.data]
+                for j in range(len(node.children)) if idx is None else idx:
+                    if j < len(node.children):
+                        check(node.children[j], needs)
+        stack.extend(c for c in node.children if isinstance(c, Tree))
+    found = [f for f in found if not f[2].meta.empty and f[0] < pos]
+    if not found:
+        return None
+    _, message, operand = min(found, key=lambda f: f[0])
+    return _error_at(text, message, operand)
+
+
 def _syntax_error(text: str, e: UnexpectedInput) -> ParseError:
     at_end = isinstance(e, UnexpectedEOF) or (
         isinstance(e, UnexpectedToken) and e.token.type == "$END"
@@ -322,22 +411,35 @@ def _syntax_error(text: str, e: UnexpectedInput) -> ParseError:
         if _only_comments(text):
             return ParseError("empty specification: expected a formula", text, 1, 1)
         end = _content_end(text)
+        interactive = _prefix_parser(text, None)
+        earlier = _earlier_kind_error(text, interactive.parser_state.value_stack, end)
+        if earlier is not None:
+            return earlier
         return _error_at(
             text,
-            f"unexpected end of input; expected {_describe_expected(_expected_at(text, None))}",
+            f"unexpected end of input; expected {_describe_expected(_expected(interactive))}",
             (end, end + 1),
         )
     pos = e.token.start_pos if isinstance(e, UnexpectedToken) else e.pos_in_stream
+    interactive = _prefix_parser(text, pos)
+    earlier = _earlier_kind_error(text, interactive.parser_state.value_stack, pos)
+    if earlier is not None:
+        return earlier
     m = _WORD.match(text, pos)
     bad = m.group(0) if m else text[pos : pos + 1]
-    expected = _expected_at(text, pos)
+    expected = _expected(interactive)
     return _error_at(
         text, f"unexpected {bad!r}; expected {_describe_expected(expected)}", (pos, pos + len(bad))
     )
 
 
 def _expected_at(text: str, pos: int | None) -> set[str]:
-    """The terminals that may follow the tokens of ``text`` that start before ``pos``.
+    """The terminals that may follow the tokens of ``text`` that start before ``pos``."""
+    return _expected(_prefix_parser(text, pos))
+
+
+def _prefix_parser(text: str, pos: int | None):
+    """A lark interactive parser fed with the tokens of ``text`` that start before ``pos``.
 
     The LALR tables' own expected set at an error is not exact (LALR merges the lookaheads of
     states with the same core, e.g. it would allow ')' after a name at the top level), so the
@@ -354,6 +456,11 @@ def _expected_at(text: str, pos: int | None) -> set[str]:
             interactive.feed_token(tok)
     except UnexpectedCharacters:
         pass  # the lexer stops at the bad character; everything before it was fed
+    return interactive
+
+
+def _expected(interactive) -> set[str]:
+    """The terminals an interactive parser can take next (see ``_prefix_parser``)."""
     expected = {t for t in interactive.accepts() - {"$END"} if _kind_fits(interactive, t)}
     if _in_expression(interactive.parser_state.value_stack):
         expected -= _FORMULA_START
@@ -519,21 +626,11 @@ class _Builder:
         if tree.data == "var":  # a bare name: a let-bound formula or an error
             return self.f_name(tree)
         if tree.data in _EXPR_RULES:
-            src = self.source(tree)
-            raise self.error(
-                f"{src!r} is an expression, not a formula; compare it to get one, "
-                f"e.g. '{src} > 0'",
-                tree,
-            )
+            raise self.error(_not_a_formula(self.text, tree), tree)
         raise self.error(  # pragma: no cover - the grammar has no other rules
             f"internal error: unexpected rule {tree.data!r}", tree
         )
 
-    def source(self, tree: Tree) -> str:
-        """The text of a node, shortened to fit in a message."""
-        meta = tree.meta
-        src = " ".join(self.text[meta.start_pos : meta.end_pos].split())
-        return src if len(src) <= 40 else src[:37] + "..."
 
     def f_true(self, tree):
         return TrueF(span=_span(tree))
@@ -633,11 +730,7 @@ class _Builder:
         if handler is not None:
             return handler(self, tree)
         if tree.data in _FORMULA_RULES:
-            raise self.error(
-                f"{self.source(tree)!r} is a formula; it cannot be used inside an expression "
-                "(only in '&', '|', '->', 'U', '!', 'F', 'G' or parentheses)",
-                tree,
-            )
+            raise self.error(_not_an_expression(self.text, tree), tree)
         raise self.error(  # pragma: no cover - the grammar has no other rules
             f"internal error: unexpected rule {tree.data!r}", tree
         )
