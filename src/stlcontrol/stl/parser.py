@@ -73,7 +73,7 @@ def get_parser() -> Lark:
 
     Notes
     -----
-    Building it takes about 30 ms, so lark's ``cache=True`` (which writes the analysed grammar
+    Building it takes 30-100 ms, so lark's ``cache=True`` (which writes the analysed grammar
     to a file in the temporary directory) is not used: it would save little and add a file
     shared between processes.
     """
@@ -498,7 +498,10 @@ def _kind_fits(interactive, terminal: str) -> bool:
     """
     if terminal not in _NEEDS_FORMULA | _NEEDS_EXPR:
         return True
-    trial = interactive.copy(deepcopy_values=False)
+    try:
+        trial = interactive.copy(deepcopy_values=False)  # the values are not changed
+    except TypeError:  # pragma: no cover - lark < 1.2 has no deepcopy_values
+        trial = interactive.copy()
     try:
         trial.feed_token(Token(terminal, ""))
     except UnexpectedInput:  # pragma: no cover - accepts() said it is accepted
