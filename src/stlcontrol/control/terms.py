@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from ..stl.decompose import Task
+from ..stl.expr import SOLVER_NORM_EPS
 
 #: Offset that switches a term off inside a smooth minimum.
 OFF = 1.0e4
@@ -82,7 +83,7 @@ def build_terms(tasks: tuple[Task, ...], system, name: str) -> TermSet:
                     f"task {task.name!r} reads {sorted(unknown)}, which system "
                     f"{system.name!r} does not have; its signals are {sorted(env)}"
                 )
-            val = h.evaluate(env, "casadi")
+            val = h.evaluate(env, "casadi", smooth_norm=SOLVER_NORM_EPS)  # under-approximates h
             exprs.append(ca.SX(val) if not isinstance(val, ca.SX) else val)
             owner.append(i)
     out = ca.vertcat(*exprs) if exprs else ca.SX(0, 1)

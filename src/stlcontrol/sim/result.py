@@ -75,9 +75,26 @@ class SimulationResult:
     def cbf_values(self) -> np.ndarray:
         return np.array([s.cbf_value for s in self.steps])
 
+    def solver_failures_detail(self) -> list[dict]:
+        """Every failed control step: its time [s], the solver's status string, iterations
+        and largest CBF slack, in time order."""
+        return [{"t": float(self.times[k]), "status": s.status, "iterations": int(s.iterations),
+                 "slack": float(s.slack)}
+                for k, s in enumerate(self.steps) if not s.success]
+
+    @cached_property
+    def diagnostics(self):
+        """Facts found on the finished trajectory (:func:`stlcontrol.sim.diagnostics.diagnose`):
+        ``stalls``, Eventually tasks that stopped progressing while their deadline neared."""
+        from .diagnostics import diagnose
+
+        return diagnose(self)
+
     def to_dict(self, include_trajectory: bool = False) -> dict:
         out = {"controller": self.controller_name, "dt": self.dt,
-               "spec": str(self.spec), **self.metrics.to_dict()}
+               "spec": str(self.spec), **self.metrics.to_dict(),
+               "solver_failures_detail": self.solver_failures_detail(),
+               "diagnostics": self.diagnostics.to_dict()}
         if self.solver_info:
             out["solver_info"] = dict(self.solver_info)
         if include_trajectory:

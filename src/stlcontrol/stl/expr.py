@@ -25,6 +25,14 @@ FUNCTIONS: dict[str, int] = {"abs": 1, "sqrt": 1, "exp": 1, "norm": 1}
 #: at the centre of a ball (the value changes by at most 1e-6).
 NORM_EPS_SQ = 1e-12
 
+#: Smoothing length (in the units of the norm's argument, metres for positions) of ``norm`` in
+#: the predicates the controllers' solvers see (``evaluate(..., smooth_norm=SOLVER_NORM_EPS)``).
+#: With 1e-6 (``NORM_EPS_SQ``) the curvature of ``norm`` near a ball's centre is ~1e6 and
+#: IPOPT stops at its iteration limit step after step while a robot waits there; at 1e-2 the
+#: curvature is <= 100 and the solver's predicate is at most 1 cm more conservative
+#: (docs/method.md, "Smoothed norm in the solver").
+SOLVER_NORM_EPS = 1e-2
+
 
 class ExprError(STLError):
     """An expression is ill-formed (vector size mismatch, unknown function, ...)."""
@@ -98,12 +106,39 @@ def _fmt_number(v: float) -> str:
 class Expr:
     """Base class of expression nodes."""
 
-    def evaluate(self, env: dict[str, Any], backend: str = "numpy"):
+    def evaluate(self, env: dict[str, Any], backend: str = "numpy",
+                 smooth_norm: float | None = None):
         """Evaluate on ``env`` (name -> value) with the ``numpy`` or ``casadi`` backend.
+
+        Parameters
+        ----------
+        env : dict
+            Signal name -> value (arrays for numpy, scalar symbols for CasADi).
+        backend : {"numpy", "casadi"}
+        smooth_norm : float, optional
+            If given (eps > 0), every ``norm(v)`` is replaced by a smooth function of
+            ``s = |v|^2`` chosen so that the whole expression, read as a predicate function
+            ``h`` of ``h >= 0``, is *under*-approximated: ``sqrt(s + eps^2) - eps`` (in
+            ``[|v| - eps, |v|]``) where ``h`` increases with that norm (``norm(p - c) >= r``),
+            ``sqrt(s + eps^2)`` (in ``[|v|, |v| + eps]``) where it decreases
+            (``r - norm(p - c) >= 0``). Both have curvature at most ``1/eps``. The sign is
+            followed through ``+ - neg``, products and quotients with a constant, ``sqrt``
+            and ``exp``; under ``abs`` or a product of two non-constants it is unknown and the
+            midpoint ``sqrt(s + eps^2) - eps/2`` is used (error <= eps/2 either way). So
+            ``h_smooth <= h <= h_smooth + eps * L`` with L the sum over the norms of
+            ``|dh/dnorm|`` (L = 1 for a ball predicate) whenever every sign is known.
+            Meant for the solvers (:func:`stlcontrol.control.terms.build_terms`); scoring
+            uses the exact norm.
 
         Returns a scalar-valued object, or a list of them for a vector expression.
         """
-        return self._eval(env, BACKENDS[backend])
+        be = BACKENDS[backend]
+        if smooth_norm is None:
+            return self._eval(env, be)
+        eps = float(smooth_norm)
+        if not (math.isfinite(eps) and eps > 0):
+            raise ExprError(f"smooth_norm must be a positive number, got {smooth_norm!r}")
+        return _eval_smooth(self, env, be, eps, 1)
 
     def _eval(self, env, be):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -362,6 +397,56 @@ class Call(Expr):
         return f"{self.fn}({self.arg})"
 
     __hash__ = Expr.__hash__
+
+
+def _eval_smooth(e: Expr, env, be, eps: float, sign: int):
+    """Evaluate ``e`` with smoothed norms (see :meth:`Expr.evaluate`).
+
+    ``sign`` is +1 where a larger value of ``e`` makes the predicate function larger, -1
+    where smaller, 0 where unknown; each norm is shifted so that it moves ``h`` down.
+    """
+    if isinstance(e, Call):
+        if e.fn == "norm":
+            v = _eval_smooth(e.arg, env, be, eps, 0)
+            comps = v if isinstance(v, list) else [v]
+            sq = comps[0] * comps[0]
+            for c in comps[1:]:
+                sq = sq + c * c
+            base = be.sqrt(sq + eps * eps)
+            return base - (eps if sign > 0 else 0.0 if sign < 0 else 0.5 * eps)
+        # sqrt and exp increase; abs does not have a sign.
+        v = _eval_smooth(e.arg, env, be, eps, sign if e.fn in ("sqrt", "exp") else 0)
+        f = getattr(be, e.fn)
+        return [f(c) for c in v] if isinstance(v, list) else f(v)
+    if isinstance(e, Neg):
+        v = _eval_smooth(e.operand, env, be, eps, -sign)
+        return [-c for c in v] if isinstance(v, list) else -v
+    if isinstance(e, Vector):
+        return [_eval_smooth(it, env, be, eps, sign) for it in e.items]
+    if isinstance(e, BinOp):
+        if e.op in "+-":
+            sl, sr = sign, (sign if e.op == "+" else -sign)
+        elif e.op == "*" and isinstance(e.right, Const):
+            sl, sr = sign * _sgn(e.right.value), 0
+        elif e.op == "*" and isinstance(e.left, Const):
+            sl, sr = 0, sign * _sgn(e.left.value)
+        elif e.op == "/" and isinstance(e.right, Const):
+            sl, sr = sign * _sgn(e.right.value), 0
+        else:
+            sl = sr = 0
+        a = _eval_smooth(e.left, env, be, eps, sl)
+        b = _eval_smooth(e.right, env, be, eps, sr)
+        if isinstance(a, list) or isinstance(b, list):
+            n = e.size
+            aa = a if isinstance(a, list) else [a] * n
+            bb = b if isinstance(b, list) else [b] * n
+            return [_apply(e.op, x, y) for x, y in zip(aa, bb, strict=True)]
+        return _apply(e.op, a, b)
+    return e._eval(env, be)  # Const, Var: no norm below
+
+
+def _sgn(v: float) -> int:
+    return 1 if v > 0 else -1 if v < 0 else 0
 
 
 ExprLike = Expr | float | int | list | tuple
