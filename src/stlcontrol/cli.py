@@ -158,9 +158,24 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
     if not no_figures:
         written += [p.name for p in save_run_figures(result, outdir, scen.regions)]
     console.print(f"wrote {', '.join(written)} to {outdir}/", highlight=False)
-    failures = result.metrics.solver_failures
-    if failures:
-        console.print(f"[yellow]{failures} solver failures: see results.json[/]")
+    for line in run_warnings(result):
+        console.print(f"[yellow]{escape(line)}[/]", highlight=False)
+
+
+def run_warnings(result, shown: int = 5) -> list[str]:
+    """Summary lines after the table: the first solver failures (time, status) and stalls."""
+    lines = []
+    fails = result.solver_failures_detail()
+    if fails:
+        lines.append(f"{len(fails)} solver failures (all in results.json):")
+        lines += [f"  t={f['t']:g} s: {f['status']} ({f['iterations']} iterations)"
+                  for f in fails[:shown]]
+        if len(fails) > shown:
+            lines.append(f"  ... {len(fails) - shown} more")
+    for s in result.diagnostics.stalls:
+        lines.append(f"stall: task {s.task} made no progress from t={s.t_start:g} s to"
+                     f" t={s.t_end:g} s (rho {s.rho:.3g}) as its deadline neared")
+    return lines
 
 
 @main.command()
