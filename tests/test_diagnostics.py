@@ -47,9 +47,9 @@ def test_a_run_that_reaches_its_goal_has_no_stall():
     assert not any(line.startswith("stall") for line in run_warnings(res))
 
 
-def _stalls(xs, spec="F[0, 20] (x >= 10)", dt=0.1, rule=StallRule()):
+def _stalls(xs, spec="F[0, 20] (x >= 10)", dt=0.1, rule=None):
     tasks = decompose(sc.parse(spec)).eventually
-    return find_stalls(tasks, {"x": np.asarray(xs, dtype=float)}, dt, len(xs), rule)
+    return find_stalls(tasks, {"x": np.asarray(xs, dtype=float)}, dt, len(xs), rule or StallRule())
 
 
 def test_the_rule_on_hand_made_traces():
