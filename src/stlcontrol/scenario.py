@@ -47,6 +47,10 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "center": (list, "an array of numbers"),
         "radius": (_NUM, "a positive number"),
         "kind": (str, "'target' or 'obstacle'"),
+        "shape": (str, "'ball', 'box' or 'halfplane'"),
+        "bounds": (list, "an array of numbers [xmin, xmax, ymin, ymax]"),
+        "a": (list, "an array of numbers (the normal a of a'p <= b)"),
+        "b": (_NUM, "a number (the bound b of a'p <= b)"),
     },
     "controller": {
         "horizon": (int, "a positive integer"),
@@ -82,14 +86,32 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
 }
 
 
+#: Region shapes of ``[[regions]]`` and the keys each one needs (docs/scenarios.md).
+REGION_SHAPES = {"ball": ("center", "radius"), "box": ("bounds",), "halfplane": ("a", "b")}
+
+
 @dataclass(frozen=True)
 class Region:
-    """A disc drawn on the trajectory figure (targets green, obstacles red)."""
+    """A region drawn on the trajectory figure (targets green, obstacles red hatched).
+
+    ``shape`` is ``ball`` (``center``, ``radius``), ``box`` (``bounds`` = lower, upper bound
+    per position coordinate: [xmin, xmax, ymin, ymax]) or ``halfplane`` (the set a'p <= b).
+    """
 
     name: str
-    center: tuple[float, ...]
-    radius: float
+    center: tuple[float, ...] = ()
+    radius: float = 0.0
     kind: str = "target"
+    shape: str = "ball"
+    bounds: tuple[float, ...] = ()
+    a: tuple[float, ...] = ()
+    b: float = 0.0
+
+    @property
+    def dim(self) -> int:
+        """Number of position coordinates the region is given in."""
+        return {"ball": len(self.center), "box": len(self.bounds) // 2,
+                "halfplane": len(self.a)}[self.shape]
 
 
 @dataclass(frozen=True)
@@ -215,14 +237,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         if not isinstance(reg, dict):
             raise ScenarioError(f"{source}: regions[{i}] must be a table")
         _check_keys(reg, "region", where, source)
-        for key in ("name", "center", "radius"):
-            if key not in reg:
-                raise ScenarioError(f"{source}: missing key {where}{key}")
-        kind = reg.get("kind", "target")
-        if kind not in ("target", "obstacle"):
-            raise ScenarioError(f"{source}: {where}kind = {kind!r} is not 'target' or 'obstacle'")
-        regions.append(Region(reg["name"], _numbers(reg["center"], where + "center", source),
-                              _positive(reg["radius"], where + "radius", source), kind))
+        regions.append(_region(reg, where, source))
     for sec in ("controller", "cbf_design", "milp"):
         _check_keys(data.get(sec, {}), sec, sec + ".", source)
     scen = Scenario(
@@ -272,11 +287,13 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     _check_milp(scen, sys_, source)
     pos = tuple(getattr(sys_, "position_names", ()) or ())
     for i, reg in enumerate(scen.regions):
-        if len(reg.center) != len(pos):
+        if reg.dim != len(pos):
+            key, value = {"ball": ("center", reg.center), "box": ("bounds", reg.bounds),
+                          "halfplane": ("a", reg.a)}[reg.shape]
             raise ScenarioError(
-                f"{source}: regions[{i}].center = {list(reg.center)} has {len(reg.center)}"
+                f"{source}: regions[{i}].{key} = {list(value)} has {len(value)}"
                 f" entries; the plot plane of system {sys_.name!r} has {len(pos)}"
-                f" ({', '.join(pos)})"
+                f" ({', '.join(pos)})" + (", two bounds each" if reg.shape == "box" else "")
             )
     from .stl.decompose import decompose
 
@@ -286,6 +303,39 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     except STLError as exc:
         raise ScenarioError(f"{source}: [spec] text: {exc}") from exc
     return scen
+
+
+def _region(reg: dict, where: str, source: str) -> Region:
+    """One ``[[regions]]`` table: its shape's keys are required, other shapes' keys refused."""
+    shape = reg.get("shape", "ball")
+    if shape not in REGION_SHAPES:
+        raise ScenarioError(f"{source}: {where}shape = {shape!r} is not one of"
+                            f" {', '.join(repr(k) for k in REGION_SHAPES)}")
+    for key in ("name", *REGION_SHAPES[shape]):
+        if key not in reg:
+            raise ScenarioError(f"{source}: missing key {where}{key} (needed by shape {shape})")
+    for other in {k for keys in REGION_SHAPES.values() for k in keys} - set(
+            REGION_SHAPES[shape]):
+        if other in reg:
+            raise ScenarioError(f"{source}: {where}{other} is not used by shape {shape!r}"
+                                f" (it needs {', '.join(REGION_SHAPES[shape])})")
+    kind = reg.get("kind", "target")
+    if kind not in ("target", "obstacle"):
+        raise ScenarioError(f"{source}: {where}kind = {kind!r} is not 'target' or 'obstacle'")
+    if shape == "ball":
+        return Region(reg["name"], _numbers(reg["center"], where + "center", source),
+                      _positive(reg["radius"], where + "radius", source), kind)
+    if shape == "box":
+        bounds = _numbers(reg["bounds"], where + "bounds", source)
+        if not bounds or len(bounds) % 2 or any(lo >= hi for lo, hi in
+                                                zip(bounds[::2], bounds[1::2], strict=True)):
+            raise ScenarioError(f"{source}: {where}bounds = {list(bounds)} must be pairs"
+                                " lower < upper, one per coordinate: [xmin, xmax, ymin, ymax]")
+        return Region(reg["name"], kind=kind, shape="box", bounds=bounds)
+    a = _numbers(reg["a"], where + "a", source)
+    if not a or not any(a):
+        raise ScenarioError(f"{source}: {where}a = {list(a)} must have a nonzero entry")
+    return Region(reg["name"], kind=kind, shape="halfplane", a=a, b=float(reg["b"]))
 
 
 def _check_milp(scen: Scenario, sys_, source: str) -> None:
