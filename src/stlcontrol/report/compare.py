@@ -44,9 +44,7 @@ def comparison_rows(results: dict) -> list[list[str]]:
 
 
 def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = True) -> list:
-    import matplotlib.pyplot as plt
-
-    from .plots import draw_regions, plot_cbf, plot_robustness, plot_trajectory
+    from .plots import save_comparison_figures
 
     outdir.mkdir(parents=True, exist_ok=True)
     paths = [outdir / "comparison.json", outdir / "comparison.csv"]
@@ -54,27 +52,4 @@ def save_comparison(results: dict, outdir: Path, regions=None, figures: bool = T
     paths[1].write_text("\n".join(",".join(r) for r in comparison_rows(results)) + "\n")
     if not figures:
         return paths
-    # Fig. 2: all trajectories overlaid.
-    fig, ax = plt.subplots(figsize=(6, 6))
-    draw_regions(ax, regions)
-    for r in results.values():
-        plot_trajectory(r, ax=ax, marks=False)
-    ax.legend(fontsize=8)
-    ax.set_title("trajectories")
-    fig.tight_layout()
-    fig.savefig(outdir / "trajectories.png", dpi=110)
-    plt.close(fig)
-    paths.append(outdir / "trajectories.png")
-    # Figs. 3-4: one column per method (trajectory, CBF value, task robustness).
-    n = len(results)
-    fig, axes = plt.subplots(3, n, figsize=(4.2 * n, 11), squeeze=False)
-    for col, r in enumerate(results.values()):
-        plot_trajectory(r, ax=axes[0][col], regions=regions)
-        axes[0][col].set_title(r.controller_name)
-        plot_cbf(r, ax=axes[1][col])
-        plot_robustness(r, ax=axes[2][col])
-    fig.tight_layout()
-    fig.savefig(outdir / "panels.png", dpi=100)
-    plt.close(fig)
-    paths.append(outdir / "panels.png")
-    return paths
+    return paths + save_comparison_figures(results, outdir, regions)

@@ -1,16 +1,43 @@
 """The paper's figures: trajectory with regions (Figs. 2-3), CBF value (Fig. 4a) and task
-robustness over time (Fig. 4b-c). Regions are any objects with ``name``, ``center``,
-``radius`` and ``kind`` ("target" or "obstacle")."""
+robustness over time (Fig. 4b-c), for one run or overlaid for several methods.
+
+Regions are any objects with ``name``, ``kind`` ("target" or "obstacle") and ``shape``:
+``ball`` (``center``, ``radius``), ``box`` (``bounds`` = [xmin, xmax, ymin, ymax]) or
+``halfplane`` (the set ``a'p <= b``, drawn clipped to the axes); objects without ``shape``
+are balls. A system with one position coordinate is drawn as position against time, with
+the regions' intervals shaded.
+
+Every figure has a title, axis labels with units and its legend outside the data area.
+Colours: targets green, obstacles red with a hatch; the methods take distinct colours of the
+Okabe-Ito colour-blind-safe palette without its red and green (``method_color``).
+"""
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 
-matplotlib.use("Agg")  # figures are written to files; no screen is assumed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+TARGET_COLOR = "#2ca02c"
+OBSTACLE_COLOR = "#d62728"
+OBSTACLE_HATCH = "///"
+COLORS = {"target": TARGET_COLOR, "obstacle": OBSTACLE_COLOR}
 
-COLORS = {"target": "#2ca02c", "obstacle": "#d62728"}
+#: Okabe-Ito palette (colour-blind safe), in the order methods and tasks take it.
+OKABE_ITO = ("#0072B2", "#E69F00", "#CC79A7", "#000000", "#56B4E9", "#009E73", "#D55E00",
+             "#F0E442")
+#: Methods never take red or green (the obstacles' and targets' colours).
+METHOD_COLORS = {"decomposition": "#0072B2", "cbf_only": "#E69F00", "robustness": "#CC79A7",
+                 "milp": "#000000"}
+_METHOD_CYCLE = ("#0072B2", "#E69F00", "#CC79A7", "#000000", "#56B4E9", "#F0E442")
+
+#: Half-width of the square a half-plane is clipped to before the axes clip it.
+_FAR = 1.0e4
+
+
+def method_color(name: str, index: int = 0) -> str:
+    """The colour of a method's curves: fixed for the shipped methods, else by position."""
+    return METHOD_COLORS.get(name, _METHOD_CYCLE[index % len(_METHOD_CYCLE)])
 
 
 def _axes(ax, figsize=(6, 5)):
@@ -19,68 +46,335 @@ def _axes(ax, figsize=(6, 5)):
     return ax
 
 
+def _shape(region) -> str:
+    return getattr(region, "shape", "ball")
+
+
+def _region_dim(region) -> int:
+    shape = _shape(region)
+    if shape == "box":
+        return len(region.bounds) // 2
+    if shape == "halfplane":
+        return len(region.a)
+    return len(region.center)
+
+
+def _style(region, first: set) -> dict:
+    """Fill style of a region; the first region of each kind carries the legend label."""
+    kind = region.kind if region.kind in COLORS else "target"
+    label = "_nolegend_"
+    if kind not in first:
+        first.add(kind)
+        label = "target region" if kind == "target" else "obstacle"
+    style = {"facecolor": COLORS[kind], "edgecolor": COLORS[kind], "alpha": 0.3, "lw": 1.0,
+             "label": label}
+    if kind == "obstacle":
+        style["hatch"] = OBSTACLE_HATCH
+    return style
+
+
+def clip_halfplane(a, b: float, box) -> np.ndarray:
+    """Vertices of ``{p : a'p <= b}`` inside the rectangle ``box = (x0, x1, y0, y1)``.
+
+    Sutherland-Hodgman with a single clipping edge; an empty array when the rectangle lies
+    outside the half-plane.
+    """
+    x0, x1, y0, y1 = box
+    a = np.asarray(a, dtype=float)
+    rect = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    out = []
+    for i in range(4):
+        p, q = rect[i], rect[(i + 1) % 4]
+        fp, fq = a @ p - b, a @ q - b
+        if fp <= 0:
+            out.append(p)
+        if (fp < 0 < fq) or (fq < 0 < fp):
+            out.append(p + fp / (fp - fq) * (q - p))
+    return np.array(out).reshape(-1, 2)
+
+
+def _far_box(a, b: float):
+    a = np.asarray(a, dtype=float)
+    foot = a * b / float(a @ a)
+    return (foot[0] - _FAR, foot[0] + _FAR, foot[1] - _FAR, foot[1] + _FAR)
+
+
 def draw_regions(ax, regions) -> None:
+    """Draw the regions in the plane (balls, boxes, half-planes) with their names.
+
+    Half-planes are added without widening the axes limits (they are unbounded); call
+    :func:`label_halfplanes` once the limits are final to name them.
+    """
+    first: set = set()
     for r in regions or ():
-        c = COLORS.get(r.kind, "#7f7f7f")
-        ax.add_patch(plt.Circle(tuple(r.center[:2]), r.radius, color=c, alpha=0.3, lw=0))
-        ax.add_patch(plt.Circle(tuple(r.center[:2]), r.radius, color=c, fill=False, lw=1))
-        ax.annotate(r.name, tuple(r.center[:2]), ha="center", va="center", fontsize=8)
+        if _region_dim(r) < 2:
+            continue
+        shape = _shape(r)
+        style = _style(r, first)
+        text_kw = {"fontsize": 8, "zorder": 5,
+                   "bbox": {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                            "alpha": 0.75}}
+        if shape == "box":
+            x0, x1, y0, y1 = r.bounds[:4]
+            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, **style))
+            ax.annotate(r.name, (x0, y1), xytext=(2, -2), textcoords="offset points",
+                        ha="left", va="top", **text_kw)
+        elif shape == "halfplane":
+            poly = Polygon(clip_halfplane(r.a[:2], r.b, _far_box(r.a[:2], r.b)), **style)
+            ax.add_artist(poly)  # add_artist: no autoscaling to the far clip box
+        else:
+            cx, cy = r.center[:2]
+            ax.add_patch(Circle((cx, cy), r.radius, **style))
+            # The name above the disc: task-time marks sit inside targets.
+            ax.annotate(r.name, (cx, cy + r.radius), xytext=(0, 2), textcoords="offset points",
+                        ha="center", va="bottom", **text_kw)
 
 
-def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks=True):
-    """Path in the plane with the regions and the times each Eventually task was met."""
-    ax = _axes(ax)
+def label_halfplanes(ax, regions) -> None:
+    """Name each half-plane region at the centre of its visible part (if any is visible)."""
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    for r in regions or ():
+        if _shape(r) != "halfplane" or _region_dim(r) < 2:
+            continue
+        poly = clip_halfplane(r.a[:2], r.b, (x0, x1, y0, y1))
+        if len(poly) >= 3:
+            cx, cy = poly.mean(axis=0)
+            ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=8, zorder=5)
+
+
+def _region_legend_handles(regions) -> list:
+    """Legend keys of the region kinds present (patches added with add_artist are not
+    collected by matplotlib's legend)."""
+    kinds = {r.kind for r in regions or ()}
+    out = []
+    if "target" in kinds:
+        out.append(Patch(facecolor=TARGET_COLOR, edgecolor=TARGET_COLOR, alpha=0.3,
+                         label="target region"))
+    if "obstacle" in kinds:
+        out.append(Patch(facecolor=OBSTACLE_COLOR, edgecolor=OBSTACLE_COLOR, alpha=0.3,
+                         hatch=OBSTACLE_HATCH, label="obstacle"))
+    return out
+
+
+def legend_outside(ax, extra=(), where: str = "right", ncol: int = 1):
+    """The legend outside the data area (right of it, or below it), labels deduplicated."""
+    handles, labels = ax.get_legend_handles_labels()
+    seen = {}
+    for h, lab in [*zip(handles, labels, strict=True), *((h, h.get_label()) for h in extra)]:
+        if lab and not lab.startswith("_") and lab not in seen:
+            seen[lab] = h
+    if not seen:
+        return None
+    if where == "below":
+        return ax.legend(seen.values(), seen.keys(), loc="upper center", fontsize=7,
+                         bbox_to_anchor=(0.5, -0.2), ncol=ncol, frameon=False)
+    return ax.legend(seen.values(), seen.keys(), loc="upper left", fontsize=7,
+                     bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False)
+
+
+def _value_unit(result) -> str:
+    """Unit of robustness values: metres when every predicate reads position signals only
+    (then h is a distance, as for balls and half-planes with unit normals), else h's own."""
+    from ..errors import STLError
+    from ..stl.decompose import decompose
+
+    pos = set(getattr(result.system, "position_names", ()) or ())
+    try:
+        tasks = decompose(result.spec, result.until).tasks
+    except STLError:
+        return "units of h"
+    sigs = set().union(*(h.signals() for t in tasks for h in t.h_exprs)) if tasks else set()
+    return "m" if pos and sigs and sigs <= pos else "units of h"
+
+
+def _no_solution_note(result) -> str | None:
+    info = getattr(result, "solver_info", None) or {}
+    if info and info.get("has_solution") is False:
+        return f"no solution ({info.get('status', 'no status')}): zero input applied"
+    return None
+
+
+def _task_marks(result):
+    """(index, name, time, sample) of every Eventually task met inside its window."""
+    out = []
+    for i, (name, tt) in enumerate(result.metrics.task_times.items(), 1):
+        if tt.satisfied_at is not None:
+            out.append((i, name, tt.satisfied_at, int(round(tt.satisfied_at / result.dt))))
+    return out
+
+
+def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks=True,
+                    legend=True, index: int = 0, note: bool = True):
+    """Path in the plane with the regions and the times each Eventually task was met.
+
+    A system with one position coordinate is drawn as position against time instead (with
+    the regions' intervals shaded); a system without declared positions draws its states.
+    """
     pos = result.positions()
     if pos is None or pos.shape[1] < 2:
-        raise ValueError(f"system {result.system.name!r} has no 2-D position to plot")
+        return plot_position_time(result, ax=ax, regions=regions, label=label, color=color,
+                                  marks=marks, legend=legend, index=index, note=note)
+    ax = _axes(ax)
+    name = label or result.controller_name
+    color = color or method_color(result.controller_name, index)
     draw_regions(ax, regions)
-    ax.plot(pos[:, 0], pos[:, 1], lw=1.5, label=label or result.controller_name, color=color)
-    ax.plot(pos[0, 0], pos[0, 1], "ko", ms=4)
+    ax.plot(pos[:, 0], pos[:, 1], lw=1.5, label=name, color=color, zorder=3)
+    ax.plot(pos[0, 0], pos[0, 1], "o", color="k", ms=4, label="start", zorder=4)
     if marks:
-        for i, (name, tt) in enumerate(result.metrics.task_times.items(), 1):
-            if tt.satisfied_at is None:
-                continue
-            k = int(round(tt.satisfied_at / result.dt))
-            ax.plot(pos[k, 0], pos[k, 1], "k*", ms=8)
-            ax.annotate(f"t{i}={tt.satisfied_at:g}s ({name})", (pos[k, 0], pos[k, 1]),
-                        textcoords="offset points", xytext=(5, 5), fontsize=7)
+        for i, tname, t, k in _task_marks(result):
+            ax.plot(pos[k, 0], pos[k, 1], "*", color="k", ms=9, zorder=4,
+                    label=f"({i}) {tname} met at t = {t:g} s")
+            ax.annotate(str(i), (pos[k, 0], pos[k, 1]), xytext=(4, -10),
+                        textcoords="offset points", fontsize=7, fontweight="bold", zorder=5)
+    text = _no_solution_note(result) if note else None
+    if text:
+        ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=8,
+                color=color, bbox={"fc": "white", "ec": color, "alpha": 0.9}, zorder=6)
     ax.set_aspect("equal")
-    ax.set_xlabel(result.system.position_names[0])
-    ax.set_ylabel(result.system.position_names[1])
+    ax.autoscale_view()
+    names = result.system.position_names
+    ax.set_xlabel(f"{names[0]} [m]")
+    ax.set_ylabel(f"{names[1]} [m]")
+    ax.set_title(f"trajectory ({result.controller_name})")
     ax.grid(alpha=0.3)
+    label_halfplanes(ax, regions)
+    if legend:
+        legend_outside(ax, _region_legend_handles(regions))
     return ax
 
 
-def plot_cbf(result, ax=None, regions=None):
-    """Composed CBF b(x, t) along the run (nan where no Always task is active)."""
-    ax = _axes(ax, (7, 3))
-    ax.plot(result.times[:-1], result.cbf_values(), lw=1.2)
-    ax.axhline(0, color="k", lw=0.8)
+def _draw_intervals(ax, regions, names) -> None:
+    """1-D regions as horizontal bands: balls [c - r, c + r], boxes [lo, hi], half-lines."""
+    first: set = set()
+    bounded = []
+    for r in regions or ():
+        if _region_dim(r) != 1:
+            continue
+        shape = _shape(r)
+        if shape == "halfplane":
+            continue
+        lo, hi = (r.bounds[0], r.bounds[1]) if shape == "box" else (
+            r.center[0] - r.radius, r.center[0] + r.radius)
+        ax.axhspan(lo, hi, **_style(r, first))
+        bounded.append((r.name, hi))
+    ax.autoscale_view()
+    y0, y1 = ax.get_ylim()
+    for r in regions or ():
+        if _region_dim(r) != 1 or _shape(r) != "halfplane":
+            continue
+        edge = r.b / r.a[0]
+        lo, hi = (-_FAR, edge) if r.a[0] > 0 else (edge, _FAR)
+        rect = Rectangle((0, lo), 1, hi - lo, transform=ax.get_yaxis_transform(),
+                         **_style(r, first))
+        ax.add_artist(rect)  # unbounded: must not widen the limits
+        vis = (max(lo, y0), min(hi, y1))
+        if vis[0] < vis[1]:
+            bounded.append((r.name, vis[1]))
+    ax.set_ylim(y0, y1)
+    for rname, top in bounded:
+        ax.annotate(rname, (0.01, top), xycoords=("axes fraction", "data"), xytext=(0, -2),
+                    textcoords="offset points", ha="left", va="top", fontsize=8)
+
+
+def plot_position_time(result, ax=None, regions=None, label=None, color=None, marks=True,
+                       legend=True, index: int = 0, note: bool = True):
+    """Position against time (systems with one position coordinate, or none declared)."""
+    ax = _axes(ax, (7, 3.5))
+    pos = result.positions()
+    if pos is not None and pos.shape[1] >= 1:
+        names, unit = tuple(result.system.position_names)[:1], "m"
+        values = pos[:, :1]
+    else:
+        names, unit = tuple(result.system.state_names), "state units"
+        values = result.states
+    color = color or method_color(result.controller_name, index)
+    name = label or result.controller_name
+    for j, sname in enumerate(names):
+        lab = name if len(names) == 1 else f"{name}: {sname}"
+        ax.plot(result.times, values[:, j], lw=1.5, color=color, label=lab, zorder=3,
+                ls=("-", "--", ":", "-.")[j % 4])
+    if marks and values.shape[1] == 1:
+        for i, tname, t, k in _task_marks(result):
+            ax.plot(result.times[k], values[k, 0], "*", color="k", ms=9, zorder=4,
+                    label=f"({i}) {tname} met at t = {t:g} s")
+            ax.annotate(str(i), (result.times[k], values[k, 0]), xytext=(4, -10),
+                        textcoords="offset points", fontsize=7, fontweight="bold")
+    _draw_intervals(ax, regions, names)
+    text = _no_solution_note(result) if note else None
+    if text:
+        ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=8,
+                bbox={"fc": "white", "ec": color, "alpha": 0.9}, zorder=6)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("b(x, t)")
-    ax.set_title(f"composed CBF ({result.controller_name})")
+    ax.set_ylabel(f"{names[0]} [{unit}]" if len(names) == 1 else f"state [{unit}]")
+    ax.set_title(f"position over time ({result.controller_name})")
     ax.grid(alpha=0.3)
+    if legend:
+        legend_outside(ax, _region_legend_handles([r for r in regions or ()
+                                                   if _region_dim(r) == 1]))
     return ax
 
 
-def plot_robustness(result, ax=None, regions=None):
-    """rho(psi)(t) of every task, with each task's window shaded."""
+def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0):
+    """Composed CBF b(x, t) along the run (gaps where no Always task is active); a method
+    without CBF rows gets a note instead of empty axes."""
+    ax = _axes(ax, (7, 3))
+    vals = result.cbf_values()
+    unit = _value_unit(result)
+    ax.set_title(f"composed CBF ({result.controller_name})")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"b(x, t) [{unit}]")
+    ax.set_xlim(result.times[0], result.times[-1])
+    if vals.size == 0 or not np.any(np.isfinite(vals)):
+        ax.text(0.5, 0.5, "no CBF rows\n(this method enforces no CBF)",
+                transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.3")
+        ax.set_yticks([])
+        return ax
+    ax.plot(result.times[:-1], vals, lw=1.2, color=method_color(result.controller_name, index),
+            label="b(x, t) of the active Always tasks")
+    ax.axhline(0, color="k", lw=0.8, label="b = 0 (boundary of the safe set)")
+    ax.grid(alpha=0.3)
+    if legend:
+        legend_outside(ax)
+    return ax
+
+
+def plot_robustness(result, ax=None, regions=None, legend=True, index: int = 0,
+                    legend_where: str = "right"):
+    """rho(psi_i, t) of every task (F solid, G dashed), each Eventually task's window shaded
+    in the task's colour (Always windows are given in the labels)."""
     from ..stl.decompose import decompose
 
     ax = _axes(ax, (7, 3.5))
     dec = decompose(result.spec, result.until)
-    for (name, rho), task in zip(result.task_robustness().items(), dec.tasks, strict=True):
-        (line,) = ax.plot(result.times, rho, lw=1.2, label=name)
-        ax.axvspan(task.a, task.b, color=line.get_color(), alpha=0.06)
+    curves = result.task_robustness()
+    for j, ((_, rho), task) in enumerate(zip(curves.items(), dec.tasks, strict=True)):
+        color = OKABE_ITO[j % len(OKABE_ITO)]
+        op = "F" if task.kind == "eventually" else "G"
+        ax.plot(result.times, rho, lw=1.2, color=color, ls="-" if op == "F" else "--",
+                label=f"{op} {task.name}, window [{task.a:g}, {task.b:g}] s")
+        if op == "F":
+            ax.axvspan(task.a, task.b, color=color, alpha=0.12, lw=0,
+                       label=f"window of F {task.name}")
     ax.axhline(0, color="k", lw=0.8)
-    lo = min(-3.0, float(np.nanmin([np.nanmin(r) for r in result.task_robustness().values()])))
+    finite = [np.nanmin(r[np.isfinite(r)]) for r in curves.values() if np.any(np.isfinite(r))]
+    lo = min(-3.0, float(min(finite))) if finite else -3.0
     ax.set_ylim(max(lo, -20), None)
+    ax.set_xlim(result.times[0], result.times[-1])
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("rho(psi, t)")
+    ax.set_ylabel(f"rho(psi, t) [{_value_unit(result)}]")
     ax.set_title(f"task robustness ({result.controller_name})")
-    ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
+    if legend:
+        legend_outside(ax, where=legend_where, ncol=2 if legend_where == "below" else 1)
     return ax
+
+
+def _save(fig, path, dpi=110):
+    # bbox_inches="tight" keeps the legends placed outside the axes inside the image.
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return path
 
 
 def save_run_figures(result, outdir, regions=None) -> list:
@@ -93,12 +387,40 @@ def save_run_figures(result, outdir, regions=None) -> list:
     for kind, fn in (("trajectory", plot_trajectory), ("cbf", plot_cbf),
                      ("robustness", plot_robustness)):
         ax = fn(result, regions=regions)
-        if kind == "trajectory":
-            ax.legend(fontsize=8)
-        fig = ax.figure
-        fig.tight_layout()
-        p = outdir / f"{kind}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(_save(ax.figure, outdir / f"{kind}.png"))
+    return paths
+
+
+def save_comparison_figures(results: dict, outdir, regions=None) -> list:
+    """trajectories.png (every method's path overlaid) and panels.png (one column per
+    method: trajectory, CBF value, task robustness); return the paths."""
+    from pathlib import Path
+
+    outdir = Path(outdir)
+    fig, ax = plt.subplots(figsize=(6.5, 6))
+    draw_regions(ax, regions)
+    notes = []
+    for i, r in enumerate(results.values()):
+        # The methods' notes go under the axes, not stacked in the middle of the plot.
+        plot_trajectory(r, ax=ax, marks=False, legend=False, index=i, note=False)
+        if _no_solution_note(r):
+            notes.append(f"{r.controller_name}: {_no_solution_note(r)}")
+    if notes:
+        ax.text(0.5, -0.12, "\n".join(notes), transform=ax.transAxes, ha="center", va="top",
+                fontsize=8)
+    ax.set_title("trajectories of every method")
+    label_halfplanes(ax, regions)
+    legend_outside(ax, _region_legend_handles(regions))
+    paths = [_save(fig, outdir / "trajectories.png")]
+    n = len(results)
+    fig, axes = plt.subplots(3, n, figsize=(4.6 * n, 13), squeeze=False)
+    for col, r in enumerate(results.values()):
+        plot_trajectory(r, ax=axes[0][col], regions=regions, index=col, legend=False)
+        legend_outside(axes[0][col], _region_legend_handles(regions), where="below", ncol=2)
+        plot_cbf(r, ax=axes[1][col], index=col, legend=False)
+        legend_outside(axes[1][col], where="below")
+        plot_robustness(r, ax=axes[2][col], index=col, legend_where="below")
+    fig.suptitle("per method: trajectory, composed CBF, task robustness")
+    fig.tight_layout()
+    paths.append(_save(fig, outdir / "panels.png", dpi=100))
     return paths
