@@ -130,8 +130,33 @@ def draw_regions(ax, regions) -> None:
                         ha="center", va="bottom", **text_kw)
 
 
+def _widened(lo: float, hi: float, edge: float) -> tuple[float, float]:
+    """Limits (lo, hi) widened to show a strip of 5% of the span on both sides of a
+    half-plane's boundary ``edge``; boundaries farther than one span from the view are left
+    out (they would squash the data)."""
+    span = hi - lo
+    if not (lo - span <= edge <= hi + span):
+        return lo, hi
+    pad = 0.05 * span
+    return min(lo, edge - pad), max(hi, edge + pad)
+
+
+def fit_halfplanes(ax, regions) -> None:
+    """Widen the limits so that axis-aligned half-planes near the data (walls) show as a
+    strip; other half-planes are only clipped to the view."""
+    for r in regions or ():
+        if _shape(r) != "halfplane" or _region_dim(r) < 2:
+            continue
+        a1, a2 = r.a[:2]
+        if a2 == 0:
+            ax.set_xlim(*_widened(*ax.get_xlim(), r.b / a1))
+        elif a1 == 0:
+            ax.set_ylim(*_widened(*ax.get_ylim(), r.b / a2))
+
+
 def label_halfplanes(ax, regions) -> None:
-    """Name each half-plane region at the centre of its visible part (if any is visible)."""
+    """Name each half-plane region at the centre of its visible part (if any is visible),
+    written along the strip when the strip is tall and thin."""
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
     for r in regions or ():
@@ -140,7 +165,10 @@ def label_halfplanes(ax, regions) -> None:
         poly = clip_halfplane(r.a[:2], r.b, (x0, x1, y0, y1))
         if len(poly) >= 3:
             cx, cy = poly.mean(axis=0)
-            ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=8, zorder=5)
+            w = (poly[:, 0].max() - poly[:, 0].min()) / (x1 - x0)
+            h = (poly[:, 1].max() - poly[:, 1].min()) / (y1 - y0)
+            ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=7, zorder=5,
+                        rotation=90 if h > w else 0, clip_on=True)
 
 
 def _region_legend_handles(regions) -> list:
@@ -191,7 +219,7 @@ def _value_unit(result) -> str:
 def _no_solution_note(result) -> str | None:
     info = getattr(result, "solver_info", None) or {}
     if info and info.get("has_solution") is False:
-        return f"no solution ({info.get('status', 'no status')}): zero input applied"
+        return f"no solution\n({info.get('status', 'no status')}):\nzero input applied"
     return None
 
 
@@ -232,12 +260,14 @@ def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks
         ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=8,
                 color=color, bbox={"fc": "white", "ec": color, "alpha": 0.9}, zorder=6)
     ax.set_aspect("equal")
+    ax.margins(0.06)  # room for the region names written above the discs
     ax.autoscale_view()
     names = result.system.position_names
     ax.set_xlabel(f"{names[0]} [m]")
     ax.set_ylabel(f"{names[1]} [m]")
     ax.set_title(f"trajectory ({result.controller_name})")
     ax.grid(alpha=0.3)
+    fit_halfplanes(ax, regions)
     label_halfplanes(ax, regions)
     if legend:
         legend_outside(ax, _region_legend_handles(regions))
@@ -260,6 +290,9 @@ def _draw_intervals(ax, regions, names) -> None:
         bounded.append((r.name, hi))
     ax.autoscale_view()
     y0, y1 = ax.get_ylim()
+    for r in regions or ():
+        if _region_dim(r) == 1 and _shape(r) == "halfplane":
+            y0, y1 = _widened(y0, y1, r.b / r.a[0])
     for r in regions or ():
         if _region_dim(r) != 1 or _shape(r) != "halfplane":
             continue
@@ -404,11 +437,12 @@ def save_comparison_figures(results: dict, outdir, regions=None) -> list:
         # The methods' notes go under the axes, not stacked in the middle of the plot.
         plot_trajectory(r, ax=ax, marks=False, legend=False, index=i, note=False)
         if _no_solution_note(r):
-            notes.append(f"{r.controller_name}: {_no_solution_note(r)}")
+            notes.append(f"{r.controller_name}: " + _no_solution_note(r).replace("\n", " "))
     if notes:
         ax.text(0.5, -0.12, "\n".join(notes), transform=ax.transAxes, ha="center", va="top",
                 fontsize=8)
     ax.set_title("trajectories of every method")
+    fit_halfplanes(ax, regions)
     label_halfplanes(ax, regions)
     legend_outside(ax, _region_legend_handles(regions))
     paths = [_save(fig, outdir / "trajectories.png")]
