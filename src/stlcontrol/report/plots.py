@@ -348,6 +348,17 @@ def plot_position_time(result, ax=None, regions=None, label=None, color=None, ma
     return ax
 
 
+def _why_no_cbf(result) -> str:
+    from ..errors import STLError
+    from ..stl.decompose import decompose
+
+    try:
+        always = decompose(result.spec, result.until).always
+    except STLError:
+        return "(the spec is outside the decomposition's fragment)"
+    return "(this method enforces no CBF)" if always else "(the spec has no Always task)"
+
+
 def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0):
     """Composed CBF b(x, t) along the run (gaps where no Always task is active); a method
     without CBF rows gets a note instead of empty axes."""
@@ -359,7 +370,7 @@ def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0):
     ax.set_ylabel(f"b(x, t) [{unit}]")
     ax.set_xlim(result.times[0], result.times[-1])
     if vals.size == 0 or not np.any(np.isfinite(vals)):
-        ax.text(0.5, 0.5, "no CBF rows\n(this method enforces no CBF)",
+        ax.text(0.5, 0.5, "no CBF rows\n" + _why_no_cbf(result),
                 transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.3")
         ax.set_yticks([])
         return ax
