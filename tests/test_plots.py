@@ -66,7 +66,6 @@ def _check_readable(ax):
 @pytest.mark.parametrize("kind", ["trajectory", "cbf", "robustness"])
 def test_every_run_figure_has_title_units_and_an_outside_legend(runs, kind):
     ax = runs["decomposition"].plot(kind, regions=REGIONS)
-    ax = plots.legend_outside(ax) and ax  # plot() already placed it; idempotent
     _check_readable(ax)
     plt.close(ax.figure)
 
