@@ -85,3 +85,20 @@ def test_bad_rule_parameters_are_refused():
         StallRule(window_s=0)
     with pytest.raises(ValueError, match="deadline_fraction"):
         StallRule(deadline_fraction=1.5)
+
+
+def test_unicycle_facing_an_obstacle_with_a_short_lookahead_is_reported():
+    # The case: the shipped unicycle scenario with the default 1 s lookahead (10
+    # steps of dt) stops in front of O1; both Eventually tasks are reported as stalls.
+    from dataclasses import replace
+
+    from stlcontrol.runner import run_scenario
+    from stlcontrol.scenario import load_scenario
+
+    scen = load_scenario("unicycle")
+    scen = replace(scen, controller={k: v for k, v in scen.controller.items()
+                                     if k not in ("horizon", "step_dt")})
+    res = run_scenario(scen)
+    assert not res.metrics.satisfied
+    assert [s.task for s in res.diagnostics.stalls] == ["at_a", "at_b"]
+    assert res.diagnostics.stalls[0].t_end == pytest.approx(25.0)  # at_a's deadline
