@@ -103,8 +103,7 @@ def test_milp_without_solution_is_said_on_its_panel(runs):
     res = replace(runs["robustness"], controller_name="milp",
                   solver_info={"has_solution": False, "status": "Time limit reached"})
     ax = plots.plot_trajectory(res, regions=REGIONS)
-    assert any("no solution" in t.get_text() and "Time limit reached" in t.get_text()
-               for t in ax.texts)
+    assert "no solution (Time limit reached)" in ax.get_title()
     plt.close(ax.figure)
 
 

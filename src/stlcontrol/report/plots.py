@@ -219,8 +219,15 @@ def _value_unit(result) -> str:
 def _no_solution_note(result) -> str | None:
     info = getattr(result, "solver_info", None) or {}
     if info and info.get("has_solution") is False:
-        return f"no solution\n({info.get('status', 'no status')}):\nzero input applied"
+        return f"no solution ({info.get('status', 'no status')}): zero input applied"
     return None
+
+
+def _title(what: str, result, note: bool) -> str:
+    """``what (method)``, with a second line saying so when the method found no solution
+    (its panel is otherwise blank: the robot stays at x0)."""
+    text = _no_solution_note(result) if note else None
+    return f"{what} ({result.controller_name})" + (f"\n{text}" if text else "")
 
 
 def _task_marks(result):
@@ -255,17 +262,13 @@ def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks
                     label=f"({i}) {tname} met at t = {t:g} s")
             ax.annotate(str(i), (pos[k, 0], pos[k, 1]), xytext=(4, -10),
                         textcoords="offset points", fontsize=7, fontweight="bold", zorder=5)
-    text = _no_solution_note(result) if note else None
-    if text:
-        ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=8,
-                color=color, bbox={"fc": "white", "ec": color, "alpha": 0.9}, zorder=6)
     ax.set_aspect("equal")
-    ax.margins(0.06)  # room for the region names written above the discs
+    ax.margins(0.08)  # room for the region names written above the discs
     ax.autoscale_view()
     names = result.system.position_names
     ax.set_xlabel(f"{names[0]} [m]")
     ax.set_ylabel(f"{names[1]} [m]")
-    ax.set_title(f"trajectory ({result.controller_name})")
+    ax.set_title(_title("trajectory", result, note))
     ax.grid(alpha=0.3)
     fit_halfplanes(ax, regions)
     label_halfplanes(ax, regions)
@@ -334,13 +337,9 @@ def plot_position_time(result, ax=None, regions=None, label=None, color=None, ma
             ax.annotate(str(i), (result.times[k], values[k, 0]), xytext=(4, -10),
                         textcoords="offset points", fontsize=7, fontweight="bold")
     _draw_intervals(ax, regions, names)
-    text = _no_solution_note(result) if note else None
-    if text:
-        ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=8,
-                bbox={"fc": "white", "ec": color, "alpha": 0.9}, zorder=6)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"{names[0]} [{unit}]" if len(names) == 1 else f"state [{unit}]")
-    ax.set_title(f"position over time ({result.controller_name})")
+    ax.set_title(_title("position over time", result, note))
     ax.grid(alpha=0.3)
     if legend:
         legend_outside(ax, _region_legend_handles([r for r in regions or ()
@@ -448,7 +447,7 @@ def save_comparison_figures(results: dict, outdir, regions=None) -> list:
         # The methods' notes go under the axes, not stacked in the middle of the plot.
         plot_trajectory(r, ax=ax, marks=False, legend=False, index=i, note=False)
         if _no_solution_note(r):
-            notes.append(f"{r.controller_name}: " + _no_solution_note(r).replace("\n", " "))
+            notes.append(f"{r.controller_name}: {_no_solution_note(r)}")
     if notes:
         ax.text(0.5, -0.12, "\n".join(notes), transform=ax.transAxes, ha="center", va="top",
                 fontsize=8)
