@@ -17,6 +17,7 @@ from stlcontrol.control.program import (
 )
 from stlcontrol.control.terms import build_terms, smooth_min_sx
 from stlcontrol.dynamics import discrete_step, double_integrator, single_integrator, unicycle
+from stlcontrol.stl.expr import SOLVER_NORM_EPS
 
 
 def test_ramp_is_c2_and_hits_its_ends():
@@ -142,9 +143,11 @@ def test_hocbf_row_matches_closed_form_for_double_integrator():
     for _ in range(20):
         p, v, u = rng.normal(size=2) * 4, rng.normal(size=2), rng.normal(size=2)
         g0, g1, g2 = rng.normal(size=3)
+        # The solver's norm is smoothed (stl/expr.py SOLVER_NORM_EPS): for an obstacle
+        # h = sqrt(|d|^2 + eps^2) - eps - r, an under-approximation of |d| - r.
         d = p - c
-        nd = np.linalg.norm(d)
-        h = nd - 2.5
+        nd = np.sqrt(d @ d + SOLVER_NORM_EPS**2)
+        h = nd - SOLVER_NORM_EPS - 2.5
         grad = d / nd
         hess = (np.eye(2) - np.outer(grad, grad)) / nd
         expect = grad @ u + v @ hess @ v - g2 + (k1 + k2) * (grad @ v - g1) + k1 * k2 * (h - g0)
