@@ -117,23 +117,20 @@ def find_stalls(tasks, trace: dict, dt: float, n_samples: int,
     active = live & (b[:, None] <= first_deadline[None, :] + tol)
     w = max(1, int(round(rule.window_s / dt)))
     stalls: list[Stall] = []
+    idx = np.arange(n_samples)
     for i, task in enumerate(tasks):
-        flagged = np.zeros(n_samples, dtype=bool)
-        t_act = None
-        for k in range(n_samples):
-            if not active[i, k]:
-                t_act = None
-                continue
-            if t_act is None:
-                t_act = times[k]
-            if k - w < 0 or times[k - w] < t_act - tol or rho[i, k] >= 0:
-                continue
-            progress = rho[i, k] - rho[i, k - w]
-            remaining = b[i] - times[k]
-            extrapolated = rho[i, k] + max(0.0, progress) / (w * dt) * remaining
-            flagged[k] = (progress < rule.min_progress
-                          and remaining <= rule.deadline_fraction * (b[i] - t_act) + tol
-                          and extrapolated < 0)
+        act = active[i]
+        # Index of the sample where the current run of activity began (t_act).
+        run_start = np.maximum.accumulate(np.where(act & ~np.r_[False, act[:-1]], idx, 0))
+        back = idx - w
+        ok = act & (back >= run_start) & (rho[i] < 0)
+        prev = rho[i][np.maximum(back, 0)]
+        progress = rho[i] - prev
+        remaining = b[i] - times
+        extrapolated = rho[i] + np.maximum(progress, 0.0) / (w * dt) * remaining
+        flagged = (ok & (progress < rule.min_progress)
+                   & (remaining <= rule.deadline_fraction * (b[i] - times[run_start]) + tol)
+                   & (extrapolated < 0))
         k = 0
         while k < n_samples:
             if not flagged[k]:
