@@ -10,12 +10,18 @@ the regions' intervals shaded.
 Every figure has a title, axis labels with units and its legend outside the data area.
 Colours: targets green, obstacles red with a hatch; the methods take distinct colours of the
 Okabe-Ito colour-blind-safe palette without its red and green (``method_color``).
+
+No backend is chosen here: ``result.plot()`` uses the user's (pyplot), and the files are drawn
+on :class:`matplotlib.figure.Figure` objects made without pyplot (:func:`file_axes`), which
+need no backend and open no window.
 """
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
+from pathlib import Path
+
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 
 TARGET_COLOR = "#2ca02c"
@@ -42,8 +48,17 @@ def method_color(name: str, index: int = 0) -> str:
 
 def _axes(ax, figsize=(6, 5)):
     if ax is None:
+        import matplotlib.pyplot as plt  # interactive use only: the user's backend
+
         _, ax = plt.subplots(figsize=figsize)
     return ax
+
+
+def file_axes(figsize, rows: int = 1, cols: int = 1):
+    """A figure for a file (no pyplot, no backend) and its axes, as ``plt.subplots`` gives
+    with ``squeeze=False``."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, squeeze=False)
 
 
 def _shape(region) -> str:
@@ -413,38 +428,42 @@ def plot_robustness(result, ax=None, regions=None, legend=True, index: int = 0,
     return ax
 
 
-def _save(fig, path, dpi=110):
+def _save(fig, path, dpi=110) -> Path:
     # bbox_inches="tight" keeps the legends placed outside the axes inside the image.
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return Path(path)
 
 
 def save_run_figures(result, outdir, regions=None) -> list:
     """Write trajectory.png, cbf.png and robustness.png to ``outdir``; return the paths."""
-    from pathlib import Path
-
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for kind, fn in (("trajectory", plot_trajectory), ("cbf", plot_cbf),
-                     ("robustness", plot_robustness)):
-        ax = fn(result, regions=regions)
-        paths.append(_save(ax.figure, outdir / f"{kind}.png"))
+    for kind, fn, size in (("trajectory", plot_trajectory, (6, 5)), ("cbf", plot_cbf, (7, 3)),
+                           ("robustness", plot_robustness, (7, 3.5))):
+        if kind == "trajectory" and _is_1d(result):
+            size = (7, 3.5)
+        fig, axes = file_axes(size)
+        fn(result, ax=axes[0][0], regions=regions)
+        paths.append(_save(fig, outdir / f"{kind}.png"))
     return paths
+
+
+def _is_1d(result) -> bool:
+    pos = result.positions()
+    return pos is None or pos.shape[1] < 2
 
 
 def save_comparison_figures(results: dict, outdir, regions=None) -> list:
     """trajectories.png (every method's path overlaid) and panels.png (one column per
     method: trajectory, CBF value, task robustness); return the paths."""
-    from pathlib import Path
-
     outdir = Path(outdir)
-    fig, ax = plt.subplots(figsize=(6.5, 6))
+    fig, axs = file_axes((6.5, 6))
+    ax = axs[0][0]
     draw_regions(ax, regions)
     notes = []
     for i, r in enumerate(results.values()):
-        # The methods' notes go under the axes, not stacked in the middle of the plot.
+        # The methods' notes go under the axes, not stacked in the title.
         plot_trajectory(r, ax=ax, marks=False, legend=False, index=i, note=False)
         if _no_solution_note(r):
             notes.append(f"{r.controller_name}: {_no_solution_note(r)}")
@@ -457,7 +476,7 @@ def save_comparison_figures(results: dict, outdir, regions=None) -> list:
     legend_outside(ax, _region_legend_handles(regions))
     paths = [_save(fig, outdir / "trajectories.png")]
     n = len(results)
-    fig, axes = plt.subplots(3, n, figsize=(4.6 * n, 13), squeeze=False)
+    fig, axes = file_axes((4.6 * n, 13), 3, n)
     for col, r in enumerate(results.values()):
         plot_trajectory(r, ax=axes[0][col], regions=regions, index=col, legend=False)
         legend_outside(axes[0][col], _region_legend_handles(regions), where="below", ncol=2)
