@@ -314,9 +314,24 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
 
     written = _write_outputs(outdir, write, "results.json", RUN_FIGURES)
     console.print(f"wrote {', '.join(p.name for p in written)} to {outdir}/", highlight=False)
-    failures = result.metrics.solver_failures
-    if failures:
-        console.print(f"[yellow]{failures} solver failures: see results.json[/]")
+    for line in run_warnings(result):
+        console.print(f"[yellow]{escape(line)}[/]", highlight=False)
+
+
+def run_warnings(result, shown: int = 5) -> list[str]:
+    """Summary lines after the table: the first solver failures (time, status) and stalls."""
+    lines = []
+    fails = result.solver_failures_detail()
+    if fails:
+        lines.append(f"{len(fails)} solver failures (all in results.json):")
+        lines += [f"  t={f['t']:g} s: {f['status']} ({f['iterations']} iterations)"
+                  for f in fails[:shown]]
+        if len(fails) > shown:
+            lines.append(f"  ... {len(fails) - shown} more")
+    for s in result.diagnostics.stalls:
+        lines.append(f"stall: task {s.task} made no progress from t={s.t_start:g} s to"
+                     f" t={s.t_end:g} s (rho {s.rho:.3g}) as its deadline neared")
+    return lines
 
 
 def _save_interrupted(results: dict, outdir: Path, pending: list[str]) -> str:
