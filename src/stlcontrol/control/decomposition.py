@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..errors import ConfigError, check_time_step
 from ..stl.ast import Formula
 from ..stl.decompose import Decomposition, decompose
 from .base import StepInfo, StepOutput, TaskProgress, active_eventually, update_satisfied
@@ -57,7 +58,7 @@ class CBFDesign:
                   ("lead", self.lead > 0, "a positive number"))
         for name, ok, what in checks:
             if not (ok and np.isfinite(getattr(self, name))):
-                raise ValueError(f"{name} must be {what}, got {getattr(self, name)!r}")
+                raise ConfigError(f"{name} must be {what}, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -100,7 +101,7 @@ class StepController:
         from ..dynamics import discrete_step
 
         self.system = system
-        self.dt = float(dt)
+        self.dt = check_time_step(dt, "dt", ConfigError, type(self).__name__)
         self.decomposition = spec if isinstance(spec, Decomposition) else decompose(spec, until)
         config = config or ProgramConfig()
         if config.step_dt is None:
@@ -129,7 +130,7 @@ class StepController:
     def init(self, x0: np.ndarray, t0: float = 0.0) -> ControllerState:
         x0 = np.asarray(x0, float)
         if x0.shape != (self.system.n,) or not np.all(np.isfinite(x0)):
-            raise ValueError(f"x0 must be {self.system.n} finite numbers, got {x0.tolist()}")
+            raise ConfigError(f"x0 must be {self.system.n} finite numbers, got {x0.tolist()}")
         progress = TaskProgress(tuple(None for _ in self.decomposition.eventually))
         ramps = (None,) * self.cbf_terms.n_terms
         ramps = self._always_ramps(ramps, x0, t0)

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import ConfigError
+
 
 @dataclass(frozen=True)
 class Ramp:
@@ -27,7 +29,7 @@ class Ramp:
 
     def __post_init__(self):
         if self.t1 < self.t0:
-            raise ValueError(f"ramp end t1={self.t1} is before its start t0={self.t0}")
+            raise ConfigError(f"ramp end t1={self.t1} is before its start t0={self.t0}")
 
     def derivatives(self, t: float) -> tuple[float, float, float]:
         """gamma(t), gamma'(t), gamma''(t)."""

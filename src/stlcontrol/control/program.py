@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..errors import ControllerError
+from ..errors import ConfigError, ControllerError
 from .terms import OFF, TermSet, smooth_min_sx
 
 CBF_KINDS = ("hocbf", "dcbf", "none")
@@ -82,31 +82,31 @@ class ProgramConfig:
 
     def __post_init__(self):
         if self.cbf not in CBF_KINDS:
-            raise ValueError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
+            raise ConfigError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
         if (isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer)
                 or self.horizon < 1):
-            raise ValueError(f"horizon must be a positive integer, got {self.horizon!r}")
+            raise ConfigError(f"horizon must be a positive integer, got {self.horizon!r}")
         if not (np.isfinite(self.K_v) and self.K_v >= 0):
-            raise ValueError(f"K_v must be a number >= 0, got {self.K_v!r}")
+            raise ConfigError(f"K_v must be a number >= 0, got {self.K_v!r}")
         for name in ("step_dt", "K_F", "k1", "k2", "slack_penalty"):
             v = getattr(self, name)
             if name == "step_dt" and v is None:
                 continue
             if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number, got {v!r}")
+                raise ConfigError(f"{name} must be a positive number, got {v!r}")
         for name in ("eta1", "eta2"):
             # A switched-off term sits OFF = 1e4 above the others; eta * OFF must be large
             # for it to drop out of the smooth minimum (exp(-100) ~ 4e-44).
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.01):
-                raise ValueError(f"{name} must be a number >= 0.01, got {v!r}")
+                raise ConfigError(f"{name} must be a number >= 0.01, got {v!r}")
         if not np.isfinite(self.target):
-            raise ValueError(f"target must be a finite number, got {self.target!r}")
+            raise ConfigError(f"target must be a finite number, got {self.target!r}")
         q = np.atleast_1d(np.asarray(self.Q, dtype=float))
         if q.ndim != 1 or q.size < 1 or not np.all(np.isfinite(q)) or not np.all(q > 0):
-            raise ValueError(f"Q must be positive numbers (the diagonal of Q), got {self.Q!r}")
+            raise ConfigError(f"Q must be positive numbers (the diagonal of Q), got {self.Q!r}")
         if not (0 < self.dcbf_rate <= 1):
-            raise ValueError(f"dcbf_rate must lie in (0, 1], got {self.dcbf_rate!r}")
+            raise ConfigError(f"dcbf_rate must lie in (0, 1], got {self.dcbf_rate!r}")
 
 
 def _position_index(system) -> list[int]:
@@ -177,7 +177,7 @@ class StepProgram:
     def __init__(self, system, objective_terms: TermSet, cbf_terms: TermSet,
                  config: ProgramConfig, discrete_fn: ca.Function, warm_shift: int = 1):
         if config.step_dt is None:
-            raise ValueError("config.step_dt must be set (controllers default it to their dt)")
+            raise ConfigError("config.step_dt must be set (controllers default it to their dt)")
         self.system = system
         self.config = config
         self.obj_terms = objective_terms

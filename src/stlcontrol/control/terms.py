@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..errors import ControllerError
 from ..stl.decompose import Task
 
 #: Offset that switches a term off inside a smooth minimum.
@@ -78,7 +79,7 @@ def build_terms(tasks: tuple[Task, ...], system, name: str) -> TermSet:
         for h in task.h_exprs:
             unknown = h.signals() - set(env)
             if unknown:
-                raise ValueError(
+                raise ControllerError(
                     f"task {task.name!r} reads {sorted(unknown)}, which system "
                     f"{system.name!r} does not have; its signals are {sorted(env)}"
                 )

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..errors import FragmentError
 from ..stl.ast import Always, And, Eventually, Formula, Until
 from ..stl.decompose import decompose
 from ..stl.semantics import observable_robustness, robustness, satisfaction, satisfied
@@ -175,7 +176,7 @@ def compute_metrics(result) -> Metrics:
     viol = violating_samples(phi, trace, dt, until)
     try:
         times = task_times(phi, trace, dt, until)
-    except ValueError:  # outside the fragment: no task times
+    except FragmentError:  # outside the fragment: no task times (other errors propagate)
         times = {}
     pos = result.positions()
     steps = result.steps

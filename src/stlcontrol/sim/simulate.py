@@ -8,6 +8,8 @@ from collections.abc import Callable
 import numpy as np
 
 from ..control.base import StepInfo
+from ..errors import ConfigError, check_time_step, whole_steps
+from ..stl.ast import check_until
 from ..stl.rewrite import expand_aliases
 from .result import SimulationResult
 
@@ -39,22 +41,32 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    ConfigError
+        ``dt`` or ``t_final`` is not a real number > 0 (``True``, ``"0.1"`` are refused),
+        ``t_final`` is not a whole number of steps, or ``until`` is not a known semantics.
+        Also: ``x0`` is not ``system.n`` finite numbers, or no ``spec`` to score.
     """
     from ..dynamics import discrete_step
 
-    x0 = np.asarray(x0, dtype=float).ravel()
+    dt = check_time_step(dt, "dt", ConfigError, "simulate()")
+    t_final = check_time_step(t_final, "t_final", ConfigError, "simulate()")
+    n_steps = whole_steps(t_final, dt, f"simulate(): t_final={t_final:g}", ConfigError)
+    if until is not None:
+        check_until(until, "simulate(until=...)")
+    try:
+        x0 = np.asarray(x0, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ConfigError(f"simulate(): x0 must be numbers, got {x0!r}") from None
     if not np.all(np.isfinite(x0)):
-        raise ValueError(f"x0 must be finite numbers, got {x0.tolist()}")
+        raise ConfigError(f"simulate(): x0 must be finite numbers, got {x0.tolist()}")
     if x0.size != system.n:
-        raise ValueError(
-            f"x0 has {x0.size} entries but system {system.name!r} has {system.n} states"
-            f" {list(system.state_names)}"
+        raise ConfigError(
+            f"simulate(): x0 has {x0.size} entries but system {system.name!r} has {system.n}"
+            f" states {list(system.state_names)}"
         )
-    if not (dt > 0 and t_final > 0):
-        raise ValueError(f"t_final and dt must be positive, got t_final={t_final}, dt={dt}")
-    n_steps = int(round(t_final / dt))
-    if abs(n_steps * dt - t_final) > 1e-9 * max(1.0, t_final):
-        raise ValueError(f"t_final={t_final} is not a whole number of steps of dt={dt}")
     plant = discrete_step(system, dt)
     states = np.empty((n_steps + 1, system.n))
     inputs = np.empty((n_steps, system.m))
@@ -76,8 +88,8 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     dec = getattr(controller, "decomposition", None)
     if spec is None:
         if dec is None:
-            raise ValueError(f"controller {type(controller).__name__} has no decomposition:"
-                             " pass spec= to score the run")
+            raise ConfigError(f"simulate(): controller {type(controller).__name__} has no"
+                              " decomposition: pass spec= to score the run")
         spec = dec.original
     if until is None:
         until = dec.until if dec is not None else "standard"

@@ -4,23 +4,62 @@
 one n-ary node (``a & b & c`` is ``And((a, b, c))``). Times are in seconds, ``0 <= a <= b``.
 
 ``span`` (where the node came from in parsed text) and ``label`` (the ``let`` name it was bound
-to) never take part in equality, so a parsed formula equals the same formula built by hand.
+to) never take part in equality nor in the hash, so a parsed formula equals the same formula
+built by hand, and equal formulas are one key of a dict or a set.
+
+A formula is not a bool: ``if phi:`` or ``phi and psi`` raise
+:class:`~stlcontrol.errors.TruthValueError` (use ``&``, ``|``, ``~`` to combine formulas, and
+:func:`~stlcontrol.stl.semantics.satisfied` to ask whether a trace satisfies one). Trees are
+at most :data:`~stlcontrol.stl.expr.MAX_DEPTH` levels deep.
+
+The text rendering (:func:`to_text`, ``str(phi)``) lives in this module, on top of
+:func:`~stlcontrol.stl.expr.expr_to_text`; :mod:`.printer` re-exports both.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-from ..errors import STLError
-from .expr import Expr, Span, _fmt_number, as_expr
+from ..errors import FormulaError, STLError, TruthValueError
+from .expr import (
+    MAX_DEPTH,
+    Expr,
+    Node,
+    Span,
+    _fmt_number,
+    as_expr,
+    expr_to_text,
+    register_predicate_factory,
+)
+
+__all__ = [
+    "TEMPORAL", "UNTIL_SEMANTICS", "Always", "And", "Eventually", "F", "Formula",
+    "FormulaError", "G", "Implies", "Not", "Or", "Predicate", "TrueF", "U", "Until",
+    "check_until", "fmt_time", "to_text", "true",
+]
+
+#: The two Until semantics (see :mod:`stlcontrol.stl.semantics`): ``"standard"`` checks the
+#: left side on ``[t, t']``, ``"paper"`` on ``[t + a, t']``. Every ``until=`` option in the
+#: library accepts exactly these.
+UNTIL_SEMANTICS = ("standard", "paper")
 
 
-class FormulaError(STLError):
-    """A formula node was built with bad arguments (interval bounds, operand types)."""
+def check_until(until: object, where: str = "until") -> str:
+    """Return ``until`` if it names an Until semantics, else raise :class:`STLError`.
+
+    Examples
+    --------
+    >>> check_until("paper")
+    'paper'
+    """
+    if not isinstance(until, str) or until not in UNTIL_SEMANTICS:
+        raise STLError(f"{where} must be one of {UNTIL_SEMANTICS}, got {until!r}")
+    return until
 
 
-class Formula:
+class Formula(Node):
     """Base class of formula nodes."""
 
     span: Span
@@ -37,7 +76,11 @@ class Formula:
 
     def signals(self) -> frozenset[str]:
         """Names of all signals the formula reads."""
-        return frozenset().union(*(c.signals() for c in self.children))
+        out: set[str] = set()
+        for node in self.walk():
+            if isinstance(node, Predicate):
+                out |= node.signals()
+        return frozenset(out)
 
     def __and__(self, other: Formula) -> And:
         return And(_flatten(And, (self, _check_formula(other))))
@@ -49,17 +92,30 @@ class Formula:
         return Not(self)
 
     def __str__(self) -> str:
-        from .printer import to_text
-
         return to_text(self)
 
-    def walk(self):
-        """Yield this node and every descendant, parents first."""
-        yield self
-        for c in self.children:
-            yield from c.walk()
+    def __bool__(self) -> bool:
+        kind = "predicate" if isinstance(self, Predicate) else "formula"
+        raise TruthValueError(
+            f"the truth value of the STL {kind} `{self}` is ambiguous: it holds or not"
+            " depending on a trace. Use stlcontrol.satisfied(phi, trace, dt) or"
+            " stlcontrol.robustness(phi, trace, dt), and combine formulas with &, |, ~"
+            " (not with and, or, not)"
+        )
 
-    __hash__ = object.__hash__
+    def walk(self) -> Iterator[Formula]:
+        """Yield this node and every descendant, parents first (depth-first, in order)."""
+        stack: list[Formula] = [self]
+        while stack:
+            node = stack.pop()
+            yield node
+            stack.extend(reversed(node.children))
+
+    def _depth_error(self, depth: int) -> STLError:
+        return FormulaError(
+            f"formula is nested more than MAX_DEPTH={MAX_DEPTH} levels deep"
+            " (stlcontrol.stl.expr.MAX_DEPTH, predicates' expressions included)"
+        )
 
 
 def _check_formula(x) -> Formula:
@@ -96,7 +152,7 @@ def _check_interval(a: float, b: float, what: str) -> tuple[float, float]:
 COMPARATORS = ("<=", ">=", "<", ">")
 
 
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Predicate(Formula):
     """``lhs op rhs``; its predicate function is ``h = rhs - lhs`` for ``<=`` and
     ``h = lhs - rhs`` for ``>=``, and it holds where ``h >= 0``.
@@ -121,6 +177,7 @@ class Predicate(Formula):
                 f"both sides of a predicate must be scalars: {self.lhs} {self.op} {self.rhs}"
                 " (use norm(...) for a vector)"
             )
+        self._set_depth(self.lhs, self.rhs)
 
     @property
     def h(self) -> Expr:
@@ -132,20 +189,19 @@ class Predicate(Formula):
     def signals(self) -> frozenset[str]:
         return self.lhs.signals() | self.rhs.signals()
 
-    __hash__ = Formula.__hash__
 
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class TrueF(Formula):
     """The constant True (robustness +1, as in the paper)."""
 
     span: Span = field(default=None, compare=False, repr=False)
     label: str | None = field(default=None, compare=False, repr=False)
 
-    __hash__ = Formula.__hash__
+    def __post_init__(self):
+        self._set_depth()
 
 
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Not(Formula):
     operand: Formula
     span: Span = field(default=None, compare=False, repr=False)
@@ -153,15 +209,14 @@ class Not(Formula):
 
     def __post_init__(self):
         _check_formula(self.operand)
+        self._set_depth(self.operand)
 
     @property
     def children(self):
         return (self.operand,)
 
-    __hash__ = Formula.__hash__
 
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class And(Formula):
     operands: tuple[Formula, ...]
     span: Span = field(default=None, compare=False, repr=False)
@@ -173,15 +228,14 @@ class And(Formula):
             raise FormulaError("And needs at least two operands")
         for o in self.operands:
             _check_formula(o)
+        self._set_depth(*self.operands)
 
     @property
     def children(self):
         return self.operands
 
-    __hash__ = Formula.__hash__
 
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Or(Formula):
     operands: tuple[Formula, ...]
     span: Span = field(default=None, compare=False, repr=False)
@@ -193,15 +247,14 @@ class Or(Formula):
             raise FormulaError("Or needs at least two operands")
         for o in self.operands:
             _check_formula(o)
+        self._set_depth(*self.operands)
 
     @property
     def children(self):
         return self.operands
 
-    __hash__ = Formula.__hash__
 
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Implies(Formula):
     """``left -> right``, i.e. ``~left | right``."""
 
@@ -213,15 +266,14 @@ class Implies(Formula):
     def __post_init__(self):
         _check_formula(self.left)
         _check_formula(self.right)
+        self._set_depth(self.left, self.right)
 
     @property
     def children(self):
         return (self.left, self.right)
 
-    __hash__ = Formula.__hash__
 
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Eventually(Formula):
     """``F[a,b] operand``: operand holds at some t' in [t+a, t+b]."""
 
@@ -233,6 +285,7 @@ class Eventually(Formula):
 
     def __post_init__(self):
         _check_formula(self.operand)
+        self._set_depth(self.operand)
         a, b = _check_interval(self.a, self.b, "F")
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
@@ -245,10 +298,8 @@ class Eventually(Formula):
     def horizon(self) -> float:
         return self.b + self.operand.horizon
 
-    __hash__ = Formula.__hash__
 
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Always(Formula):
     """``G[a,b] operand``: operand holds at every t' in [t+a, t+b]."""
 
@@ -260,6 +311,7 @@ class Always(Formula):
 
     def __post_init__(self):
         _check_formula(self.operand)
+        self._set_depth(self.operand)
         a, b = _check_interval(self.a, self.b, "G")
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
@@ -272,10 +324,8 @@ class Always(Formula):
     def horizon(self) -> float:
         return self.b + self.operand.horizon
 
-    __hash__ = Formula.__hash__
 
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Until(Formula):
     """``left U[a,b] right``: right holds at some t' in [t+a, t+b] and left holds before.
 
@@ -293,6 +343,7 @@ class Until(Formula):
     def __post_init__(self):
         _check_formula(self.left)
         _check_formula(self.right)
+        self._set_depth(self.left, self.right)
         a, b = _check_interval(self.a, self.b, "U")
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
@@ -305,7 +356,6 @@ class Until(Formula):
     def horizon(self) -> float:
         return self.b + max(self.left.horizon, self.right.horizon)
 
-    __hash__ = Formula.__hash__
 
 
 TEMPORAL = (Eventually, Always, Until)
@@ -332,3 +382,77 @@ def U(left: Formula, a: float, b: float, right: Formula) -> Until:
 
 def fmt_time(v: float) -> str:
     return _fmt_number(v)
+
+
+register_predicate_factory(Predicate)
+
+
+# ---------------------------------------------------------------------------- text
+#
+# Operators are printed as ``F[a, b]``, ``G[a, b]``, ``U[a, b]``, ``&``, ``|``, ``!``, ``->``
+# and ``true`` (``!true`` is printed ``false``); see :mod:`.printer` for the rules.
+
+# Formula precedence levels (higher binds tighter), as in grammar.lark.
+_IMPLIES, _OR, _AND, _UNTIL, _UNARY, _ATOM = 1, 2, 3, 4, 5, 6
+
+
+def to_text(formula: Formula) -> str:
+    """Print a formula in the short syntax; the parser reads it back to an equal formula.
+
+    Parameters
+    ----------
+    formula : Formula
+        Any formula node.
+
+    Returns
+    -------
+    str
+        One line of text, e.g. ``F[40, 60] (x >= 1) & G[0, 10] !(y < 0)``.
+
+    Examples
+    --------
+    >>> from stlcontrol.stl.expr import signal
+    >>> to_text(F(0, 5, signal("x") >= 1) & G(0, 10, ~(signal("y") < 0)))
+    'F[0, 5] (x >= 1) & G[0, 10] !(y < 0)'
+    """
+    return _formula_text(formula)[0]
+
+
+def _wrap(f: Formula, min_prec: int) -> str:
+    """Text of ``f`` as an operand that needs precedence >= ``min_prec`` to stand bare."""
+    text, prec = _formula_text(f)
+    if isinstance(f, Predicate) or prec < min_prec:
+        return f"({text})"
+    return text
+
+
+def _interval(a: float, b: float) -> str:
+    return f"[{fmt_time(a)}, {fmt_time(b)}]"
+
+
+def _formula_text(f: Formula) -> tuple[str, int]:
+    if isinstance(f, Predicate):
+        return f"{expr_to_text(f.lhs)} {f.op} {expr_to_text(f.rhs)}", _ATOM
+    if isinstance(f, TrueF):
+        return "true", _ATOM
+    if isinstance(f, Not):
+        if type(f.operand) is TrueF:
+            return "false", _ATOM
+        return "!" + _wrap(f.operand, _UNARY), _UNARY
+    if isinstance(f, Eventually):
+        return f"F{_interval(f.a, f.b)} {_wrap(f.operand, _UNARY)}", _UNARY
+    if isinstance(f, Always):
+        return f"G{_interval(f.a, f.b)} {_wrap(f.operand, _UNARY)}", _UNARY
+    if isinstance(f, Until):
+        # Right-associative: a bare Until may stand on the right, not on the left.
+        left = _wrap(f.left, _UNTIL + 1)
+        right = _wrap(f.right, _UNTIL)
+        return f"{left} U{_interval(f.a, f.b)} {right}", _UNTIL
+    if isinstance(f, And):
+        # A bare And operand would be merged into this one: it needs parentheses.
+        return " & ".join(_wrap(o, _AND + 1) for o in f.operands), _AND
+    if isinstance(f, Or):
+        return " | ".join(_wrap(o, _OR + 1) for o in f.operands), _OR
+    if isinstance(f, Implies):
+        return f"{_wrap(f.left, _IMPLIES + 1)} -> {_wrap(f.right, _IMPLIES)}", _IMPLIES
+    raise FormulaError(f"cannot print {type(f).__name__}: not a formula node")

@@ -23,6 +23,7 @@ from typing import Literal
 
 from ..errors import FragmentError, caret_excerpt
 from .ast import (
+    UNTIL_SEMANTICS,
     Always,
     And,
     Eventually,
@@ -33,11 +34,13 @@ from .ast import (
     Predicate,
     TrueF,
     Until,
+    check_until,
 )
 from .expr import Const, Expr
 
 UntilSemantics = Literal["standard", "paper"]
-UNTIL_CHOICES = ("standard", "paper")
+#: The accepted ``until`` values (one definition: :data:`stlcontrol.stl.ast.UNTIL_SEMANTICS`).
+UNTIL_CHOICES = UNTIL_SEMANTICS
 
 
 @dataclass(frozen=True)
@@ -196,8 +199,7 @@ def _top_conjuncts(phi: Formula) -> list[Formula]:
 
 
 def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
-    if until not in UNTIL_CHOICES:
-        raise ValueError(f"until must be one of {UNTIL_CHOICES}, got {until!r}")
+    check_until(until, "until")
     ev: list[tuple] = []
     al: list[tuple] = []
     for idx, node in enumerate(_top_conjuncts(phi), 1):

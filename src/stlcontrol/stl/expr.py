@@ -5,16 +5,29 @@ or a scalar) and CasADi (each name maps to a scalar symbolic expression). Vector
 ``[x, y]`` evaluate to Python lists of components on both backends, so element-wise arithmetic
 and ``norm`` never depend on array shapes or on how a backend broadcasts.
 
-Nodes are frozen dataclasses. ``span`` (source position) never takes part in equality.
+Nodes are frozen dataclasses with structural equality and hashing (:class:`Node`): two equal
+trees are equal and hash equal, whether parsed or built by hand. ``span`` (source position)
+never takes part in equality. A node is at most :data:`MAX_DEPTH` levels deep (checked when it
+is built), so every recursive walk over a tree stays far below Python's recursion limit.
+
+This module is the bottom of the ``stl`` layer: it imports no other formula module. The text
+rendering of expressions lives here (:func:`expr_to_text`); :mod:`.ast` builds on it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import STLError
+from ..errors import ExprError, STLError, TruthValueError
+
+__all__ = [
+    "MAX_DEPTH", "BinOp", "Call", "Const", "Expr", "ExprError", "Neg", "Node", "Var", "Vector",
+    "as_expr", "expr_to_text", "norm", "signal", "signals",
+]
 
 Span = tuple[int, int, int, int] | None  # (line, column, start_pos, end_pos), 1-based line/col
 
@@ -25,9 +38,72 @@ FUNCTIONS: dict[str, int] = {"abs": 1, "sqrt": 1, "exp": 1, "norm": 1}
 #: at the centre of a ball (the value changes by at most 1e-6).
 NORM_EPS_SQ = 1e-12
 
+#: Deepest formula or expression tree that can be built (levels, a leaf is 1; a predicate
+#: counts its expressions' levels). Printing, comparing, evaluating and decomposing a tree
+#: recurse once or twice per level, so this keeps them well under Python's default recursion
+#: limit (1000) wherever they are called from. A 5000-term sum written ``x1 + x2 + ...`` is a
+#: 5000-level tree: build long sums balanced (``linear()`` does) or as a vector ``norm``.
+MAX_DEPTH = 256
 
-class ExprError(STLError):
-    """An expression is ill-formed (vector size mismatch, unknown function, ...)."""
+_KEY_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def _key_fields(cls: type) -> tuple[str, ...]:
+    names = _KEY_FIELDS.get(cls)
+    if names is None:
+        names = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+        _KEY_FIELDS[cls] = names
+    return names
+
+
+class Node:
+    """Structural equality, cached hashing and a depth bound for frozen dataclass nodes.
+
+    Subclasses are ``@dataclass(frozen=True, eq=False)`` and call :meth:`_set_depth` in
+    ``__post_init__``. Equality compares the fields with ``compare=True`` (so not ``span`` nor
+    ``label``); the hash is computed from the same fields once, on first use, and kept on the
+    instance (never pickled: string hashes differ between processes).
+    """
+
+    _depth: int
+
+    def _key(self) -> tuple:
+        return tuple(getattr(self, n) for n in _key_fields(type(self)))
+
+    def __eq__(self, other: object) -> bool:
+        if self is other:
+            return True
+        if type(other) is not type(self):
+            return NotImplemented
+        if hash(self) != hash(other):
+            return False
+        return self._key() == other._key()  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash((type(self), self._key()))
+            object.__setattr__(self, "_hash", h)
+        return h
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_hash", None)
+        return state
+
+    def _set_depth(self, *children: Node) -> None:
+        depth = 1 + max((c._depth for c in children), default=0)
+        if depth > MAX_DEPTH:
+            raise self._depth_error(depth)
+        object.__setattr__(self, "_depth", depth)
+
+    def _depth_error(self, depth: int) -> STLError:  # pragma: no cover - overridden
+        return STLError(f"tree deeper than MAX_DEPTH={MAX_DEPTH}")
+
+    @property
+    def depth(self) -> int:
+        """Levels of the tree below and including this node (a leaf is 1)."""
+        return self._depth
 
 
 class _NumpyBackend:
@@ -95,7 +171,7 @@ def _fmt_number(v: float) -> str:
     return repr(float(v))
 
 
-class Expr:
+class Expr(Node):
     """Base class of expression nodes."""
 
     def evaluate(self, env: dict[str, Any], backend: str = "numpy"):
@@ -146,40 +222,71 @@ class Expr:
         return Neg(self)
 
     def __le__(self, other):
-        from .ast import Predicate
-
-        return Predicate(self, "<=", as_expr(other))
+        return _make_predicate(self, "<=", as_expr(other))
 
     def __ge__(self, other):
-        from .ast import Predicate
+        return _make_predicate(self, ">=", as_expr(other))
 
-        return Predicate(self, ">=", as_expr(other))
+    def __bool__(self) -> bool:
+        raise TruthValueError(
+            f"the truth value of the expression `{self}` is ambiguous: it is a signal, not a"
+            " number. Evaluate it with .evaluate({name: value}), or compare it (expr <= 1) to"
+            " build a predicate and check that with stlcontrol.satisfied(...) /"
+            " robustness(...)"
+        )
 
-    __hash__ = object.__hash__
+    def __str__(self) -> str:
+        return expr_to_text(self)
+
+    def _depth_error(self, depth: int) -> STLError:
+        return ExprError(
+            f"expression is nested more than MAX_DEPTH={MAX_DEPTH} levels deep"
+            f" (stlcontrol.stl.expr.MAX_DEPTH); write a long sum as a balanced tree"
+            " (stlcontrol.linear() does) or as a vector"
+        )
 
 
-@dataclass(frozen=True, eq=True)
+
+#: Builds ``lhs op rhs`` as a formula node. :mod:`.ast` (which defines ``Predicate`` on top of
+#: this module) registers it on import: this module cannot import ast without a cycle.
+_predicate_factory: Callable[[Expr, str, Expr], Any] | None = None
+
+
+def register_predicate_factory(factory: Callable[[Expr, str, Expr], Any]) -> None:
+    """Let ``expr <= other`` and ``expr >= other`` build formulas with ``factory``."""
+    global _predicate_factory
+    _predicate_factory = factory
+
+
+def _make_predicate(lhs: Expr, op: str, rhs: Expr):
+    if _predicate_factory is None:  # pragma: no cover - stlcontrol/__init__ imports ast
+        raise ExprError("comparisons need stlcontrol.stl.ast: import stlcontrol first")
+    return _predicate_factory(lhs, op, rhs)
+
+
+@dataclass(frozen=True, eq=False)
 class Const(Expr):
     """A numeric constant."""
 
     value: float
     span: Span = field(default=None, compare=False, repr=False)
 
+    def __post_init__(self):
+        self._set_depth()
+
     def _eval(self, env, be):
         return float(self.value)
 
-    def __str__(self) -> str:
-        return _fmt_number(self.value)
 
-    __hash__ = Expr.__hash__
-
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Var(Expr):
     """A named signal (a state or input name)."""
 
     name: str
     span: Span = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        self._set_depth()
 
     def _eval(self, env, be):
         try:
@@ -191,13 +298,8 @@ class Var(Expr):
     def signals(self) -> frozenset[str]:
         return frozenset({self.name})
 
-    def __str__(self) -> str:
-        return self.name
 
-    __hash__ = Expr.__hash__
-
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Vector(Expr):
     """A vector of scalar expressions, ``[x, y]``."""
 
@@ -205,11 +307,15 @@ class Vector(Expr):
     span: Span = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
+        object.__setattr__(self, "items", tuple(self.items))
         if len(self.items) < 1:
             raise ExprError("a vector needs at least one component")
         for it in self.items:
+            if not isinstance(it, Expr):
+                raise ExprError(f"vector components must be expressions, got {it!r}")
             if it.size != 1:
                 raise ExprError(f"vector components must be scalars, got {it}")
+        self._set_depth(*self.items)
 
     def _eval(self, env, be):
         return [it._eval(env, be) for it in self.items]
@@ -220,11 +326,6 @@ class Vector(Expr):
     @property
     def size(self) -> int:
         return len(self.items)
-
-    def __str__(self) -> str:
-        return "[" + ", ".join(str(i) for i in self.items) + "]"
-
-    __hash__ = Expr.__hash__
 
 
 _PREC = {"+": 1, "-": 1, "*": 2, "/": 2}
@@ -240,7 +341,13 @@ def _apply(op: str, a, b):
     return a / b
 
 
-@dataclass(frozen=True, eq=True)
+def _check_operand(e, where: str) -> Expr:
+    if not isinstance(e, Expr):
+        raise ExprError(f"{where}: expected an expression, got {type(e).__name__}: {e!r}")
+    return e
+
+
+@dataclass(frozen=True, eq=False)
 class BinOp(Expr):
     """``left op right`` with op in ``+ - * /``; element-wise on vectors, scalars broadcast."""
 
@@ -252,11 +359,14 @@ class BinOp(Expr):
     def __post_init__(self):
         if self.op not in _PREC:
             raise ExprError(f"unknown operator {self.op!r}; use one of + - * /")
+        _check_operand(self.left, f"left operand of {self.op!r}")
+        _check_operand(self.right, f"right operand of {self.op!r}")
         ls, rs = self.left.size, self.right.size
         if ls != 1 and rs != 1 and ls != rs:
             raise ExprError(
                 f"vector sizes differ in {self.left} {self.op} {self.right}: {ls} and {rs}"
             )
+        self._set_depth(self.left, self.right)
 
     @property
     def size(self) -> int:
@@ -275,31 +385,17 @@ class BinOp(Expr):
     def signals(self) -> frozenset[str]:
         return self.left.signals() | self.right.signals()
 
-    def __str__(self) -> str:
-        p = _PREC[self.op]
 
-        def wrap(e: Expr, right: bool) -> str:
-            s = str(e)
-            if isinstance(e, BinOp):
-                q = _PREC[e.op]
-                # Left-associative: a right child of equal precedence needs parentheses.
-                if q < p or (right and q == p):
-                    return f"({s})"
-            if isinstance(e, Const) and e.value < 0:
-                return f"({s})"
-            return s
-
-        return f"{wrap(self.left, False)} {self.op} {wrap(self.right, True)}"
-
-    __hash__ = Expr.__hash__
-
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Neg(Expr):
     """Unary minus."""
 
     operand: Expr
     span: Span = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        _check_operand(self.operand, "operand of unary minus")
+        self._set_depth(self.operand)
 
     @property
     def size(self) -> int:
@@ -314,17 +410,8 @@ class Neg(Expr):
     def signals(self) -> frozenset[str]:
         return self.operand.signals()
 
-    def __str__(self) -> str:
-        s = str(self.operand)
-        # -(1) rather than -1: the parser reads "-1" as the constant Const(-1).
-        if isinstance(self.operand, BinOp | Neg | Const):
-            s = f"({s})"
-        return f"-{s}"
 
-    __hash__ = Expr.__hash__
-
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Call(Expr):
     """A function call: ``abs``, ``sqrt``, ``exp`` (element-wise) or ``norm`` (Euclidean)."""
 
@@ -337,6 +424,8 @@ class Call(Expr):
             raise ExprError(
                 f"unknown function {self.fn!r}; known functions: {', '.join(sorted(FUNCTIONS))}"
             )
+        _check_operand(self.arg, f"argument of {self.fn}()")
+        self._set_depth(self.arg)
 
     @property
     def size(self) -> int:
@@ -358,10 +447,69 @@ class Call(Expr):
     def signals(self) -> frozenset[str]:
         return self.arg.signals()
 
-    def __str__(self) -> str:
-        return f"{self.fn}({self.arg})"
 
-    __hash__ = Expr.__hash__
+# ---------------------------------------------------------------------------- text
+
+# Expression precedence levels (higher binds tighter), as in grammar.lark.
+_E_SUM, _E_PRODUCT, _E_UNARY, _E_ATOM = 1, 2, 3, 4
+_E_PREC = {"+": _E_SUM, "-": _E_SUM, "*": _E_PRODUCT, "/": _E_PRODUCT}
+
+
+def expr_to_text(expr: Expr) -> str:
+    """Print an arithmetic expression so that the parser reads it back to an equal one.
+
+    ``str(expr)`` is this text. The negation of a non-negative constant is printed ``-(1)``:
+    the parser reads ``-1`` as the constant -1, not as ``Neg(Const(1))``.
+
+    Parameters
+    ----------
+    expr : Expr
+        Any expression node.
+
+    Returns
+    -------
+    str
+        The expression text, e.g. ``norm([x, y] - [10, 5])``.
+
+    Examples
+    --------
+    >>> expr_to_text(norm(signals("x", "y") - [10, 5]))
+    'norm([x, y] - [10, 5])'
+    """
+    return _expr_text(expr)[0]
+
+
+def _expr_text(e: Expr) -> tuple[str, int]:
+    if isinstance(e, Const):
+        text = _fmt_number(e.value)
+        return text, (_E_UNARY if text.startswith("-") else _E_ATOM)
+    if isinstance(e, Var):
+        return e.name, _E_ATOM
+    if isinstance(e, Vector):
+        return "[" + ", ".join(expr_to_text(i) for i in e.items) + "]", _E_ATOM
+    if isinstance(e, Call):
+        return f"{e.fn}({expr_to_text(e.arg)})", _E_ATOM
+    if isinstance(e, Neg):
+        text, prec = _expr_text(e.operand)
+        # `-1` would read back as the constant -1, `--x` is hard to read: parenthesise both.
+        if isinstance(e.operand, Const | Neg) or prec < _E_UNARY:
+            text = f"({text})"
+        return "-" + text, _E_UNARY
+    if isinstance(e, BinOp):
+        p = _E_PREC[e.op]
+        left, lp = _expr_text(e.left)
+        right, rp = _expr_text(e.right)
+        if lp < p or _negative_const(e.left):
+            left = f"({left})"
+        # Left-associative: a right operand of equal precedence needs parentheses.
+        if rp <= p or _negative_const(e.right):
+            right = f"({right})"
+        return f"{left} {e.op} {right}", p
+    raise ExprError(f"cannot print {type(e).__name__}: not an expression node")
+
+
+def _negative_const(e: Expr) -> bool:
+    return isinstance(e, Const) and _fmt_number(e.value).startswith("-")
 
 
 ExprLike = Expr | float | int | list | tuple

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from .ast import And, FormulaError, Predicate
-from .expr import Const, Var, Vector, as_expr, norm
+from ..errors import FormulaError
+from .ast import And, Predicate
+from .expr import Const, Expr, Var, Vector, as_expr, norm
 
 
 def _names_vector(names: Sequence[str]) -> Vector:
@@ -39,11 +40,17 @@ def linear(coefficients: Mapping[str, float], bound: float) -> Predicate:
     """
     if not coefficients:
         raise FormulaError("linear predicate needs at least one coefficient")
-    terms = None
-    for name, a in coefficients.items():
-        t = Const(float(a)) * Var(name)
-        terms = t if terms is None else terms + t
-    return Predicate(terms, "<=", as_expr(float(bound)))
+    terms = [Const(float(a)) * Var(name) for name, a in coefficients.items()]
+    return Predicate(_balanced_sum(terms), "<=", as_expr(float(bound)))
+
+
+def _balanced_sum(terms: list[Expr]) -> Expr:
+    """``t1 + t2 + ...`` as a balanced tree: depth log2(k), so any number of terms fits under
+    :data:`~stlcontrol.stl.expr.MAX_DEPTH` (a left-deep chain of k terms is k levels)."""
+    while len(terms) > 1:
+        pairs = [terms[i] + terms[i + 1] for i in range(0, len(terms) - 1, 2)]
+        terms = pairs + ([terms[-1]] if len(terms) % 2 else [])
+    return terms[0]
 
 
 def inside_ball(names: Sequence[str], center: Sequence[float], radius: float) -> Predicate:

@@ -6,7 +6,7 @@ import dataclasses
 from collections.abc import Mapping, Sequence
 
 from .ast import Formula, Predicate
-from .expr import BinOp, Call, Const, Expr, Neg, Var, Vector
+from .expr import BinOp, Call, Const, Expr, ExprError, Neg, Var, Vector
 
 
 def _expr(e: Expr, aliases: Mapping[str, Sequence[str]]) -> Expr:
@@ -24,7 +24,7 @@ def _expr(e: Expr, aliases: Mapping[str, Sequence[str]]) -> Expr:
         return dataclasses.replace(e, operand=_expr(e.operand, aliases))
     if isinstance(e, Call):
         return dataclasses.replace(e, arg=_expr(e.arg, aliases))
-    raise TypeError(f"unknown expression node {type(e).__name__}")
+    raise ExprError(f"unknown expression node {type(e).__name__}")
 
 
 def expand_aliases(phi: Formula, aliases: Mapping[str, Sequence[str]]) -> Formula:

@@ -74,8 +74,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import STLError, TraceError
+from ..errors import STLError, STLTypeError, TraceError, check_time_step, whole_steps
 from .ast import (
+    UNTIL_SEMANTICS,
     Always,
     And,
     Eventually,
@@ -86,6 +87,7 @@ from .ast import (
     Predicate,
     TrueF,
     Until,
+    check_until,
 )
 from .sliding import window_max, window_min
 
@@ -98,12 +100,6 @@ __all__ = [
     "smooth_max",
     "smooth_min",
 ]
-
-#: The accepted values of ``until=``.
-UNTIL_SEMANTICS = ("standard", "paper")
-
-#: Relative tolerance for interval bounds to count as whole multiples of ``dt``.
-_MULTIPLE_RTOL = 1e-9
 
 
 # --------------------------------------------------------------------------------------------
@@ -184,32 +180,16 @@ def _as_signals(trace, names) -> dict[str, np.ndarray]:
     return out
 
 
-def _check_dt(dt) -> float:
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise TraceError(f"dt must be a number, got {dt!r}") from None
-    if not (math.isfinite(dt) and dt > 0):
-        raise TraceError(f"dt must be a finite number > 0, got {dt}")
-    return dt
-
-
 def _samples(value: float, dt: float, node: Formula, a: float, b: float) -> int:
-    q = value / dt
-    k = round(q)
-    if abs(q - k) > _MULTIPLE_RTOL * max(1.0, abs(q)):
-        op = {Eventually: "F", Always: "G", Until: "U"}[type(node)]
-        raise TraceError(
-            f"interval {op}[{a:g}, {b:g}] is not a whole multiple of dt={dt:g}"
-            f" ({value:g} / {dt:g} = {q:.12g}) in {_describe(node)}"
-        )
-    return int(k)
+    op = {Eventually: "F", Always: "G", Until: "U"}[type(node)]
+    return whole_steps(value, dt, f"interval {op}[{a:g}, {b:g}] of {_describe(node)}",
+                       TraceError)
 
 
 def _prepare(phi, trace, dt, names, *, intervals: bool):
     if not isinstance(phi, Formula):
         raise STLError(f"expected a formula, got {type(phi).__name__}: {phi!r}")
-    dt = _check_dt(dt)
+    dt = check_time_step(dt, "dt", TraceError)
     env = _as_signals(trace, names)
     missing = sorted(phi.signals() - env.keys())
     if missing:
@@ -391,9 +371,7 @@ class _Evaluator:
 
 
 def _check_until(until: str) -> str:
-    if until not in UNTIL_SEMANTICS:
-        raise STLError(f"until= must be one of {UNTIL_SEMANTICS}, got {until!r}")
-    return until
+    return check_until(until, "until=")
 
 
 def _run(phi, trace, dt, until, names, dom) -> np.ndarray:
@@ -431,8 +409,11 @@ def robustness(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
     Raises
     ------
     TraceError
-        Malformed trace (ragged, empty, missing signal, NaN), ``dt <= 0``, or an interval that
-        is not a multiple of ``dt``.
+        Malformed trace (ragged, empty, missing signal, NaN), a ``dt`` that is not a real
+        number > 0 (``True`` and ``"0.1"`` are refused), or an interval that is not a whole
+        multiple of ``dt``.
+    STLError
+        ``phi`` is not a formula, or ``until`` is not one of ``UNTIL_SEMANTICS``.
 
     Examples
     --------
@@ -469,7 +450,7 @@ def satisfied(phi: Formula, trace, dt: float = 1.0, **kw) -> bool:
     names = kw.pop("names", None)
     until = kw.pop("until", "standard")
     if kw:
-        raise TypeError(f"satisfied() got unexpected keyword(s): {', '.join(kw)}")
+        raise STLTypeError(f"satisfied() got unexpected keyword(s): {', '.join(kw)}")
     until = _check_until(until)
     env, n, dt, steps = _prepare(phi, trace, dt, names, intervals=True)
     # The value at t = 0 depends only on samples 0 .. horizon/dt (also with truncation).

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import STLError, STLTypeError
+
 __all__ = ["window_max", "window_min"]
 
 #: Windows up to this length use the doubling scheme (at most 1 + log2(w) passes, which is
@@ -36,19 +38,22 @@ _DOUBLING_MAX = 1 << 12
 def _prepare(x, lo, hi, what: str) -> tuple[np.ndarray, int, int]:
     arr = np.asarray(x)
     if arr.ndim != 1:
-        raise ValueError(f"{what}: expected a 1-D array, got shape {arr.shape}")
+        raise STLError(f"{what}: expected a 1-D array, got shape {arr.shape}")
     if arr.dtype != np.bool_ and not np.issubdtype(arr.dtype, np.floating):
         if not np.issubdtype(arr.dtype, np.number):
-            raise TypeError(f"{what}: expected a numeric or boolean array, got dtype {arr.dtype}")
+            raise STLTypeError(
+                f"{what}: expected a numeric or boolean array, got dtype {arr.dtype}"
+            )
         arr = arr.astype(np.float64)
+    bad_bounds = f"{what}: window bounds must be integers, got [{lo!r}, {hi!r}]"
     try:
         ilo, ihi = int(lo), int(hi)
     except (TypeError, ValueError):
-        raise TypeError(f"{what}: window bounds must be integers, got [{lo!r}, {hi!r}]") from None
+        raise STLTypeError(bad_bounds) from None
     if ilo != lo or ihi != hi:
-        raise TypeError(f"{what}: window bounds must be integers, got [{lo!r}, {hi!r}]")
+        raise STLTypeError(bad_bounds)
     if ilo < 0 or ilo > ihi:
-        raise ValueError(f"{what}: window needs 0 <= lo <= hi, got [{lo}, {hi}]")
+        raise STLError(f"{what}: window needs 0 <= lo <= hi, got [{lo}, {hi}]")
     return arr, ilo, ihi
 
 
