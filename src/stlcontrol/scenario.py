@@ -15,8 +15,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import ScenarioError, STLError
-from .stl.ast import Formula
+from .errors import ScenarioError, STLError, whole_steps
+from .stl.ast import UNTIL_SEMANTICS, Formula
 
 _NUM = (int, float)
 
@@ -207,7 +207,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     if "text" not in spec:
         raise ScenarioError(f"{source}: missing key spec.text")
     until = spec.get("until", "standard")
-    if until not in ("standard", "paper"):
+    if until not in UNTIL_SEMANTICS:
         raise ScenarioError(f"{source}: spec.until = {until!r} is not 'standard' or 'paper'")
     regions = []
     for i, reg in enumerate(data.get("regions", [])):
@@ -322,12 +322,13 @@ def _check_intervals(phi: Formula, dt: float, source: str) -> None:
         for bound in (getattr(node, "a", None), getattr(node, "b", None)):
             if bound is None:
                 continue
-            k = bound / dt
-            if abs(k - round(k)) > 1e-9 * max(1.0, abs(k)):
+            try:
+                whole_steps(bound, dt, "bound", ScenarioError)
+            except ScenarioError:
                 raise ScenarioError(
                     f"{source}: spec.text: interval [{node.a:g}, {node.b:g}] of `{node}` is not"
                     f" a whole number of steps of simulation.dt = {dt:g}"
-                )
+                ) from None
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

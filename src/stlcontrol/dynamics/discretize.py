@@ -7,7 +7,7 @@ several substeps per sample.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from ..errors import DynamicsError
+from ..errors import DynamicsError, check_time_step
 from .base import ControlAffineSystem, casadi_name
 
 #: Discretisation methods accepted by :func:`discrete_step`.
@@ -23,12 +23,7 @@ METHODS = ("auto", "zoh", "rk4")
 
 
 def _check_dt(dt: Any) -> float:
-    if isinstance(dt, bool) or not isinstance(dt, int | float | np.integer | np.floating):
-        raise DynamicsError(f"time step dt must be a number, got {dt!r}")
-    dt = float(dt)
-    if not math.isfinite(dt) or dt <= 0.0:
-        raise DynamicsError(f"time step dt must be positive and finite, got {dt!r}")
-    return dt
+    return check_time_step(dt, "time step dt", DynamicsError)
 
 
 def _check_substeps(substeps: Any) -> int:
@@ -99,18 +94,8 @@ def rk4_step(
     -------
     numpy.ndarray, shape (n,)
     """
-    dt = _check_dt(dt)
-    substeps = _check_substeps(substeps)
-    h = dt / substeps
     xk = system._state_array(x).copy()
-    uk = system._input_array(u)
-    for _ in range(substeps):
-        k1 = system.xdot(xk, uk)
-        k2 = system.xdot(xk + 0.5 * h * k1, uk)
-        k3 = system.xdot(xk + 0.5 * h * k2, uk)
-        k4 = system.xdot(xk + h * k3, uk)
-        xk = xk + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return xk
+    return _rk4(system.xdot, xk, system._input_array(u), _check_dt(dt), _check_substeps(substeps))
 
 
 def rk4_casadi(system: ControlAffineSystem, x: Any, u: Any, dt: float, substeps: int = 1):
@@ -131,15 +116,19 @@ def rk4_casadi(system: ControlAffineSystem, x: Any, u: Any, dt: float, substeps:
     casadi.SX or casadi.MX, shape (n, 1)
         The state after ``dt``.
     """
-    dt = _check_dt(dt)
-    substeps = _check_substeps(substeps)
+    return _rk4(system.xdot_casadi, x, u, _check_dt(dt), _check_substeps(substeps))
+
+
+def _rk4(xdot: Callable[[Any, Any], Any], x: Any, u: Any, dt: float, substeps: int) -> Any:
+    """Classical RK4 with ``substeps`` equal substeps, on numpy arrays or CasADi symbols
+    alike (only ``+``, ``*`` by a float and ``xdot`` are used)."""
     h = dt / substeps
     xk = x
     for _ in range(substeps):
-        k1 = system.xdot_casadi(xk, u)
-        k2 = system.xdot_casadi(xk + 0.5 * h * k1, u)
-        k3 = system.xdot_casadi(xk + 0.5 * h * k2, u)
-        k4 = system.xdot_casadi(xk + h * k3, u)
+        k1 = xdot(xk, u)
+        k2 = xdot(xk + 0.5 * h * k1, u)
+        k3 = xdot(xk + 0.5 * h * k2, u)
+        k4 = xdot(xk + h * k3, u)
         xk = xk + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return xk
 

@@ -43,7 +43,7 @@ NORM_EPS_SQ = 1e-12
 #: recurse once or twice per level, so this keeps them well under Python's default recursion
 #: limit (1000) wherever they are called from. A 5000-term sum written ``x1 + x2 + ...`` is a
 #: 5000-level tree: build long sums balanced (``linear()`` does) or as a vector ``norm``.
-MAX_DEPTH = 256
+MAX_DEPTH = 200
 
 _KEY_FIELDS: dict[type, tuple[str, ...]] = {}
 
@@ -85,6 +85,13 @@ class Node:
             h = hash((type(self), self._key()))
             object.__setattr__(self, "_hash", h)
         return h
+
+    def __copy__(self) -> Node:
+        return self
+
+    def __deepcopy__(self, memo: dict) -> Node:
+        # Nodes are immutable: a copy would be equal and interchangeable (like a tuple's).
+        return self
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)

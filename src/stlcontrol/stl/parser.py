@@ -26,7 +26,7 @@ from pathlib import Path
 from lark import Lark, Token, Tree
 from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
-from ..errors import ParseError, UnknownSignalError
+from ..errors import ParseError, STLTypeError, UnknownSignalError
 from .ast import (
     Always,
     And,
@@ -110,9 +110,9 @@ def parse(text: str, signals: Iterable[str] | None = None,
         If ``signals`` is given and the text reads a signal that is not in it.
     """
     if not isinstance(text, str):
-        raise TypeError(f"parse() needs a str, got {type(text).__name__}")
+        raise STLTypeError(f"parse() needs a str, got {type(text).__name__}: {text!r}")
     if isinstance(signals, str):
-        raise TypeError("signals must be an iterable of names, not a single str")
+        raise STLTypeError(f"signals must be an iterable of names, not a single str: {signals!r}")
     known = None if signals is None else frozenset(signals)
     vecs = tuple(sorted((str(k), tuple(str(c) for c in v)) for k, v in (aliases or {}).items()))
     return _parse_cached(text, known, vecs)
