@@ -61,3 +61,33 @@ def test_path_length_and_solve_time_summary():
     s = solve_time_summary(np.array([0.001, 0.002, 0.003]))
     assert s["median"] == pytest.approx(2.0) and s["total"] == pytest.approx(6.0)
     assert s["max"] == pytest.approx(3.0)
+
+
+def _result(spec: str):
+    from stlcontrol.dynamics import single_integrator
+    from stlcontrol.sim.result import SimulationResult
+
+    n = 21
+    x = np.linspace(0.0, 2.0, n)
+    return SimulationResult(
+        system=single_integrator(1), spec=sc.parse(spec), controller_name="by hand", dt=0.1,
+        times=np.arange(n) * 0.1, states=x[:, None], inputs=np.zeros((n - 1, 1)), steps=(),
+        wall_time_s=0.0,
+    )
+
+
+def test_spec_outside_the_fragment_gets_no_task_times():
+    m = _result("F[0, 1] (x >= 1) | G[0, 2] (x >= 0)").metrics
+    assert m.task_times == {} and m.satisfied
+
+
+def test_a_trace_error_in_the_task_times_is_not_hidden(monkeypatch):
+    # metrics used to catch every ValueError, so any TraceError became "no task times".
+    import stlcontrol.sim.metrics as metrics
+
+    def broken(*args, **kwargs):
+        raise sc.TraceError("trace signal 'x' is NaN at sample 3")
+
+    monkeypatch.setattr(metrics, "task_times", broken)
+    with pytest.raises(sc.TraceError, match="NaN at sample 3"):
+        metrics.compute_metrics(_result("F[0, 1] (x >= 1)"))
