@@ -1,0 +1,171 @@
+"""The module graph of src/stlcontrol: no import cycles, and the layers point one way.
+
+Static: each module's imports are read with :mod:`ast`, function-level (lazy) imports
+included, since a lazy import is still a dependency (it only hides a cycle from the
+interpreter). Layers, lowest first::
+
+    errors, interrupt  ->  stl  ->  dynamics  ->  control  ->  sim  ->  report
+        ->  scenario, runner  ->  cli, the package itself (stlcontrol/__init__.py)
+
+A module may import its own layer and lower layers, never a higher one.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+PACKAGE = "stlcontrol"
+
+#: Layer of each top-level part of the package (module or subpackage).
+LAYERS = {
+    "errors": 0, "interrupt": 0,
+    "stl": 1,
+    "dynamics": 2,
+    "control": 3,
+    "sim": 4,
+    "report": 5,
+    "scenario": 6, "runner": 6,
+    "cli": 7, "": 7,  # "" is stlcontrol/__init__.py, the public facade
+}
+LAYER_NAMES = "errors/interrupt < stl < dynamics < control < sim < report < scenario/runner < cli"
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in sorted((SRC / PACKAGE).rglob("*.py")):
+        parts = list(path.relative_to(SRC).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _resolve(module: str, is_package: bool, node: ast.ImportFrom | ast.Import) -> list[str]:
+    """Absolute names of the stlcontrol modules an import statement depends on."""
+    targets: list[str] = []
+    if isinstance(node, ast.Import):
+        targets = [a.name for a in node.names]
+    else:
+        if node.level:
+            base = module.split(".")
+            if not is_package:
+                base = base[:-1]
+            base = base[: len(base) - (node.level - 1)]
+            prefix = ".".join(base + ([node.module] if node.module else []))
+        else:
+            prefix = node.module or ""
+        # `from pkg import name`: name may be a submodule, else it is an attribute of pkg.
+        for a in node.names:
+            sub = f"{prefix}.{a.name}"
+            targets.append(sub if sub in MODULES else prefix)
+    out = []
+    for t in targets:
+        if t != PACKAGE and not t.startswith(PACKAGE + "."):
+            continue
+        while t not in MODULES:  # `import stlcontrol.stl.ast.Formula`-like names
+            t = t.rsplit(".", 1)[0]
+        out.append(t)
+    return out
+
+
+def import_graph() -> dict[str, set[str]]:
+    graph: dict[str, set[str]] = {}
+    for name, path in MODULES.items():
+        tree = ast.parse(path.read_text(), filename=str(path))
+        deps: set[str] = set()
+        for node in ast.walk(tree):  # every level: module, class and function bodies
+            if isinstance(node, ast.Import | ast.ImportFrom):
+                deps.update(_resolve(name, path.name == "__init__.py", node))
+        deps.discard(name)
+        graph[name] = deps
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on_stack: set[str] = set()
+    stack: list[str] = []
+    out: list[list[str]] = []
+    counter = 0
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            v, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                    break
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(sorted(comp))
+    return out
+
+
+def _layer(module: str) -> int:
+    part = module.split(".")[1] if "." in module else ""
+    assert part in LAYERS, f"{module}: no layer assigned in tests/test_imports.py"
+    return LAYERS[part]
+
+
+def test_the_graph_sees_lazy_imports():
+    # The reader must find imports inside functions, or it would miss the cycles they hide.
+    graph = import_graph()
+    assert "stlcontrol.sim.simulate" in graph["stlcontrol"]  # stlcontrol.simulate imports lazily
+    assert "stlcontrol.stl.ast" in graph["stlcontrol.stl.printer"]
+
+
+def test_no_import_cycles():
+    cycles = _cycles(import_graph())
+    assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
+
+
+def test_layers_point_one_way():
+    graph = import_graph()
+    bad = sorted(
+        f"{m} imports {d}"
+        for m, deps in graph.items()
+        for d in deps
+        if _layer(d) > _layer(m)
+    )
+    assert not bad, f"imports against the layer order ({LAYER_NAMES}):\n  " + "\n  ".join(bad)
+
+
+@pytest.mark.parametrize("edges, expected", [
+    ({"a": {"b"}, "b": {"a"}, "c": set()}, [["a", "b"]]),
+    ({"a": {"b"}, "b": {"c"}, "c": set()}, []),
+    ({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}, [["a", "b", "c"]]),
+])
+def test_cycle_finder(edges, expected):
+    assert _cycles(edges) == expected
