@@ -77,7 +77,7 @@ class Task:
         for p in self.predicates:
             if isinstance(p, Predicate):
                 out.append(p.h)
-            elif isinstance(p, Not):
+            elif isinstance(p, Not) and isinstance(p.operand, Predicate):
                 out.append(-p.operand.h)
             else:  # TrueF: robustness 1
                 out.append(Const(1.0))
@@ -104,7 +104,7 @@ class Decomposition:
 
     eventually: tuple[Task, ...]
     always: tuple[Task, ...]
-    until: UntilSemantics
+    until: str
     original: Formula = field(repr=False)
 
     @property
@@ -252,7 +252,7 @@ def _name(node: Formula, operand: Formula, prefix: str, index: int) -> str:
     return node.label or operand.label or f"{prefix}{index}"
 
 
-def decompose(phi: Formula | str, until: UntilSemantics = "standard") -> Decomposition:
+def decompose(phi: Formula | str, until: str = "standard") -> Decomposition:
     """Decompose a formula of the fragment into Eventually and Always tasks.
 
     Parameters

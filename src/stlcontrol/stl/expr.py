@@ -77,7 +77,7 @@ class Node:
             return NotImplemented
         if hash(self) != hash(other):
             return False
-        return self._key() == other._key()  # type: ignore[attr-defined]
+        return self._key() == other._key()
 
     def __hash__(self) -> int:
         h = self.__dict__.get("_hash")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from .ast import Formula, Predicate
 from .expr import BinOp, Call, Const, Expr, ExprError, Neg, Var, Vector
@@ -37,11 +38,12 @@ def expand_aliases(phi: Formula, aliases: Mapping[str, Sequence[str]]) -> Formul
         return phi
     if isinstance(phi, Predicate):
         return dataclasses.replace(phi, lhs=_expr(phi.lhs, aliases), rhs=_expr(phi.rhs, aliases))
-    changes = {}
-    for f in dataclasses.fields(phi):
-        v = getattr(phi, f.name)
+    node: Any = phi  # every concrete formula node is a dataclass (Formula itself is not)
+    changes: dict[str, Formula | tuple[Formula, ...]] = {}
+    for f in dataclasses.fields(node):
+        v = getattr(node, f.name)
         if isinstance(v, Formula):
             changes[f.name] = expand_aliases(v, aliases)
         elif isinstance(v, tuple) and v and all(isinstance(c, Formula) for c in v):
             changes[f.name] = tuple(expand_aliases(c, aliases) for c in v)
-    return dataclasses.replace(phi, **changes)
+    return dataclasses.replace(node, **changes)

@@ -296,6 +296,7 @@ def _until0(r1: np.ndarray, r2: np.ndarray, c: int) -> np.ndarray:
             rlen += plen
         length >>= 1
         if not length:
+            assert rv is not None  # length >= 1, so the loop took at least one block
             return rv
         pv, pm = _concat(pv, pm, pv, pm, plen, need_m=True)
         plen *= 2
