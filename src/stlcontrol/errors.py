@@ -165,7 +165,7 @@ def check_time_step(value: Any, name: str = "dt", error: type[STLError] = STLErr
 
 
 def whole_steps(value: float, dt: float, what: str, error: type[STLError] = STLError,
-                dt_name: str = "dt", rtol: float = 1e-9) -> int:
+                dt_name: str = "dt", context: str = "", rtol: float = 1e-9) -> int:
     """``value / dt`` as an int when ``value`` is a whole multiple of ``dt``, else raise.
 
     The one test of "is this duration a whole number of steps" (interval bounds against a
@@ -181,6 +181,8 @@ def whole_steps(value: float, dt: float, what: str, error: type[STLError] = STLE
         The :class:`STLError` subclass to raise.
     dt_name : str
         The step's name in the message (``dt``, ``grid_dt``).
+    context : str
+        Appended to the message (e.g. ``" in <formula>"``).
     rtol : float
         Relative tolerance on ``value / dt`` (floating-point sums such as 0.1 + 0.2).
 
@@ -197,5 +199,5 @@ def whole_steps(value: float, dt: float, what: str, error: type[STLError] = STLE
     k = round(q)
     if abs(q - k) > rtol * max(1.0, abs(q)):
         raise error(f"{what} is not a whole multiple of {dt_name}={dt:g}"
-                    f" ({value:g} / {dt:g} = {q:.12g})")
+                    f" ({value:g} / {dt:g} = {q:.12g}){context}")
     return int(k)

@@ -412,8 +412,8 @@ def to_text(formula: Formula) -> str:
     Examples
     --------
     >>> from stlcontrol.stl.expr import signal
-    >>> to_text(F(0, 5, signal("x") >= 1) & G(0, 10, ~(signal("y") < 0)))
-    'F[0, 5] (x >= 1) & G[0, 10] !(y < 0)'
+    >>> to_text(F(0, 5, signal("x") >= 1) & G(0, 10, ~(signal("y") <= -1)))
+    'F[0, 5] (x >= 1) & G[0, 10] !(y <= -1)'
     """
     return _formula_text(formula)[0]
 

@@ -182,8 +182,8 @@ def _as_signals(trace, names) -> dict[str, np.ndarray]:
 
 def _samples(value: float, dt: float, node: Formula, a: float, b: float) -> int:
     op = {Eventually: "F", Always: "G", Until: "U"}[type(node)]
-    return whole_steps(value, dt, f"interval {op}[{a:g}, {b:g}] of {_describe(node)}",
-                       TraceError)
+    return whole_steps(value, dt, f"interval {op}[{a:g}, {b:g}]", TraceError,
+                       context=f" in {_describe(node)}")
 
 
 def _prepare(phi, trace, dt, names, *, intervals: bool):
