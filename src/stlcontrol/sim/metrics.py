@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import FragmentError
-from ..stl.ast import Always, And, Eventually, Formula, Until
+from ..stl.ast import Always, Eventually, Formula, Until, conjuncts
 from ..stl.decompose import decompose
 from ..stl.semantics import observable_robustness, robustness, satisfaction, satisfied
 
@@ -55,15 +55,6 @@ class Metrics:
         return d
 
 
-def _conjuncts(phi: Formula) -> list[Formula]:
-    if isinstance(phi, And):
-        out: list[Formula] = []
-        for c in phi.operands:
-            out.extend(_conjuncts(c))
-        return out
-    return [phi]
-
-
 def _index_window(a: float, b: float, dt: float, n: int) -> tuple[int, int]:
     lo = int(round(a / dt))
     hi = min(int(round(b / dt)), n - 1)
@@ -81,7 +72,7 @@ def violation_mask(phi: Formula, trace, dt: float, until: str = "standard") -> n
     """
     n = len(next(iter(trace.values())))
     bad = np.zeros(n, dtype=bool)
-    for c in _conjuncts(phi):
+    for c in conjuncts(phi):
         if isinstance(c, Always):
             ok = satisfaction(c.operand, trace, dt)
             lo, hi = _index_window(c.a, c.b, dt, n)
@@ -112,7 +103,7 @@ def observable_score(phi: Formula, trace, dt: float) -> float:
     """
     n = len(next(iter(trace.values())))
     scores = []
-    for c in _conjuncts(phi):
+    for c in conjuncts(phi):
         ro = observable_robustness(c, trace, dt)
         if isinstance(c, Eventually | Until | Always):
             lo, hi = _index_window(c.a, c.b, dt, n)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from ..errors import FormulaError, STLError, TruthValueError
 from .expr import (
@@ -37,7 +38,7 @@ from .expr import (
 __all__ = [
     "TEMPORAL", "UNTIL_SEMANTICS", "Always", "And", "Eventually", "F", "Formula",
     "FormulaError", "G", "Implies", "Not", "Or", "Predicate", "TrueF", "U", "Until",
-    "check_until", "fmt_time", "to_text", "true",
+    "check_until", "conjuncts", "fmt_time", "to_text", "true",
 ]
 
 #: The two Until semantics (see :mod:`stlcontrol.stl.semantics`): ``"standard"`` checks the
@@ -274,8 +275,8 @@ class Implies(Formula):
 
 
 @dataclass(frozen=True, eq=False)
-class Eventually(Formula):
-    """``F[a,b] operand``: operand holds at some t' in [t+a, t+b]."""
+class _Window(Formula):
+    """``OP[a,b] operand``: what Eventually and Always share (they differ in name only)."""
 
     operand: Formula
     a: float
@@ -283,10 +284,13 @@ class Eventually(Formula):
     span: Span = field(default=None, compare=False, repr=False)
     label: str | None = field(default=None, compare=False, repr=False)
 
+    #: The operator's letter in the syntax and in messages.
+    OP: ClassVar[str] = "?"
+
     def __post_init__(self):
         _check_formula(self.operand)
         self._set_depth(self.operand)
-        a, b = _check_interval(self.a, self.b, "F")
+        a, b = _check_interval(self.a, self.b, self.OP)
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
 
@@ -300,29 +304,17 @@ class Eventually(Formula):
 
 
 @dataclass(frozen=True, eq=False)
-class Always(Formula):
+class Eventually(_Window):
+    """``F[a,b] operand``: operand holds at some t' in [t+a, t+b]."""
+
+    OP: ClassVar[str] = "F"
+
+
+@dataclass(frozen=True, eq=False)
+class Always(_Window):
     """``G[a,b] operand``: operand holds at every t' in [t+a, t+b]."""
 
-    operand: Formula
-    a: float
-    b: float
-    span: Span = field(default=None, compare=False, repr=False)
-    label: str | None = field(default=None, compare=False, repr=False)
-
-    def __post_init__(self):
-        _check_formula(self.operand)
-        self._set_depth(self.operand)
-        a, b = _check_interval(self.a, self.b, "G")
-        object.__setattr__(self, "a", a)
-        object.__setattr__(self, "b", b)
-
-    @property
-    def children(self):
-        return (self.operand,)
-
-    @property
-    def horizon(self) -> float:
-        return self.b + self.operand.horizon
+    OP: ClassVar[str] = "G"
 
 
 @dataclass(frozen=True, eq=False)
@@ -340,11 +332,13 @@ class Until(Formula):
     span: Span = field(default=None, compare=False, repr=False)
     label: str | None = field(default=None, compare=False, repr=False)
 
+    OP: ClassVar[str] = "U"
+
     def __post_init__(self):
         _check_formula(self.left)
         _check_formula(self.right)
         self._set_depth(self.left, self.right)
-        a, b = _check_interval(self.a, self.b, "U")
+        a, b = _check_interval(self.a, self.b, self.OP)
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
 
@@ -359,6 +353,20 @@ class Until(Formula):
 
 
 TEMPORAL = (Eventually, Always, Until)
+
+
+def conjuncts(phi: Formula) -> list[Formula]:
+    """The top-level conjuncts of ``phi``, nested unlabelled-or-labelled Ands flattened, in
+    order (``[phi]`` when ``phi`` is not an And)."""
+    out: list[Formula] = []
+    stack = [phi]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, And):
+            stack.extend(reversed(node.operands))
+        else:
+            out.append(node)
+    return out
 
 
 def true() -> TrueF:
@@ -439,15 +447,13 @@ def _formula_text(f: Formula) -> tuple[str, int]:
         if type(f.operand) is TrueF:
             return "false", _ATOM
         return "!" + _wrap(f.operand, _UNARY), _UNARY
-    if isinstance(f, Eventually):
-        return f"F{_interval(f.a, f.b)} {_wrap(f.operand, _UNARY)}", _UNARY
-    if isinstance(f, Always):
-        return f"G{_interval(f.a, f.b)} {_wrap(f.operand, _UNARY)}", _UNARY
+    if isinstance(f, _Window):
+        return f"{f.OP}{_interval(f.a, f.b)} {_wrap(f.operand, _UNARY)}", _UNARY
     if isinstance(f, Until):
         # Right-associative: a bare Until may stand on the right, not on the left.
         left = _wrap(f.left, _UNTIL + 1)
         right = _wrap(f.right, _UNTIL)
-        return f"{left} U{_interval(f.a, f.b)} {right}", _UNTIL
+        return f"{left} {f.OP}{_interval(f.a, f.b)} {right}", _UNTIL
     if isinstance(f, And):
         # A bare And operand would be merged into this one: it needs parentheses.
         return " & ".join(_wrap(o, _AND + 1) for o in f.operands), _AND

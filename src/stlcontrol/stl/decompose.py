@@ -35,6 +35,7 @@ from .ast import (
     TrueF,
     Until,
     check_until,
+    conjuncts,
 )
 from .expr import Const, Expr
 
@@ -189,20 +190,11 @@ def check_fragment(phi: Formula, text: str | None = None) -> None:
     _decompose_conjuncts(phi, "standard", text)
 
 
-def _top_conjuncts(phi: Formula) -> list[Formula]:
-    if isinstance(phi, And):
-        out: list[Formula] = []
-        for c in phi.operands:
-            out.extend(_top_conjuncts(c))
-        return out
-    return [phi]
-
-
 def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
     check_until(until, "until")
     ev: list[tuple] = []
     al: list[tuple] = []
-    for idx, node in enumerate(_top_conjuncts(phi), 1):
+    for idx, node in enumerate(conjuncts(phi), 1):
         if isinstance(node, Eventually):
             ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually", idx))
         elif isinstance(node, Always):

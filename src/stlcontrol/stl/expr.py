@@ -17,6 +17,7 @@ rendering of expressions lives here (:func:`expr_to_text`); :mod:`.ast` builds o
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -113,63 +114,34 @@ class Node:
         return self._depth
 
 
-class _NumpyBackend:
-    name = "numpy"
+@dataclass(frozen=True)
+class _Backend:
+    """The functions an expression needs from a numeric library."""
 
-    @staticmethod
-    def sqrt(v):
+    name: str
+    sqrt: Callable[[Any], Any]
+    exp: Callable[[Any], Any]
+    abs: Callable[[Any], Any]
+    norm_sq_to_norm: Callable[[Any], Any]
+
+
+#: The accepted ``backend=`` names of :meth:`Expr.evaluate`.
+BACKENDS = ("numpy", "casadi")
+
+
+@functools.cache
+def _backend(name: str) -> _Backend:
+    # Imported on first use: casadi takes a while to import and a trace never needs it.
+    if name == "numpy":
         import numpy as np
 
-        return np.sqrt(v)
-
-    @staticmethod
-    def exp(v):
-        import numpy as np
-
-        return np.exp(v)
-
-    @staticmethod
-    def abs(v):
-        import numpy as np
-
-        return np.abs(v)
-
-    @staticmethod
-    def norm_sq_to_norm(sq):
-        import numpy as np
-
-        return np.sqrt(sq)
-
-
-class _CasadiBackend:
-    name = "casadi"
-
-    @staticmethod
-    def sqrt(v):
+        return _Backend("numpy", np.sqrt, np.exp, np.abs, np.sqrt)
+    if name == "casadi":
         import casadi as ca
 
-        return ca.sqrt(v)
-
-    @staticmethod
-    def exp(v):
-        import casadi as ca
-
-        return ca.exp(v)
-
-    @staticmethod
-    def abs(v):
-        import casadi as ca
-
-        return ca.fabs(v)
-
-    @staticmethod
-    def norm_sq_to_norm(sq):
-        import casadi as ca
-
-        return ca.sqrt(sq + NORM_EPS_SQ)
-
-
-BACKENDS = {"numpy": _NumpyBackend, "casadi": _CasadiBackend}
+        return _Backend("casadi", ca.sqrt, ca.exp, ca.fabs,
+                        lambda sq: ca.sqrt(sq + NORM_EPS_SQ))
+    raise ExprError(f"unknown backend {name!r}; use one of {BACKENDS}")
 
 
 def _fmt_number(v: float) -> str:
@@ -186,7 +158,7 @@ class Expr(Node):
 
         Returns a scalar-valued object, or a list of them for a vector expression.
         """
-        return self._eval(env, BACKENDS[backend])
+        return self._eval(env, _backend(backend))
 
     def _eval(self, env, be):  # pragma: no cover - abstract
         raise NotImplementedError

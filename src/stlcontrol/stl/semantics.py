@@ -180,9 +180,9 @@ def _as_signals(trace, names) -> dict[str, np.ndarray]:
     return out
 
 
-def _samples(value: float, dt: float, node: Formula, a: float, b: float) -> int:
-    op = {Eventually: "F", Always: "G", Until: "U"}[type(node)]
-    return whole_steps(value, dt, f"interval {op}[{a:g}, {b:g}]", TraceError,
+def _samples(value: float, dt: float, node: Eventually | Always | Until, a: float,
+             b: float) -> int:
+    return whole_steps(value, dt, f"interval {node.OP}[{a:g}, {b:g}]", TraceError,
                        context=f" in {_describe(node)}")
 
 
@@ -302,6 +302,15 @@ def _until0(r1: np.ndarray, r2: np.ndarray, c: int) -> np.ndarray:
         plen *= 2
 
 
+def _nary(node: And | Or, vals: list[np.ndarray]) -> np.ndarray:
+    """min (And) or max (Or) of the operands' values, into one fresh array."""
+    op = np.minimum if isinstance(node, And) else np.maximum
+    out = op(vals[0], vals[1])
+    for v in vals[2:]:
+        op(out, v, out=out)
+    return out
+
+
 class _Evaluator:
     def __init__(self, env, n, steps, until, dom):
         self.env = env
@@ -344,12 +353,7 @@ class _Evaluator:
         if isinstance(node, Not):
             return dom.neg(self(node.operand))
         if isinstance(node, And | Or):
-            op = np.minimum if isinstance(node, And) else np.maximum
-            vals = [self(c) for c in node.operands]
-            out = op(vals[0], vals[1])
-            for v in vals[2:]:
-                op(out, v, out=out)
-            return out
+            return _nary(node, [self(c) for c in node.operands])
         if isinstance(node, Implies):
             return np.maximum(dom.neg(self(node.left)), self(node.right))
         if isinstance(node, Eventually):
@@ -503,11 +507,7 @@ def observable_robustness(phi: Formula, trace, dt: float = 1.0,
         elif isinstance(node, Not):
             out = -rec(node.operand)
         elif isinstance(node, And | Or):
-            op = np.minimum if isinstance(node, And) else np.maximum
-            vals = [rec(c) for c in node.operands]
-            out = op(vals[0], vals[1])
-            for v in vals[2:]:
-                op(out, v, out=out)
+            out = _nary(node, [rec(c) for c in node.operands])
         elif isinstance(node, Implies):
             out = np.maximum(-rec(node.left), rec(node.right))
         elif isinstance(node, Eventually | Always):
