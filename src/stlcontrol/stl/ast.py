@@ -218,7 +218,9 @@ class Not(Formula):
 
 
 @dataclass(frozen=True, eq=False)
-class And(Formula):
+class _NAry(Formula):
+    """What And and Or share: two or more operands (they differ in name only)."""
+
     operands: tuple[Formula, ...]
     span: Span = field(default=None, compare=False, repr=False)
     label: str | None = field(default=None, compare=False, repr=False)
@@ -226,7 +228,7 @@ class And(Formula):
     def __post_init__(self):
         object.__setattr__(self, "operands", tuple(self.operands))
         if len(self.operands) < 2:
-            raise FormulaError("And needs at least two operands")
+            raise FormulaError(f"{type(self).__name__} needs at least two operands")
         for o in self.operands:
             _check_formula(o)
         self._set_depth(*self.operands)
@@ -237,22 +239,13 @@ class And(Formula):
 
 
 @dataclass(frozen=True, eq=False)
-class Or(Formula):
-    operands: tuple[Formula, ...]
-    span: Span = field(default=None, compare=False, repr=False)
-    label: str | None = field(default=None, compare=False, repr=False)
+class And(_NAry):
+    """``operands[0] & operands[1] & ...``."""
 
-    def __post_init__(self):
-        object.__setattr__(self, "operands", tuple(self.operands))
-        if len(self.operands) < 2:
-            raise FormulaError("Or needs at least two operands")
-        for o in self.operands:
-            _check_formula(o)
-        self._set_depth(*self.operands)
 
-    @property
-    def children(self):
-        return self.operands
+@dataclass(frozen=True, eq=False)
+class Or(_NAry):
+    """``operands[0] | operands[1] | ...``."""
 
 
 @dataclass(frozen=True, eq=False)
