@@ -58,7 +58,7 @@ def check(formula: str, trace: str | None, dt: float, until: str) -> None:
                           highlight=False)
         if trace:
             data = np.genfromtxt(trace, delimiter=",", names=True)
-            tr = {n: np.atleast_1d(data[n]).astype(float) for n in data.dtype.names}
+            tr = {n: np.atleast_1d(data[n]).astype(float) for n in data.dtype.names or ()}
             rho = robustness(phi, tr, dt, until=until)
             console.print(f"robustness at t=0: {rho[0]:.6g}; satisfied: "
                           f"{satisfied(phi, tr, dt, until=until)}")
@@ -139,7 +139,7 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
     from .runner import run_scenario
     from .scenario import load_scenario
 
-    overrides = {k: v for k, v in (("cbf", cbf), ("horizon", horizon)) if v is not None}
+    overrides: dict = {k: v for k, v in (("cbf", cbf), ("horizon", horizon)) if v is not None}
     try:
         scen = load_scenario(scenario)
         steps = int(round(scen.t_final / scen.dt))

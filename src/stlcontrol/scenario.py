@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ScenarioError, STLError, whole_steps
-from .stl.ast import UNTIL_SEMANTICS, Formula
+from .stl.ast import TEMPORAL, UNTIL_SEMANTICS, Formula
 
 _NUM = (int, float)
 
@@ -319,9 +319,9 @@ def _check_intervals(phi: Formula, dt: float, source: str) -> None:
     """Every interval bound must be a whole number of simulation steps (checked before a run,
     not when the trajectory is scored)."""
     for node in phi.walk():
-        for bound in (getattr(node, "a", None), getattr(node, "b", None)):
-            if bound is None:
-                continue
+        if not isinstance(node, TEMPORAL):
+            continue
+        for bound in (node.a, node.b):
             try:
                 whole_steps(bound, dt, "bound", ScenarioError)
             except ScenarioError:

@@ -115,6 +115,7 @@ class StepController:
         self.ev_terms: TermSet = build_terms(dec.eventually, system, "h_ev")
         self.obj_terms: TermSet = build_terms(self.obj_tasks, system, "h_obj")
         self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf")
+        assert config.step_dt is not None  # defaulted to dt above
         self.program = StepProgram(
             system, self.obj_terms, self.cbf_terms, config,
             discrete_step(system, config.step_dt).F,
@@ -150,7 +151,7 @@ class StepController:
             out[j] = design_ramp(float(h[j]), t, task.a, d.margin, d.relax, d.min_ramp)
         return tuple(out)
 
-    def _objective_mask(self, active_ev: dict[str, bool], t: float) -> np.ndarray:
+    def _objective_mask(self, active_ev: dict[int, bool], t: float) -> np.ndarray:
         flags = []
         for task in self.obj_tasks:
             if task.kind == "eventually":
@@ -165,6 +166,7 @@ class StepController:
     def _cbf_stage_data(self, ramps, t: float, active_ev):
         cfg = self.config
         N, n_c = cfg.horizon, self.cbf_terms.n_terms
+        assert cfg.step_dt is not None  # defaulted to dt in __init__
         G = np.zeros((3, n_c, N + 1))
         M = np.zeros((n_c, N + 1))
         for j, i in enumerate(self.cbf_terms.task_of_term):

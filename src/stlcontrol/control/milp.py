@@ -477,6 +477,7 @@ class MILPController:
                             iterations=-1, slack=0.0, solve_time_s=solve_time,
                             objective=res.objective)
             return StepOutput(u=zero, info=info, state=new_state)
+        assert res.inputs is not None  # has_solution
         u = np.asarray(res.inputs[k], dtype=float).copy()
         info = StepInfo(success=True, status=res.status, iterations=-1, slack=0.0,
                         solve_time_s=solve_time, objective=res.objective)

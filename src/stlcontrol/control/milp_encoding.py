@@ -180,7 +180,7 @@ class _Ball:
 
 def _vector_names(e: Expr, aliases, pred) -> tuple[str, ...] | None:
     if isinstance(e, Vector) and all(isinstance(i, Var) for i in e.items):
-        return tuple(i.name for i in e.items)
+        return tuple(i.name for i in e.items if isinstance(i, Var))
     if isinstance(e, Var):
         if e.name in aliases:
             return tuple(aliases[e.name])
@@ -195,7 +195,7 @@ def _const_vector(e: Expr) -> tuple[float, ...] | None:
     if isinstance(e, Const):
         return (float(e.value),)
     if isinstance(e, Vector) and all(isinstance(i, Const) for i in e.items):
-        return tuple(float(i.value) for i in e.items)
+        return tuple(float(i.value) for i in e.items if isinstance(i, Const))
     return None
 
 
@@ -275,7 +275,7 @@ def _join(cls, parts: list[Formula]) -> Formula:
     return cls(tuple(parts))
 
 
-def _steps(value: float, dt: float, node: Formula) -> int:
+def _steps(value: float, dt: float, node: Eventually | Always | Until) -> int:
     q = value / dt
     k = round(q)
     if abs(q - k) > _MULTIPLE_RTOL * max(1.0, abs(q)):
@@ -331,11 +331,11 @@ class _Polygoniser:
                 return And((self(node.left, False), self(node.right, True)))
             return Or((self(node.left, True), self(node.right, False)))
         if isinstance(node, Eventually):
-            cls = Always if neg else Eventually
-            return cls(self(node.operand, neg), node.a, node.b)
+            window = Always if neg else Eventually
+            return window(self(node.operand, neg), node.a, node.b)
         if isinstance(node, Always):
-            cls = Eventually if neg else Always
-            return cls(self(node.operand, neg), node.a, node.b)
+            window = Eventually if neg else Always
+            return window(self(node.operand, neg), node.a, node.b)
         if isinstance(node, Until):
             if not neg:
                 return Until(self(node.left, False), self(node.right, False), node.a, node.b)
@@ -346,7 +346,7 @@ class _Polygoniser:
                 )
             ja, jb = _steps(node.a, self.dt, node), _steps(node.b, self.dt, node)
             nl, nr = self(node.left, True), self(node.right, True)
-            parts = []
+            parts: list[Formula] = []
             for j in range(ja, jb + 1):
                 tj = j * self.dt
                 parts.append(Or((Always(nr, tj, tj), Eventually(nl, 0.0, tj))))

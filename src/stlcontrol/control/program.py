@@ -221,7 +221,7 @@ class StepProgram:
             xs.append(discrete_fn(xs[-1], U[:, k]))
 
         Q = np.broadcast_to(np.asarray(config.Q, dtype=float), (m,))
-        J = 0
+        J: ca.SX = ca.SX(0)
         for k in range(N):
             J += ca.sumsqr(ca.sqrt(Q) * U[:, k]) / N
         if n_e > 0:
@@ -258,7 +258,7 @@ class StepProgram:
         w = ca.vertcat(ca.vec(U), S)
         p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM))
         g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
-        opts = dict(DEFAULT_IPOPT)
+        opts: dict = dict(DEFAULT_IPOPT)
         opts.update(config.ipopt)
         self.solver = ca.nlpsol("step", "ipopt", {"x": w, "p": p, "f": J, "g": g}, opts)
         self.n_rows = n_rows

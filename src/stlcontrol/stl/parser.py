@@ -162,7 +162,7 @@ def _error_at(text: str, message: str, where, cls=ParseError) -> ParseError:
 
 def _span(node) -> tuple[int, int, int, int] | None:
     if isinstance(node, Token):
-        return (node.line, node.column, node.start_pos, node.end_pos)
+        return (node.line, node.column, node.start_pos, node.end_pos)  # type: ignore[return-value]
     meta = node.meta
     if meta.empty:
         return None
@@ -288,14 +288,14 @@ def _syntax_error(text: str, e: UnexpectedInput) -> ParseError:
             (end, end + 1),
         )
     pos = e.pos_in_stream
-    m = _WORD.match(text, pos)
-    bad = m.group(0) if m else text[pos : pos + 1]
+    m = _WORD.match(text, pos)  # type: ignore[call-overload]
+    bad = m.group(0) if m else text[pos : pos + 1]  # type: ignore[operator]
     if isinstance(e, UnexpectedCharacters):
         expected = e.allowed or ()
     else:  # pragma: no cover - the dynamic Earley lexer reports UnexpectedCharacters
         expected = getattr(e, "expected", None) or ()
     return _error_at(
-        text, f"unexpected {bad!r}; expected {_describe_expected(expected)}", (pos, pos + len(bad))
+        text, f"unexpected {bad!r}; expected {_describe_expected(expected)}", (pos, pos + len(bad))  # type: ignore[operator]
     )
 
 
@@ -378,15 +378,15 @@ class _Builder:
             # A bare name derives both as a formula and as an expression: decide by binding.
             tok = inner.children[0]
             bound = self.env.get(str(tok))
-            value = bound if isinstance(bound, Formula) else self.var(tok)
+            value = bound if isinstance(bound, Formula) else self.var(tok)  # type: ignore[arg-type]
         elif isinstance(body, Tree) and body.data in _EXPR_RULES:
             value = self.expr(body)
         else:
             value = self.formula(body)
         if isinstance(value, Formula):
-            value = dataclasses.replace(value, label=name)
+            value = dataclasses.replace(value, label=name)  # type: ignore[type-var]
         self.env[name] = value
-        self.defined_at[name] = name_tok
+        self.defined_at[name] = name_tok  # type: ignore[assignment]
 
     # -- formulas
     def formula(self, tree: Tree) -> Formula:
@@ -478,7 +478,7 @@ class _Builder:
 
     def time(self, tree: Tree) -> float:
         tok = tree.children[0]
-        v = self.number(tok)
+        v = self.number(tok)  # type: ignore[arg-type]
         return -v if tree.data == "neg_time" else v
 
     def number(self, tok: Token) -> float:
