@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import operator
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -46,15 +47,26 @@ NORM_EPS_SQ = 1e-12
 #: 5000-level tree: build long sums balanced (``linear()`` does) or as a vector ``norm``.
 MAX_DEPTH = 200
 
-_KEY_FIELDS: dict[type, tuple[str, ...]] = {}
+_KEY_GETTERS: dict[type, Callable[[Any], tuple]] = {}
 
 
-def _key_fields(cls: type) -> tuple[str, ...]:
-    names = _KEY_FIELDS.get(cls)
-    if names is None:
+def _key_getter(cls: type) -> Callable[[Any], tuple]:
+    """``node -> tuple of its compared fields`` for a node class (built once per class)."""
+    getter = _KEY_GETTERS.get(cls)
+    if getter is None:
         names = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
-        _KEY_FIELDS[cls] = names
-    return names
+        if len(names) == 1:
+            one = operator.attrgetter(names[0])
+
+            def getter(node, _one=one):
+                return (_one(node),)
+        elif names:
+            getter = operator.attrgetter(*names)
+        else:
+            def getter(node):
+                return ()
+        _KEY_GETTERS[cls] = getter
+    return getter
 
 
 class Node:
@@ -63,28 +75,33 @@ class Node:
     Subclasses are ``@dataclass(frozen=True, eq=False)`` and call :meth:`_set_depth` in
     ``__post_init__``. Equality compares the fields with ``compare=True`` (so not ``span`` nor
     ``label``); the hash is computed from the same fields once, on first use, and kept on the
-    instance (never pickled: string hashes differ between processes).
+    instance (never pickled: string hashes differ between processes). Two nodes whose hashes
+    are both known and differ are unequal without a walk.
     """
 
     _depth: int
 
     def _key(self) -> tuple:
-        return tuple(getattr(self, n) for n in _key_fields(type(self)))
+        return _key_getter(type(self))(self)
 
     def __eq__(self, other: object) -> bool:
         if self is other:
             return True
         if type(other) is not type(self):
             return NotImplemented
-        if hash(self) != hash(other):
-            return False
-        return self._key() == other._key()
+        h1 = self.__dict__.get("_hash")
+        if h1 is not None:
+            h2 = other.__dict__.get("_hash")
+            if h2 is not None and h1 != h2:
+                return False
+        getter = _key_getter(type(self))
+        return getter(self) == getter(other)
 
     def __hash__(self) -> int:
         h = self.__dict__.get("_hash")
         if h is None:
-            h = hash((type(self), self._key()))
-            object.__setattr__(self, "_hash", h)
+            h = hash((type(self), _key_getter(type(self))(self)))
+            self.__dict__["_hash"] = h  # frozen: written past __setattr__, like the depth
         return h
 
     def __copy__(self) -> Node:
@@ -100,10 +117,15 @@ class Node:
         return state
 
     def _set_depth(self, *children: Node) -> None:
-        depth = 1 + max((c._depth for c in children), default=0)
+        depth = 0
+        for c in children:
+            d = c._depth
+            if d > depth:
+                depth = d
+        depth += 1
         if depth > MAX_DEPTH:
             raise self._depth_error(depth)
-        object.__setattr__(self, "_depth", depth)
+        self.__dict__["_depth"] = depth
 
     def _depth_error(self, depth: int) -> STLError:  # pragma: no cover - overridden
         return STLError(f"tree deeper than MAX_DEPTH={MAX_DEPTH}")
