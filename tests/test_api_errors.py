@@ -21,6 +21,7 @@ from stlcontrol.dynamics import (
     unicycle,
 )
 from stlcontrol.errors import ConfigError, STLError, STLTypeError
+from stlcontrol.runner import build_controller
 from stlcontrol.scenario import load_scenario
 from stlcontrol.stl.ast import Always, And, Eventually, Predicate
 from stlcontrol.stl.expr import Const, Var, as_expr, norm, signal
@@ -122,6 +123,8 @@ CASES = [
     # scenarios
     ("load_scenario name", lambda: load_scenario("no_such_scenario"), "no_such_scenario"),
     ("load_scenario file", lambda: load_scenario("/nonexistent/x.toml"), "/nonexistent/x.toml"),
+    ("build_controller method", lambda: build_controller(load_scenario("paper"), "nope"),
+     "'nope'"),
 ]
 
 

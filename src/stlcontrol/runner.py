@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .errors import ConfigError
 from .scenario import Scenario
 from .sim.simulate import simulate
 
@@ -21,7 +22,7 @@ def build_controller(scenario: Scenario, method: str = "decomposition", **overri
     compared with the same horizon, weights and CBF gains; ``milp`` reads [milp].
     """
     if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+        raise ConfigError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
     if method == "milp":
         from .control.milp import MILPController
 

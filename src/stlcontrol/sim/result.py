@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..control.base import StepInfo
+from ..errors import ConfigError
 from ..stl.ast import Formula
 
 
@@ -121,7 +122,7 @@ class SimulationResult:
         kinds = {"trajectory": plots.plot_trajectory, "cbf": plots.plot_cbf,
                  "robustness": plots.plot_robustness}
         if kind not in kinds:
-            raise ValueError(f"unknown plot kind {kind!r}; use one of {sorted(kinds)}")
+            raise ConfigError(f"unknown plot kind {kind!r}; use one of {sorted(kinds)}")
         return kinds[kind](self, ax=ax, regions=regions)
 
 
