@@ -8,9 +8,12 @@ Every fenced block of README.md and docs/*.md is classified by its info string:
 - a block whose info string has ``file=NAME`` (e.g. ```toml file=reach.toml): written to
   NAME in the working directory before any example of the file runs, so that examples can
   load the files the text shows;
-- ```python no-run, ```console, ```text, ```toml and bare fences: not run (shell sessions
-  print timings). Their number is pinned below too, so that turning a runnable example into
-  a non-runnable one is a visible change of this test, not a silent skip.
+- ```console run: a shell session whose output is deterministic; each ``$ command`` runs
+  in bash (``stlcontrol`` is this checkout's CLI) and its output (stdout and stderr) must be
+  the lines that follow it, up to the next ``$``;
+- ```python no-run, ```console, ```text, ```toml and bare fences: not run (most shell
+  sessions print timings). Their number is pinned below too, so that turning a runnable
+  example into a non-runnable one is a visible change of this test, not a silent skip.
 
 Each file runs in a fresh interpreter (a subprocess), in a temporary directory, with
 ``MPLBACKEND=Agg`` so that figures render without a display. The numpydoc ``Examples`` of
@@ -35,13 +38,13 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```[ \t]*$", re.S | re.M)
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
-#: Per file: how many python blocks are executed, how many pycon blocks (doctest examples
-#: in brackets) are run, how many blocks are not run. Update when the docs change.
+#: Per file: how many python blocks are executed, pycon blocks run as doctests, console
+#: sessions run, and blocks not run. Update when the docs change.
 EXPECTED = {
-    "README.md": {"python": 1, "pycon": 0, "not_run": 3},
-    "language.md": {"python": 0, "pycon": 24, "not_run": 8},
-    "method.md": {"python": 0, "pycon": 0, "not_run": 0},
-    "scenarios.md": {"python": 0, "pycon": 11, "not_run": 7},
+    "README.md": {"python": 1, "pycon": 0, "console": 0, "not_run": 3},
+    "language.md": {"python": 0, "pycon": 24, "console": 1, "not_run": 7},
+    "method.md": {"python": 0, "pycon": 0, "console": 0, "not_run": 0},
+    "scenarios.md": {"python": 0, "pycon": 11, "console": 0, "not_run": 7},
 }
 
 #: Source modules whose docstrings hold ``>>>`` examples (found by scanning; pinned so that
@@ -72,7 +75,7 @@ def run_examples(path: str) -> dict:
             if w.startswith("file="):
                 Path(w[len("file="):]).write_text(body)
     globs: dict = {"__name__": "__docs__"}
-    counts = {"python": 0, "pycon": 0, "not_run": 0}
+    counts = {"python": 0, "pycon": 0, "console": 0, "not_run": 0}
     failures: list[str] = []
     examples = 0
     for words, body, line in blocks:
@@ -94,9 +97,32 @@ def run_examples(path: str) -> dict:
             globs.update(test.globs)
             if result.failed:
                 failures.append("".join(out))
+        elif lang == "console" and "run" in words:
+            counts["console"] += 1
+            failures.extend(_run_console(body, where))
         else:
             counts["not_run"] += 1
     return {"counts": counts, "examples": examples, "failures": failures}
+
+
+def _run_console(body: str, where: str) -> list[str]:
+    """Run the ``$`` commands of a console block; a failure message per mismatch."""
+    sessions: list[tuple[str, list[str]]] = []
+    for line in body.splitlines():
+        if line.startswith("$ "):
+            sessions.append((line[2:], []))
+        elif sessions:
+            sessions[-1][1].append(line)
+    failures = []
+    cli = f"{sys.executable} -m stlcontrol.cli"
+    for command, expected in sessions:
+        cmd = re.sub(r"^stlcontrol\b", cli, command)
+        proc = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, timeout=300)
+        got = [ln.rstrip() for ln in (proc.stdout + proc.stderr).splitlines()]
+        if got != [ln.rstrip() for ln in expected]:
+            failures.append(f"{where}: `$ {command}` printed\n" + "\n".join(got)
+                            + "\ninstead of\n" + "\n".join(expected))
+    return failures
 
 
 @pytest.mark.parametrize("doc", DOCS, ids=[d.name for d in DOCS])
