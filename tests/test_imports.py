@@ -13,6 +13,8 @@ A module may import its own layer and lower layers, never a higher one.
 from __future__ import annotations
 
 import ast
+import functools
+from collections.abc import Mapping, Set
 from pathlib import Path
 
 import pytest
@@ -75,8 +77,9 @@ def _resolve(module: str, is_package: bool, node: ast.ImportFrom | ast.Import) -
     return out
 
 
-def import_graph() -> dict[str, set[str]]:
-    graph: dict[str, set[str]] = {}
+@functools.cache
+def import_graph() -> dict[str, frozenset[str]]:
+    graph: dict[str, frozenset[str]] = {}
     for name, path in MODULES.items():
         tree = ast.parse(path.read_text(), filename=str(path))
         deps: set[str] = set()
@@ -84,11 +87,11 @@ def import_graph() -> dict[str, set[str]]:
             if isinstance(node, ast.Import | ast.ImportFrom):
                 deps.update(_resolve(name, path.name == "__init__.py", node))
         deps.discard(name)
-        graph[name] = deps
+        graph[name] = frozenset(deps)
     return graph
 
 
-def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+def _cycles(graph: Mapping[str, Set[str]]) -> list[list[str]]:
     """Strongly connected components with more than one module (Tarjan, iterative)."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}

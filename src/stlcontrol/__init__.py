@@ -10,14 +10,19 @@ The public API::
 """
 
 from .errors import (
+    ConfigError,
     ControllerError,
     DynamicsError,
+    ExprError,
+    FormulaError,
     FragmentError,
     ParseError,
     ScenarioError,
     SolverError,
     STLError,
+    STLTypeError,
     TraceError,
+    TruthValueError,
     UnknownSignalError,
 )
 from .stl.ast import (
@@ -56,6 +61,7 @@ def simulate(system, controller, x0, t_final, dt, **kwargs):
 
 
 __all__ = [
+    "ConfigError", "ExprError", "FormulaError", "STLTypeError", "TruthValueError",
     "Always", "And", "ControllerError", "Decomposition", "DynamicsError", "Eventually", "Formula",
     "FragmentError", "Implies", "Not", "Or", "ParseError", "Predicate", "STLError",
     "ScenarioError", "SolverError", "Task", "TraceError", "TrueF", "UnknownSignalError",
