@@ -17,7 +17,6 @@ rendering of expressions lives here (:func:`expr_to_text`); :mod:`.ast` builds o
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import operator
 from collections.abc import Callable
@@ -147,12 +146,7 @@ class _Backend:
     norm_sq_to_norm: Callable[[Any], Any]
 
 
-#: The accepted ``backend=`` names of :meth:`Expr.evaluate`.
-BACKENDS = ("numpy", "casadi")
-
-
-@functools.cache
-def _backend(name: str) -> _Backend:
+def _make_backend(name: str) -> _Backend:
     # Imported on first use: casadi takes a while to import and a trace never needs it.
     if name == "numpy":
         import numpy as np
@@ -163,7 +157,22 @@ def _backend(name: str) -> _Backend:
 
         return _Backend("casadi", ca.sqrt, ca.exp, ca.fabs,
                         lambda sq: ca.sqrt(sq + NORM_EPS_SQ))
-    raise ExprError(f"unknown backend {name!r}; use one of {BACKENDS}")
+    raise ExprError(f"unknown backend {name!r}; use one of {BACKEND_NAMES}")
+
+
+#: The accepted ``backend=`` names of :meth:`Expr.evaluate`.
+BACKEND_NAMES = ("numpy", "casadi")
+
+
+class _Backends(dict):
+    """name -> :class:`_Backend`, each built on first use."""
+
+    def __missing__(self, name: str) -> _Backend:
+        backend = self[name] = _make_backend(name)
+        return backend
+
+
+BACKENDS: dict[str, _Backend] = _Backends()
 
 
 def _fmt_number(v: float) -> str:
@@ -180,7 +189,7 @@ class Expr(Node):
 
         Returns a scalar-valued object, or a list of them for a vector expression.
         """
-        return self._eval(env, _backend(backend))
+        return self._eval(env, BACKENDS[backend])
 
     def _eval(self, env, be):  # pragma: no cover - abstract
         raise NotImplementedError
