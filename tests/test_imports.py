@@ -4,10 +4,11 @@ Static: each module's imports are read with :mod:`ast`, function-level (lazy) im
 included, since a lazy import is still a dependency (it only hides a cycle from the
 interpreter). Layers, lowest first::
 
-    errors, interrupt  ->  stl  ->  dynamics  ->  control  ->  sim  ->  report
-        ->  scenario, runner  ->  cli, the package itself (stlcontrol/__init__.py)
+    errors, interrupt, small leaf helpers  ->  stl  ->  dynamics  ->  control  ->  sim
+        ->  report  ->  scenario, runner  ->  sweeps  ->  cli, the package itself
 
-A module may import its own layer and lower layers, never a higher one.
+A module may import its own layer and lower layers, never a higher one. A new top-level
+module or subpackage must be given a layer here (the test says so).
 """
 
 from __future__ import annotations
@@ -24,16 +25,20 @@ PACKAGE = "stlcontrol"
 
 #: Layer of each top-level part of the package (module or subpackage).
 LAYERS = {
-    "errors": 0, "interrupt": 0,
+    # leaves: import nothing of the package but errors (jsonsafe, outputs and traceio are
+    # added by other branches of this session)
+    "errors": 0, "interrupt": 0, "jsonsafe": 0, "outputs": 0, "traceio": 0,
     "stl": 1,
     "dynamics": 2,
     "control": 3,
     "sim": 4,
     "report": 5,
     "scenario": 6, "runner": 6,
-    "cli": 7, "": 7,  # "" is stlcontrol/__init__.py, the public facade
+    "sweeps": 7,
+    "cli": 8, "cli_sweep": 8, "": 8,  # "" is stlcontrol/__init__.py, the public facade
 }
-LAYER_NAMES = "errors/interrupt < stl < dynamics < control < sim < report < scenario/runner < cli"
+LAYER_NAMES = ("errors/interrupt/leaves < stl < dynamics < control < sim < report"
+               " < scenario/runner < sweeps < cli")
 
 
 def _modules() -> dict[str, Path]:
