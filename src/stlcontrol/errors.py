@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Callable
 from typing import Any
 
 
@@ -164,8 +165,9 @@ def check_time_step(value: Any, name: str = "dt", error: type[STLError] = STLErr
     return v
 
 
-def whole_steps(value: float, dt: float, what: str, error: type[STLError] = STLError,
-                dt_name: str = "dt", context: str = "", rtol: float = 1e-9) -> int:
+def whole_steps(value: float, dt: float, what: str | Callable[[], str],
+                error: type[STLError] = STLError, dt_name: str = "dt",
+                context: str | Callable[[], str] = "", rtol: float = 1e-9) -> int:
     """``value / dt`` as an int when ``value`` is a whole multiple of ``dt``, else raise.
 
     The one test of "is this duration a whole number of steps" (interval bounds against a
@@ -175,14 +177,15 @@ def whole_steps(value: float, dt: float, what: str, error: type[STLError] = STLE
     ----------
     value, dt : float
         A duration and the step, in seconds (``dt > 0``).
-    what : str
-        What ``value`` is, for the message (e.g. ``"interval F[0, 0.25]"``, ``"t_final=3"``).
+    what : str or callable
+        What ``value`` is, for the message (e.g. ``"interval F[0, 0.25]"``, ``"t_final=3"``);
+        a function returning it is called only on an error (a hot path need not format it).
     error : type
         The :class:`STLError` subclass to raise.
     dt_name : str
         The step's name in the message (``dt``, ``grid_dt``).
-    context : str
-        Appended to the message (e.g. ``" in <formula>"``).
+    context : str or callable
+        Appended to the message (e.g. ``" in <formula>"``); a function as for ``what``.
     rtol : float
         Relative tolerance on ``value / dt`` (floating-point sums such as 0.1 + 0.2).
 
@@ -198,6 +201,8 @@ def whole_steps(value: float, dt: float, what: str, error: type[STLError] = STLE
     q = value / dt
     k = round(q)
     if abs(q - k) > rtol * max(1.0, abs(q)):
+        what = what() if callable(what) else what
+        context = context() if callable(context) else context
         raise error(f"{what} is not a whole multiple of {dt_name}={dt:g}"
                     f" ({value:g} / {dt:g} = {q:.12g}){context}")
     return int(k)

@@ -53,7 +53,7 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
 
     dt = check_time_step(dt, "dt", ConfigError, "simulate()")
     t_final = check_time_step(t_final, "t_final", ConfigError, "simulate()")
-    n_steps = whole_steps(t_final, dt, f"simulate(): t_final={t_final:g}", ConfigError)
+    n_steps = whole_steps(t_final, dt, lambda: f"simulate(): t_final={t_final:g}", ConfigError)
     if until is not None:
         check_until(until, "simulate(until=...)")
     try:

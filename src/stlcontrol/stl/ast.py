@@ -76,12 +76,16 @@ class Formula(Node):
         return max((c.horizon for c in self.children), default=0.0)
 
     def signals(self) -> frozenset[str]:
-        """Names of all signals the formula reads."""
-        out: set[str] = set()
-        for node in self.walk():
-            if isinstance(node, Predicate):
-                out |= node.signals()
-        return frozenset(out)
+        """Names of all signals the formula reads (computed once per node: nodes are
+        immutable, and the semantics asks on every call)."""
+        cached = self.__dict__.get("_signals")
+        if cached is None:
+            out: set[str] = set()
+            for node in self.walk():
+                if isinstance(node, Predicate):
+                    out |= node.lhs.signals() | node.rhs.signals()
+            cached = self.__dict__["_signals"] = frozenset(out)
+        return cached
 
     def __and__(self, other: Formula) -> And:
         return And(_flatten(And, (self, _check_formula(other))))
@@ -182,13 +186,12 @@ class Predicate(Formula):
 
     @property
     def h(self) -> Expr:
-        """The predicate function: the predicate holds where ``h >= 0``."""
-        if self.op in ("<=", "<"):
-            return self.rhs - self.lhs
-        return self.lhs - self.rhs
-
-    def signals(self) -> frozenset[str]:
-        return self.lhs.signals() | self.rhs.signals()
+        """The predicate function: the predicate holds where ``h >= 0`` (built once)."""
+        h = self.__dict__.get("_h")
+        if h is None:
+            h = self.rhs - self.lhs if self.op in ("<=", "<") else self.lhs - self.rhs
+            self.__dict__["_h"] = h
+        return h
 
 
 @dataclass(frozen=True, eq=False)

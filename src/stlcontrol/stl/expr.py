@@ -68,6 +68,10 @@ def _key_getter(cls: type) -> Callable[[Any], tuple]:
     return getter
 
 
+#: Per-instance caches of derived values, left out of pickles.
+_CACHES = frozenset({"_hash", "_signals", "_h"})
+
+
 class Node:
     """Structural equality, cached hashing and a depth bound for frozen dataclass nodes.
 
@@ -111,9 +115,8 @@ class Node:
         return self
 
     def __getstate__(self) -> dict:
-        state = dict(self.__dict__)
-        state.pop("_hash", None)
-        return state
+        # Only the fields and the depth travel; caches (hash, signals, h) are rebuilt.
+        return {k: v for k, v in self.__dict__.items() if k not in _CACHES}
 
     def _set_depth(self, *children: Node) -> None:
         depth = 0

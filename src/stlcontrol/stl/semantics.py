@@ -182,8 +182,8 @@ def _as_signals(trace, names) -> dict[str, np.ndarray]:
 
 def _samples(value: float, dt: float, node: Eventually | Always | Until, a: float,
              b: float) -> int:
-    return whole_steps(value, dt, f"interval {node.OP}[{a:g}, {b:g}]", TraceError,
-                       context=f" in {_describe(node)}")
+    return whole_steps(value, dt, lambda: f"interval {node.OP}[{a:g}, {b:g}]", TraceError,
+                       context=lambda: f" in {_describe(node)}")
 
 
 def _prepare(phi, trace, dt, names, *, intervals: bool):
