@@ -54,6 +54,12 @@ CASES = [
     ("norm of str", lambda: norm("x"), "'x'"),
     ("inside_ball radius", lambda: sc.inside_ball(["x", "y"], [0, 0], -1), "-1"),
     ("inside_box bounds", lambda: sc.inside_box(["x"], [2], [1]), "2"),
+    ("inside_box text bound", lambda: sc.inside_box(["x"], ["lo"], [1]), "'lo'"),
+    ("inside_ball text radius", lambda: sc.inside_ball(["x"], [0], "r"), "'r'"),
+    ("outside_ball text center", lambda: sc.outside_ball(["x"], "c", 1), "'c'"),
+    ("linear text coefficient", lambda: sc.linear({"x": "a"}, 1), "'a'"),
+    ("linear text bound", lambda: sc.linear({"x": 1}, "b"), "'b'"),
+    ("signal non-str", lambda: sc.signal(5), "5"),
     # semantics
     ("robustness dt=True", lambda: sc.robustness(PHI, TRACE, dt=True), "True"),
     ("robustness dt='0.1'", lambda: sc.robustness(PHI, TRACE, dt="0.1"), "'0.1'"),
@@ -72,10 +78,12 @@ CASES = [
     ("satisfied keyword", lambda: sc.satisfied(PHI, TRACE, 0.1, until_=1), "until_"),
     ("observable dt", lambda: sc.observable_robustness(PHI, TRACE, dt=-2), "-2"),
     ("smooth_min eta", lambda: sc.smooth_min([1, 2], eta=0), "0"),
+    ("smooth_min text", lambda: sc.smooth_min("abc", eta=1), "'abc'"),
     # decomposition
     ("decompose or", lambda: sc.decompose("F[0,1] (x >= 1) | G[0,1] (x <= 0)"), "|"),
     ("decompose until", lambda: sc.decompose(PHI, until="rtamt"), "'rtamt'"),
     ("decompose nested", lambda: sc.decompose("G[0,5] F[0,1] (x >= 1)"), "F[0, 1]"),
+    ("decompose non-formula", lambda: sc.decompose(5), "5"),
     # dynamics
     ("single_integrator n", lambda: single_integrator(0), "0"),
     ("single_integrator u_max", lambda: single_integrator(2, u_max=-1), "-1"),
@@ -90,6 +98,7 @@ CASES = [
     ("discrete_step dt='0.1'", lambda: discrete_step(single_integrator(1), "0.1"), "'0.1'"),
     ("discrete_step method", lambda: discrete_step(single_integrator(1), 0.1, method="e"), "'e'"),
     # simulation (validated before the controller is touched)
+    ("simulate system", lambda: sc.simulate("robot", None, [0], 1, 0.1), "'robot'"),
     ("simulate dt=True", lambda: sc.simulate(single_integrator(1), None, [0], 1, True), "True"),
     ("simulate dt='0.1'", lambda: sc.simulate(single_integrator(1), None, [0], 1, "0.1"),
      "'0.1'"),
@@ -111,6 +120,8 @@ CASES = [
     ("cbf_only dt", lambda: _controller(CBFOnlyController, dt=-1), "-1"),
     ("robustness ctrl dt", lambda: _controller(RobustnessController, dt=float("inf")), "inf"),
     ("controller spec", lambda: _controller(DecompositionController, dt=0.1, until="x"), "'x'"),
+    ("controller spec type", lambda: DecompositionController(single_integrator(1), 5, 0.1),
+     "5"),
     ("controller signals", lambda: DecompositionController(single_integrator(1),
                                                            "F[0,1] (q >= 1)", 0.1), "q"),
     ("ProgramConfig horizon", lambda: ProgramConfig(horizon=0), "0"),

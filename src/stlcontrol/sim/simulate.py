@@ -51,6 +51,8 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     """
     from ..dynamics import discrete_step
 
+    if not isinstance(getattr(system, "n", None), int):
+        raise ConfigError(f"simulate(): system must be a ControlAffineSystem, got {system!r}")
     dt = check_time_step(dt, "dt", ConfigError, "simulate()")
     t_final = check_time_step(t_final, "t_final", ConfigError, "simulate()")
     n_steps = whole_steps(t_final, dt, lambda: f"simulate(): t_final={t_final:g}", ConfigError)

@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ..errors import FragmentError, caret_excerpt
+from ..errors import FragmentError, STLTypeError, caret_excerpt
 from .ast import (
     UNTIL_SEMANTICS,
     Always,
@@ -187,6 +187,8 @@ def _psi_parts(node: Formula, text: str | None) -> tuple[Formula, ...]:
 
 def check_fragment(phi: Formula, text: str | None = None) -> None:
     """Raise :class:`FragmentError` naming the first sub-formula outside the fragment."""
+    if not isinstance(phi, Formula):
+        raise STLTypeError(f"check_fragment() needs a formula, got {type(phi).__name__}: {phi!r}")
     _decompose_conjuncts(phi, "standard", text)
 
 
@@ -270,6 +272,10 @@ def decompose(phi: Formula | str, until: str = "standard") -> Decomposition:
 
         text = phi
         phi = parse(phi)
+    if not isinstance(phi, Formula):
+        raise STLTypeError(
+            f"decompose() needs a formula or its text, got {type(phi).__name__}: {phi!r}"
+        )
     ev, al = _decompose_conjuncts(phi, until, text)
     eventually = []
     # Generated names carry the position of the top-level conjunct (F1, G2, U3_F, U3_G).

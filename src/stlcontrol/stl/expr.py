@@ -299,6 +299,8 @@ class Var(Expr):
     span: Span = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ExprError(f"a signal name must be a non-empty str, got {self.name!r}")
         self._set_depth()
 
     def _eval(self, env, be):

@@ -7,11 +7,15 @@ exactly like a predicate written as text.
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Mapping, Sequence
+
+import numpy as np
 
 from ..errors import FormulaError
 from .ast import And, Predicate
-from .expr import Const, Expr, Var, Vector, as_expr, norm
+from .expr import Const, Expr, Var, Vector, norm
 
 
 def _names_vector(names: Sequence[str]) -> Vector:
@@ -22,8 +26,20 @@ def _names_vector(names: Sequence[str]) -> Vector:
     return Vector(tuple(Var(n) for n in names))
 
 
+def _number(value, what: str) -> float:
+    """``value`` as a finite float, or a FormulaError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise FormulaError(f"{what} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise FormulaError(f"{what} must be finite, got {value!r}")
+    return v
+
+
 def _center(center: Sequence[float], k: int, what: str) -> Vector:
-    c = [float(v) for v in center]
+    if isinstance(center, str) or not isinstance(center, Sequence | np.ndarray):
+        raise FormulaError(f"{what}: center must be a sequence of numbers, got {center!r}")
+    c = [_number(v, f"{what}: center entry") for v in center]
     if len(c) != k:
         raise FormulaError(f"{what}: center {list(center)} has {len(c)} entries, expected {k}")
     return Vector(tuple(Const(v) for v in c))
@@ -40,8 +56,9 @@ def linear(coefficients: Mapping[str, float], bound: float) -> Predicate:
     """
     if not coefficients:
         raise FormulaError("linear predicate needs at least one coefficient")
-    terms = [Const(float(a)) * Var(name) for name, a in coefficients.items()]
-    return Predicate(_balanced_sum(terms), "<=", as_expr(float(bound)))
+    terms = [Const(_number(a, f"linear: coefficient of {name!r}")) * Var(name)
+             for name, a in coefficients.items()]
+    return Predicate(_balanced_sum(terms), "<=", Const(_number(bound, "linear: bound")))
 
 
 def _balanced_sum(terms: list[Expr]) -> Expr:
@@ -55,7 +72,7 @@ def _balanced_sum(terms: list[Expr]) -> Expr:
 
 def inside_ball(names: Sequence[str], center: Sequence[float], radius: float) -> Predicate:
     """``norm(p - c) <= r`` with ``p`` the vector of the named signals."""
-    if radius <= 0:
+    if _number(radius, "inside_ball: radius") <= 0:
         raise FormulaError(f"inside_ball: radius must be > 0, got {radius}")
     p = _names_vector(names)
     return Predicate(norm(p - _center(center, p.size, "inside_ball")), "<=", Const(float(radius)))
@@ -63,7 +80,7 @@ def inside_ball(names: Sequence[str], center: Sequence[float], radius: float) ->
 
 def outside_ball(names: Sequence[str], center: Sequence[float], radius: float) -> Predicate:
     """``norm(p - c) >= r`` with ``p`` the vector of the named signals."""
-    if radius <= 0:
+    if _number(radius, "outside_ball: radius") <= 0:
         raise FormulaError(f"outside_ball: radius must be > 0, got {radius}")
     p = _names_vector(names)
     return Predicate(norm(p - _center(center, p.size, "outside_ball")), ">=", Const(float(radius)))
@@ -79,6 +96,8 @@ def inside_box(names: Sequence[str], lower: Sequence[float], upper: Sequence[flo
         )
     parts = []
     for n, lo, hi in zip(names, lower, upper, strict=True):
+        lo = _number(lo, f"inside_box: lower bound of {n!r}")
+        hi = _number(hi, f"inside_box: upper bound of {n!r}")
         if lo > hi:
             raise FormulaError(f"inside_box: lower bound {lo} > upper bound {hi} for {n!r}")
         parts.append(Predicate(Var(n), ">=", Const(float(lo))))

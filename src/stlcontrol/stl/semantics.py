@@ -536,6 +536,13 @@ def _check_eta(eta) -> float:
     return eta
 
 
+def _as_values(values) -> np.ndarray:
+    try:
+        return np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise STLError(f"smooth_min/smooth_max need numbers, got {values!r}") from None
+
+
 def smooth_min(values, eta: float, axis: int | None = 0) -> np.ndarray | float:
     """Log-sum-exp under-approximation of the minimum, eq. (9).
 
@@ -559,7 +566,7 @@ def smooth_min(values, eta: float, axis: int | None = 0) -> np.ndarray | float:
         ``+inf`` gives ``+inf``; any ``-inf`` gives ``-inf``.
     """
     eta = _check_eta(eta)
-    v = np.asarray(values, dtype=np.float64)
+    v = _as_values(values)
     if v.ndim == 0:
         return float(v)
     if axis is None:
@@ -584,5 +591,5 @@ def smooth_max(values, eta: float, axis: int | None = 0) -> np.ndarray | float:
     ``max <= smooth_max <= max + ln(k)/eta``; ``-inf`` entries drop out. Parameters as for
     :func:`smooth_min`.
     """
-    out = smooth_min(np.negative(np.asarray(values, dtype=np.float64)), eta, axis)
+    out = smooth_min(np.negative(_as_values(values)), eta, axis)
     return -out
