@@ -11,14 +11,19 @@ The public API::
 """
 
 from .errors import (
+    ConfigError,
     ControllerError,
     DynamicsError,
+    ExprError,
+    FormulaError,
     FragmentError,
     ParseError,
     ScenarioError,
     SolverError,
     STLError,
+    STLTypeError,
     TraceError,
+    TruthValueError,
     UnknownSignalError,
 )
 from .stl.ast import (
@@ -65,6 +70,7 @@ def sweep(scenario, **kwargs):
 
 
 __all__ = [
+    "ConfigError", "ExprError", "FormulaError", "STLTypeError", "TruthValueError",
     "Always", "And", "ControllerError", "Decomposition", "DynamicsError", "Eventually", "Formula",
     "FragmentError", "Implies", "Not", "Or", "ParseError", "Predicate", "STLError",
     "ScenarioError", "SolverError", "Task", "TraceError", "TrueF", "UnknownSignalError",

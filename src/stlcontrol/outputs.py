@@ -128,6 +128,8 @@ class StagedOutputs:
         order); return the final paths. ``before`` is called first (e.g. an interrupt check)."""
         if before is not None:
             before()
+        if self.dir is None:
+            raise RuntimeError("StagedOutputs.commit() outside its with-block")
         last = list(last)
         staged = sorted(p.name for p in self.dir.iterdir() if p.name not in last)
         staged += [n for n in last if (self.dir / n).exists()]
@@ -138,7 +140,8 @@ class StagedOutputs:
         return out
 
     def __exit__(self, *exc) -> None:
-        shutil.rmtree(self.dir, ignore_errors=True)
+        if self.dir is not None:
+            shutil.rmtree(self.dir, ignore_errors=True)
 
 
 def remove_stale(outdir: str | Path, candidates: Iterable[str], written: Iterable[str]

@@ -15,8 +15,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import ScenarioError, STLError
-from .stl.ast import Formula
+from .errors import ScenarioError, STLError, whole_steps
+from .stl.ast import TEMPORAL, UNTIL_SEMANTICS, Formula
 
 _NUM = (int, float)
 
@@ -247,7 +247,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     if "text" not in spec:
         raise ScenarioError(f"{source}: missing key spec.text")
     until = spec.get("until", "standard")
-    if until not in ("standard", "paper"):
+    if until not in UNTIL_SEMANTICS:
         raise ScenarioError(f"{source}: spec.until = {until!r} is not 'standard' or 'paper'")
     regions = []
     for i, reg in enumerate(data.get("regions", [])):
@@ -397,7 +397,8 @@ def override(scen: Scenario, flag: str, section: str, key: str, value) -> Scenar
     from dataclasses import replace
 
     _check_keys({key: value}, section, f"{section}.", flag)
-    new = replace(scen, **{section: {**getattr(scen, section), key: value}})
+    changes: dict[str, Any] = {section: {**getattr(scen, section), key: value}}
+    new = replace(scen, **changes)
     as_flag = replace(new, source=flag)
     if section == "controller":
         as_flag.program_config()
@@ -471,15 +472,16 @@ def _check_intervals(phi: Formula, dt: float, source: str) -> None:
     """Every interval bound must be a whole number of simulation steps (checked before a run,
     not when the trajectory is scored)."""
     for node in phi.walk():
-        for bound in (getattr(node, "a", None), getattr(node, "b", None)):
-            if bound is None:
-                continue
-            k = bound / dt
-            if abs(k - round(k)) > 1e-9 * max(1.0, abs(k)):
+        if not isinstance(node, TEMPORAL):
+            continue
+        for bound in (node.a, node.b):
+            try:
+                whole_steps(bound, dt, "bound", ScenarioError)
+            except ScenarioError:
                 raise ScenarioError(
                     f"{source}: spec.text: interval [{node.a:g}, {node.b:g}] of `{node}` is not"
                     f" a whole number of steps of simulation.dt = {dt:g}"
-                )
+                ) from None
 
 
 def read_scenario_table(name_or_path: str | Path) -> tuple[dict, str]:

@@ -21,7 +21,7 @@ from typing import cast
 
 import numpy as np
 
-from ..errors import ControllerError
+from ..errors import ConfigError, ControllerError, check_time_step
 from ..stl.ast import Formula
 from ..stl.decompose import Decomposition, UntilSemantics, decompose
 from .base import StepInfo, StepOutput
@@ -84,7 +84,7 @@ class StepController:
         self.method = method_value(method)
         self.name = self.method.name
         self.system = system
-        self.dt = float(dt)
+        self.dt = check_time_step(dt, "dt", ConfigError, "StepController")
         # decompose checks the value; the cast only tells the type checker
         self.decomposition = (spec if isinstance(spec, Decomposition)
                               else decompose(spec, cast(UntilSemantics, until)))

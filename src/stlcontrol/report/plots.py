@@ -164,9 +164,11 @@ def fit_halfplanes(ax, regions) -> None:
             continue
         a1, a2 = r.a[:2]
         if a2 == 0:
-            ax.set_xlim(*_widened(*ax.get_xlim(), r.b / a1))
+            lo, hi = ax.get_xlim()
+            ax.set_xlim(*_widened(lo, hi, r.b / a1))
         elif a1 == 0:
-            ax.set_ylim(*_widened(*ax.get_ylim(), r.b / a2))
+            lo, hi = ax.get_ylim()
+            ax.set_ylim(*_widened(lo, hi, r.b / a2))
 
 
 def label_halfplanes(ax, regions) -> None:

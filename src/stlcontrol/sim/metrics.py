@@ -10,7 +10,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..stl.ast import Always, And, Eventually, Formula, Until
+from ..errors import FragmentError
+from ..stl.ast import Always, Eventually, Formula, Until, conjuncts
 from ..stl.decompose import decompose
 from ..stl.semantics import observable_robustness, robustness, satisfaction, satisfied
 
@@ -54,15 +55,6 @@ class Metrics:
         return d
 
 
-def _conjuncts(phi: Formula) -> list[Formula]:
-    if isinstance(phi, And):
-        out: list[Formula] = []
-        for c in phi.operands:
-            out.extend(_conjuncts(c))
-        return out
-    return [phi]
-
-
 def _index_window(a: float, b: float, dt: float, n: int) -> tuple[int, int]:
     lo = int(round(a / dt))
     hi = min(int(round(b / dt)), n - 1)
@@ -80,7 +72,7 @@ def violation_mask(phi: Formula, trace, dt: float, until: str = "standard") -> n
     """
     n = len(next(iter(trace.values())))
     bad = np.zeros(n, dtype=bool)
-    for c in _conjuncts(phi):
+    for c in conjuncts(phi):
         if isinstance(c, Always):
             ok = satisfaction(c.operand, trace, dt)
             lo, hi = _index_window(c.a, c.b, dt, n)
@@ -111,7 +103,7 @@ def observable_score(phi: Formula, trace, dt: float) -> float:
     """
     n = len(next(iter(trace.values())))
     scores = []
-    for c in _conjuncts(phi):
+    for c in conjuncts(phi):
         ro = observable_robustness(c, trace, dt)
         if isinstance(c, Eventually | Until | Always):
             lo, hi = _index_window(c.a, c.b, dt, n)
@@ -175,7 +167,7 @@ def compute_metrics(result) -> Metrics:
     viol = violating_samples(phi, trace, dt, until)
     try:
         times = task_times(phi, trace, dt, until)
-    except ValueError:  # outside the fragment: no task times
+    except FragmentError:  # outside the fragment: no task times (other errors propagate)
         times = {}
     pos = result.positions()
     steps = result.steps

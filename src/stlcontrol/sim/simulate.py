@@ -9,6 +9,8 @@ import numpy as np
 
 from .. import interrupt
 from ..control.base import StepInfo
+from ..errors import ConfigError, check_time_step, whole_steps
+from ..stl.ast import check_until
 from ..stl.rewrite import expand_aliases
 from .result import SimulationResult
 from .uncertainty import Plant, Uncertainty
@@ -46,24 +48,37 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    ConfigError
+        ``dt`` or ``t_final`` is not a real number > 0 (``True``, ``"0.1"`` are refused),
+        ``t_final`` is not a whole number of steps, or ``until`` is not a known semantics.
+        Also: ``x0`` is not ``system.n`` finite numbers, or no ``spec`` to score.
     """
     from ..dynamics import discrete_step
 
-    x0 = np.asarray(x0, dtype=float).ravel()
+    if not isinstance(getattr(system, "n", None), int):
+        raise ConfigError(f"simulate(): system must be a ControlAffineSystem, got {system!r}")
+    dt = check_time_step(dt, "dt", ConfigError, "simulate()")
+    t_final = check_time_step(t_final, "t_final", ConfigError, "simulate()")
+    n_steps = whole_steps(t_final, dt, lambda: f"simulate(): t_final={t_final:g}", ConfigError)
+    if until is not None:
+        check_until(until, "simulate(until=...)")
+    try:
+        x0 = np.asarray(x0, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ConfigError(f"simulate(): x0 must be numbers, got {x0!r}") from None
     if not np.all(np.isfinite(x0)):
-        raise ValueError(f"x0 must be finite numbers, got {x0.tolist()}")
+        raise ConfigError(f"simulate(): x0 must be finite numbers, got {x0.tolist()}")
     if x0.size != system.n:
-        raise ValueError(
-            f"x0 has {x0.size} entries but system {system.name!r} has {system.n} states"
-            f" {list(system.state_names)}"
+        raise ConfigError(
+            f"simulate(): x0 has {x0.size} entries but system {system.name!r} has {system.n}"
+            f" states {list(system.state_names)}"
         )
-    if not (dt > 0 and t_final > 0):
-        raise ValueError(f"t_final and dt must be positive, got t_final={t_final}, dt={dt}")
-    n_steps = int(round(t_final / dt))
-    if abs(n_steps * dt - t_final) > 1e-9 * max(1.0, t_final):
-        raise ValueError(f"t_final={t_final} is not a whole number of steps of dt={dt}")
-    noisy = uncertainty is not None and uncertainty.active
-    plant = Plant(system, dt, uncertainty) if noisy else discrete_step(system, dt)
+    true_plant = (Plant(system, dt, uncertainty)
+                  if uncertainty is not None and uncertainty.active else None)
+    model = discrete_step(system, dt)
     states = np.empty((n_steps + 1, system.n))
     inputs = np.empty((n_steps, system.m))
     infos: list[StepInfo] = []
@@ -76,22 +91,23 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         interrupt.check()  # a Ctrl-C during the set-up solve (the MILP plans in init)
         for k in range(n_steps):
             t = k * dt
-            seen = plant.measure(states[k]) if noisy else states[k]
+            seen = true_plant.measure(states[k]) if true_plant is not None else states[k]
             out = controller.step(state, seen, t)
             interrupt.check()  # a Ctrl-C during this solve: discard the step, never record it
             state = out.state
             u = np.asarray(out.u, dtype=float).ravel()
             inputs[k] = u
             infos.append(out.info)
-            states[k + 1] = plant.step(states[k], u, t) if noisy else plant.step(states[k], u)
+            states[k + 1] = (true_plant.step(states[k], u, t) if true_plant is not None
+                             else model.step(states[k], u))
             if progress is not None:
                 progress(k + 1, n_steps)
     wall = time.perf_counter() - wall0
     dec = getattr(controller, "decomposition", None)
     if spec is None:
         if dec is None:
-            raise ValueError(f"controller {type(controller).__name__} has no decomposition:"
-                             " pass spec= to score the run")
+            raise ConfigError(f"simulate(): controller {type(controller).__name__} has no"
+                              " decomposition: pass spec= to score the run")
         spec = dec.original
     if until is None:
         until = dec.until if dec is not None else "standard"

@@ -188,7 +188,7 @@ class Plant:
             self.Ad, self.Bd = exact_zoh(A_true, B_true, self.dt)
             self._F = None
         else:
-            self.Ad = self.Bd = None
+            self.Ad = self.Bd = None  # type: ignore[assignment]
             x = ca.SX.sym("x", n)
             uu = ca.SX.sym("u", m)
             d = ca.SX.sym("d", m + n)

@@ -21,8 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ..errors import FragmentError, caret_excerpt
+from ..errors import FragmentError, STLTypeError, caret_excerpt
 from .ast import (
+    UNTIL_SEMANTICS,
     Always,
     And,
     Eventually,
@@ -33,11 +34,14 @@ from .ast import (
     Predicate,
     TrueF,
     Until,
+    check_until,
+    conjuncts,
 )
 from .expr import Const, Expr
 
 UntilSemantics = Literal["standard", "paper"]
-UNTIL_CHOICES = ("standard", "paper")
+#: The accepted ``until`` values (one definition: :data:`stlcontrol.stl.ast.UNTIL_SEMANTICS`).
+UNTIL_CHOICES = UNTIL_SEMANTICS
 
 
 @dataclass(frozen=True)
@@ -74,7 +78,7 @@ class Task:
         for p in self.predicates:
             if isinstance(p, Predicate):
                 out.append(p.h)
-            elif isinstance(p, Not):
+            elif isinstance(p, Not) and isinstance(p.operand, Predicate):
                 out.append(-p.operand.h)
             else:  # TrueF: robustness 1
                 out.append(Const(1.0))
@@ -101,7 +105,7 @@ class Decomposition:
 
     eventually: tuple[Task, ...]
     always: tuple[Task, ...]
-    until: UntilSemantics
+    until: str
     original: Formula = field(repr=False)
 
     @property
@@ -183,24 +187,16 @@ def _psi_parts(node: Formula, text: str | None) -> tuple[Formula, ...]:
 
 def check_fragment(phi: Formula, text: str | None = None) -> None:
     """Raise :class:`FragmentError` naming the first sub-formula outside the fragment."""
+    if not isinstance(phi, Formula):
+        raise STLTypeError(f"check_fragment() needs a formula, got {type(phi).__name__}: {phi!r}")
     _decompose_conjuncts(phi, "standard", text)
 
 
-def _top_conjuncts(phi: Formula) -> list[Formula]:
-    if isinstance(phi, And):
-        out: list[Formula] = []
-        for c in phi.operands:
-            out.extend(_top_conjuncts(c))
-        return out
-    return [phi]
-
-
 def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
-    if until not in UNTIL_CHOICES:
-        raise ValueError(f"until must be one of {UNTIL_CHOICES}, got {until!r}")
+    check_until(until, "until")
     ev: list[tuple] = []
     al: list[tuple] = []
-    for idx, node in enumerate(_top_conjuncts(phi), 1):
+    for idx, node in enumerate(conjuncts(phi), 1):
         if isinstance(node, Eventually):
             ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually", idx))
         elif isinstance(node, Always):
@@ -250,7 +246,7 @@ def _name(node: Formula, operand: Formula, prefix: str, index: int) -> str:
     return node.label or operand.label or f"{prefix}{index}"
 
 
-def decompose(phi: Formula | str, until: UntilSemantics = "standard") -> Decomposition:
+def decompose(phi: Formula | str, until: str = "standard") -> Decomposition:
     """Decompose a formula of the fragment into Eventually and Always tasks.
 
     Parameters
@@ -276,6 +272,10 @@ def decompose(phi: Formula | str, until: UntilSemantics = "standard") -> Decompo
 
         text = phi
         phi = parse(phi)
+    if not isinstance(phi, Formula):
+        raise STLTypeError(
+            f"decompose() needs a formula or its text, got {type(phi).__name__}: {phi!r}"
+        )
     ev, al = _decompose_conjuncts(phi, until, text)
     eventually = []
     # Generated names carry the position of the top-level conjunct (F1, G2, U3_F, U3_G).

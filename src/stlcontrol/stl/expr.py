@@ -5,16 +5,30 @@ or a scalar) and CasADi (each name maps to a scalar symbolic expression). Vector
 ``[x, y]`` evaluate to Python lists of components on both backends, so element-wise arithmetic
 and ``norm`` never depend on array shapes or on how a backend broadcasts.
 
-Nodes are frozen dataclasses. ``span`` (source position) never takes part in equality.
+Nodes are frozen dataclasses with structural equality and hashing (:class:`Node`): two equal
+trees are equal and hash equal, whether parsed or built by hand. ``span`` (source position)
+never takes part in equality. A node is at most :data:`MAX_DEPTH` levels deep (checked when it
+is built), so every recursive walk over a tree stays far below Python's recursion limit.
+
+This module is the bottom of the ``stl`` layer: it imports no other formula module. The text
+rendering of expressions lives here (:func:`expr_to_text`); :mod:`.ast` builds on it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import operator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import STLError
+from ..errors import ExprError, STLError, TruthValueError
+
+__all__ = [
+    "MAX_DEPTH", "BinOp", "Call", "Const", "Expr", "ExprError", "Neg", "Node", "Var", "Vector",
+    "as_expr", "expr_to_text", "norm", "signal", "signals",
+]
 
 Span = tuple[int, int, int, int] | None  # (line, column, start_pos, end_pos), 1-based line/col
 
@@ -33,68 +47,143 @@ NORM_EPS_SQ = 1e-12
 #: (docs/method.md, "Smoothed norm in the solver").
 SOLVER_NORM_EPS = 1e-2
 
+#: Deepest formula or expression tree that can be built (levels, a leaf is 1; a predicate
+#: counts its expressions' levels). Printing, comparing, evaluating and decomposing a tree
+#: recurse once or twice per level, so this keeps them well under Python's default recursion
+#: limit (1000) wherever they are called from. A 5000-term sum written ``x1 + x2 + ...`` is a
+#: 5000-level tree: build long sums balanced (``linear()`` does) or as a vector ``norm``.
+MAX_DEPTH = 200
 
-class ExprError(STLError):
-    """An expression is ill-formed (vector size mismatch, unknown function, ...)."""
+_KEY_GETTERS: dict[type, Callable[[Any], tuple]] = {}
 
 
-class _NumpyBackend:
-    name = "numpy"
+def _key_getter(cls: type) -> Callable[[Any], tuple]:
+    """``node -> tuple of its compared fields`` for a node class (built once per class)."""
+    getter = _KEY_GETTERS.get(cls)
+    if getter is None:
+        names = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+        if len(names) == 1:
+            one = operator.attrgetter(names[0])
 
-    @staticmethod
-    def sqrt(v):
+            def getter(node, _one=one):
+                return (_one(node),)
+        elif names:
+            getter = operator.attrgetter(*names)
+        else:
+            def getter(node):
+                return ()
+        _KEY_GETTERS[cls] = getter
+    return getter
+
+
+#: Per-instance caches of derived values, left out of pickles.
+_CACHES = frozenset({"_hash", "_signals", "_h"})
+
+
+class Node:
+    """Structural equality, cached hashing and a depth bound for frozen dataclass nodes.
+
+    Subclasses are ``@dataclass(frozen=True, eq=False)`` and call :meth:`_set_depth` in
+    ``__post_init__``. Equality compares the fields with ``compare=True`` (so not ``span`` nor
+    ``label``); the hash is computed from the same fields once, on first use, and kept on the
+    instance (never pickled: string hashes differ between processes). Two nodes whose hashes
+    are both known and differ are unequal without a walk.
+    """
+
+    _depth: int
+
+    def _key(self) -> tuple:
+        return _key_getter(type(self))(self)
+
+    def __eq__(self, other: object) -> bool:
+        if self is other:
+            return True
+        if type(other) is not type(self):
+            return NotImplemented
+        h1 = self.__dict__.get("_hash")
+        if h1 is not None:
+            h2 = other.__dict__.get("_hash")
+            if h2 is not None and h1 != h2:
+                return False
+        getter = _key_getter(type(self))
+        return getter(self) == getter(other)
+
+    def __hash__(self) -> int:
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash((type(self), _key_getter(type(self))(self)))
+            self.__dict__["_hash"] = h  # frozen: written past __setattr__, like the depth
+        return h
+
+    def __copy__(self) -> Node:
+        return self
+
+    def __deepcopy__(self, memo: dict) -> Node:
+        # Nodes are immutable: a copy would be equal and interchangeable (like a tuple's).
+        return self
+
+    def __getstate__(self) -> dict:
+        # Only the fields and the depth travel; caches (hash, signals, h) are rebuilt.
+        return {k: v for k, v in self.__dict__.items() if k not in _CACHES}
+
+    def _set_depth(self, *children: Node) -> None:
+        depth = 0
+        for c in children:
+            d = c._depth
+            if d > depth:
+                depth = d
+        depth += 1
+        if depth > MAX_DEPTH:
+            raise self._depth_error(depth)
+        self.__dict__["_depth"] = depth
+
+    def _depth_error(self, depth: int) -> STLError:  # pragma: no cover - overridden
+        return STLError(f"tree deeper than MAX_DEPTH={MAX_DEPTH}")
+
+    @property
+    def depth(self) -> int:
+        """Levels of the tree below and including this node (a leaf is 1)."""
+        return self._depth
+
+
+@dataclass(frozen=True)
+class _Backend:
+    """The functions an expression needs from a numeric library."""
+
+    name: str
+    sqrt: Callable[[Any], Any]
+    exp: Callable[[Any], Any]
+    abs: Callable[[Any], Any]
+    norm_sq_to_norm: Callable[[Any], Any]
+
+
+def _make_backend(name: str) -> _Backend:
+    # Imported on first use: casadi takes a while to import and a trace never needs it.
+    if name == "numpy":
         import numpy as np
 
-        return np.sqrt(v)
-
-    @staticmethod
-    def exp(v):
-        import numpy as np
-
-        return np.exp(v)
-
-    @staticmethod
-    def abs(v):
-        import numpy as np
-
-        return np.abs(v)
-
-    @staticmethod
-    def norm_sq_to_norm(sq):
-        import numpy as np
-
-        return np.sqrt(sq)
-
-
-class _CasadiBackend:
-    name = "casadi"
-
-    @staticmethod
-    def sqrt(v):
+        return _Backend("numpy", np.sqrt, np.exp, np.abs, np.sqrt)
+    if name == "casadi":
         import casadi as ca
 
-        return ca.sqrt(v)
-
-    @staticmethod
-    def exp(v):
-        import casadi as ca
-
-        return ca.exp(v)
-
-    @staticmethod
-    def abs(v):
-        import casadi as ca
-
-        return ca.fabs(v)
-
-    @staticmethod
-    def norm_sq_to_norm(sq):
-        import casadi as ca
-
-        return ca.sqrt(sq + NORM_EPS_SQ)
+        return _Backend("casadi", ca.sqrt, ca.exp, ca.fabs,
+                        lambda sq: ca.sqrt(sq + NORM_EPS_SQ))
+    raise ExprError(f"unknown backend {name!r}; use one of {BACKEND_NAMES}")
 
 
-BACKENDS = {"numpy": _NumpyBackend, "casadi": _CasadiBackend}
+#: The accepted ``backend=`` names of :meth:`Expr.evaluate`.
+BACKEND_NAMES = ("numpy", "casadi")
+
+
+class _Backends(dict):
+    """name -> :class:`_Backend`, each built on first use."""
+
+    def __missing__(self, name: str) -> _Backend:
+        backend = self[name] = _make_backend(name)
+        return backend
+
+
+BACKENDS: dict[str, _Backend] = _Backends()
 
 
 def _fmt_number(v: float) -> str:
@@ -103,7 +192,7 @@ def _fmt_number(v: float) -> str:
     return repr(float(v))
 
 
-class Expr:
+class Expr(Node):
     """Base class of expression nodes."""
 
     def evaluate(self, env: dict[str, Any], backend: str = "numpy",
@@ -181,40 +270,73 @@ class Expr:
         return Neg(self)
 
     def __le__(self, other):
-        from .ast import Predicate
-
-        return Predicate(self, "<=", as_expr(other))
+        return _make_predicate(self, "<=", as_expr(other))
 
     def __ge__(self, other):
-        from .ast import Predicate
+        return _make_predicate(self, ">=", as_expr(other))
 
-        return Predicate(self, ">=", as_expr(other))
+    def __bool__(self) -> bool:
+        raise TruthValueError(
+            f"the truth value of the expression `{self}` is ambiguous: it is a signal, not a"
+            " number. Evaluate it with .evaluate({name: value}), or compare it (expr <= 1) to"
+            " build a predicate and check that with stlcontrol.satisfied(...) /"
+            " robustness(...)"
+        )
 
-    __hash__ = object.__hash__
+    def __str__(self) -> str:
+        return expr_to_text(self)
+
+    def _depth_error(self, depth: int) -> STLError:
+        return ExprError(
+            f"expression is nested more than MAX_DEPTH={MAX_DEPTH} levels deep"
+            f" (stlcontrol.stl.expr.MAX_DEPTH); write a long sum as a balanced tree"
+            " (stlcontrol.linear() does) or as a vector"
+        )
 
 
-@dataclass(frozen=True, eq=True)
+
+#: Builds ``lhs op rhs`` as a formula node. :mod:`.ast` (which defines ``Predicate`` on top of
+#: this module) registers it on import: this module cannot import ast without a cycle.
+_predicate_factory: Callable[[Expr, str, Expr], Any] | None = None
+
+
+def register_predicate_factory(factory: Callable[[Expr, str, Expr], Any]) -> None:
+    """Let ``expr <= other`` and ``expr >= other`` build formulas with ``factory``."""
+    global _predicate_factory
+    _predicate_factory = factory
+
+
+def _make_predicate(lhs: Expr, op: str, rhs: Expr):
+    if _predicate_factory is None:  # pragma: no cover - stlcontrol/__init__ imports ast
+        raise ExprError("comparisons need stlcontrol.stl.ast: import stlcontrol first")
+    return _predicate_factory(lhs, op, rhs)
+
+
+@dataclass(frozen=True, eq=False)
 class Const(Expr):
     """A numeric constant."""
 
     value: float
     span: Span = field(default=None, compare=False, repr=False)
 
+    def __post_init__(self):
+        self._set_depth()
+
     def _eval(self, env, be):
         return float(self.value)
 
-    def __str__(self) -> str:
-        return _fmt_number(self.value)
 
-    __hash__ = Expr.__hash__
-
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Var(Expr):
     """A named signal (a state or input name)."""
 
     name: str
     span: Span = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ExprError(f"a signal name must be a non-empty str, got {self.name!r}")
+        self._set_depth()
 
     def _eval(self, env, be):
         try:
@@ -226,13 +348,8 @@ class Var(Expr):
     def signals(self) -> frozenset[str]:
         return frozenset({self.name})
 
-    def __str__(self) -> str:
-        return self.name
 
-    __hash__ = Expr.__hash__
-
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Vector(Expr):
     """A vector of scalar expressions, ``[x, y]``."""
 
@@ -240,11 +357,15 @@ class Vector(Expr):
     span: Span = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
+        object.__setattr__(self, "items", tuple(self.items))
         if len(self.items) < 1:
             raise ExprError("a vector needs at least one component")
         for it in self.items:
+            if not isinstance(it, Expr):
+                raise ExprError(f"vector components must be expressions, got {it!r}")
             if it.size != 1:
                 raise ExprError(f"vector components must be scalars, got {it}")
+        self._set_depth(*self.items)
 
     def _eval(self, env, be):
         return [it._eval(env, be) for it in self.items]
@@ -255,11 +376,6 @@ class Vector(Expr):
     @property
     def size(self) -> int:
         return len(self.items)
-
-    def __str__(self) -> str:
-        return "[" + ", ".join(str(i) for i in self.items) + "]"
-
-    __hash__ = Expr.__hash__
 
 
 _PREC = {"+": 1, "-": 1, "*": 2, "/": 2}
@@ -275,7 +391,13 @@ def _apply(op: str, a, b):
     return a / b
 
 
-@dataclass(frozen=True, eq=True)
+def _check_operand(e, where: str) -> Expr:
+    if not isinstance(e, Expr):
+        raise ExprError(f"{where}: expected an expression, got {type(e).__name__}: {e!r}")
+    return e
+
+
+@dataclass(frozen=True, eq=False)
 class BinOp(Expr):
     """``left op right`` with op in ``+ - * /``; element-wise on vectors, scalars broadcast."""
 
@@ -287,11 +409,14 @@ class BinOp(Expr):
     def __post_init__(self):
         if self.op not in _PREC:
             raise ExprError(f"unknown operator {self.op!r}; use one of + - * /")
+        _check_operand(self.left, f"left operand of {self.op!r}")
+        _check_operand(self.right, f"right operand of {self.op!r}")
         ls, rs = self.left.size, self.right.size
         if ls != 1 and rs != 1 and ls != rs:
             raise ExprError(
                 f"vector sizes differ in {self.left} {self.op} {self.right}: {ls} and {rs}"
             )
+        self._set_depth(self.left, self.right)
 
     @property
     def size(self) -> int:
@@ -310,31 +435,17 @@ class BinOp(Expr):
     def signals(self) -> frozenset[str]:
         return self.left.signals() | self.right.signals()
 
-    def __str__(self) -> str:
-        p = _PREC[self.op]
 
-        def wrap(e: Expr, right: bool) -> str:
-            s = str(e)
-            if isinstance(e, BinOp):
-                q = _PREC[e.op]
-                # Left-associative: a right child of equal precedence needs parentheses.
-                if q < p or (right and q == p):
-                    return f"({s})"
-            if isinstance(e, Const) and e.value < 0:
-                return f"({s})"
-            return s
-
-        return f"{wrap(self.left, False)} {self.op} {wrap(self.right, True)}"
-
-    __hash__ = Expr.__hash__
-
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Neg(Expr):
     """Unary minus."""
 
     operand: Expr
     span: Span = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        _check_operand(self.operand, "operand of unary minus")
+        self._set_depth(self.operand)
 
     @property
     def size(self) -> int:
@@ -349,17 +460,8 @@ class Neg(Expr):
     def signals(self) -> frozenset[str]:
         return self.operand.signals()
 
-    def __str__(self) -> str:
-        s = str(self.operand)
-        # -(1) rather than -1: the parser reads "-1" as the constant Const(-1).
-        if isinstance(self.operand, BinOp | Neg | Const):
-            s = f"({s})"
-        return f"-{s}"
 
-    __hash__ = Expr.__hash__
-
-
-@dataclass(frozen=True, eq=True)
+@dataclass(frozen=True, eq=False)
 class Call(Expr):
     """A function call: ``abs``, ``sqrt``, ``exp`` (element-wise) or ``norm`` (Euclidean)."""
 
@@ -372,6 +474,8 @@ class Call(Expr):
             raise ExprError(
                 f"unknown function {self.fn!r}; known functions: {', '.join(sorted(FUNCTIONS))}"
             )
+        _check_operand(self.arg, f"argument of {self.fn}()")
+        self._set_depth(self.arg)
 
     @property
     def size(self) -> int:
@@ -393,10 +497,69 @@ class Call(Expr):
     def signals(self) -> frozenset[str]:
         return self.arg.signals()
 
-    def __str__(self) -> str:
-        return f"{self.fn}({self.arg})"
 
-    __hash__ = Expr.__hash__
+# ---------------------------------------------------------------------------- text
+
+# Expression precedence levels (higher binds tighter), as in grammar.lark.
+_E_SUM, _E_PRODUCT, _E_UNARY, _E_ATOM = 1, 2, 3, 4
+_E_PREC = {"+": _E_SUM, "-": _E_SUM, "*": _E_PRODUCT, "/": _E_PRODUCT}
+
+
+def expr_to_text(expr: Expr) -> str:
+    """Print an arithmetic expression so that the parser reads it back to an equal one.
+
+    ``str(expr)`` is this text. The negation of a non-negative constant is printed ``-(1)``:
+    the parser reads ``-1`` as the constant -1, not as ``Neg(Const(1))``.
+
+    Parameters
+    ----------
+    expr : Expr
+        Any expression node.
+
+    Returns
+    -------
+    str
+        The expression text, e.g. ``norm([x, y] - [10, 5])``.
+
+    Examples
+    --------
+    >>> expr_to_text(norm(signals("x", "y") - [10, 5]))
+    'norm([x, y] - [10, 5])'
+    """
+    return _expr_text(expr)[0]
+
+
+def _expr_text(e: Expr) -> tuple[str, int]:
+    if isinstance(e, Const):
+        text = _fmt_number(e.value)
+        return text, (_E_UNARY if text.startswith("-") else _E_ATOM)
+    if isinstance(e, Var):
+        return e.name, _E_ATOM
+    if isinstance(e, Vector):
+        return "[" + ", ".join(expr_to_text(i) for i in e.items) + "]", _E_ATOM
+    if isinstance(e, Call):
+        return f"{e.fn}({expr_to_text(e.arg)})", _E_ATOM
+    if isinstance(e, Neg):
+        text, prec = _expr_text(e.operand)
+        # `-1` would read back as the constant -1, `--x` is hard to read: parenthesise both.
+        if isinstance(e.operand, Const | Neg) or prec < _E_UNARY:
+            text = f"({text})"
+        return "-" + text, _E_UNARY
+    if isinstance(e, BinOp):
+        p = _E_PREC[e.op]
+        left, lp = _expr_text(e.left)
+        right, rp = _expr_text(e.right)
+        if lp < p or _negative_const(e.left):
+            left = f"({left})"
+        # Left-associative: a right operand of equal precedence needs parentheses.
+        if rp <= p or _negative_const(e.right):
+            right = f"({right})"
+        return f"{left} {e.op} {right}", p
+    raise ExprError(f"cannot print {type(e).__name__}: not an expression node")
+
+
+def _negative_const(e: Expr) -> bool:
+    return isinstance(e, Const) and _fmt_number(e.value).startswith("-")
 
 
 def _eval_smooth(e: Expr, env, be, eps: float, sign: int):

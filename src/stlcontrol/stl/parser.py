@@ -33,7 +33,7 @@ from lark.exceptions import (
     UnexpectedToken,
 )
 
-from ..errors import ParseError, UnknownSignalError
+from ..errors import ParseError, STLTypeError, UnknownSignalError
 from .ast import (
     Always,
     And,
@@ -123,9 +123,9 @@ def parse(text: str, signals: Iterable[str] | None = None,
         If ``signals`` is given and the text reads a signal that is not in it.
     """
     if not isinstance(text, str):
-        raise TypeError(f"parse() needs a str, got {type(text).__name__}")
+        raise STLTypeError(f"parse() needs a str, got {type(text).__name__}: {text!r}")
     if isinstance(signals, str):
-        raise TypeError("signals must be an iterable of names, not a single str")
+        raise STLTypeError(f"signals must be an iterable of names, not a single str: {signals!r}")
     known = None if signals is None else frozenset(signals)
     vecs = tuple(sorted((str(k), tuple(str(c) for c in v)) for k, v in (aliases or {}).items()))
     return _parse_cached(text, known, vecs)
@@ -173,7 +173,7 @@ def _error_at(text: str, message: str, where, cls=ParseError) -> ParseError:
 
 def _span(node) -> tuple[int, int, int, int] | None:
     if isinstance(node, Token):
-        return (node.line, node.column, node.start_pos, node.end_pos)
+        return (node.line, node.column, node.start_pos, node.end_pos)  # type: ignore[return-value]
     meta = node.meta
     if meta.empty:
         return None
@@ -223,8 +223,8 @@ def _check_depth(tree: Tree, text: str) -> None:
         node, depth, parent, grandparent = stack.pop()
         if depth > MAX_DEPTH:
             # An operand two levels down a chain of one operator: the chain is the cause.
-            chain = _CHAINS.get(parent)
-            if chain is not None and _CHAINS.get(grandparent) == chain:
+            chain = _CHAINS.get(parent or "")
+            if chain is not None and _CHAINS.get(grandparent or "") == chain:
                 raise _error_at(
                     text,
                     f"formula is nested more than {MAX_DEPTH} levels deep: a chain of {chain} "
@@ -420,7 +420,7 @@ def _syntax_error(text: str, e: UnexpectedInput) -> ParseError:
             f"unexpected end of input; expected {_describe_expected(_expected(interactive))}",
             (end, end + 1),
         )
-    pos = e.token.start_pos if isinstance(e, UnexpectedToken) else e.pos_in_stream
+    pos = int(e.token.start_pos if isinstance(e, UnexpectedToken) else e.pos_in_stream or 0)
     interactive = _prefix_parser(text, pos)
     earlier = _earlier_kind_error(text, interactive.parser_state.value_stack, pos)
     if earlier is not None:
@@ -451,7 +451,7 @@ def _prefix_parser(text: str, pos: int | None):
     interactive = parser.parse_interactive(text)
     try:
         for tok in parser.lex(text):
-            if pos is not None and tok.start_pos >= pos:
+            if pos is not None and (tok.start_pos or 0) >= pos:
                 break
             interactive.feed_token(tok)
     except UnexpectedCharacters:
@@ -609,15 +609,15 @@ class _Builder:
             # A bare name is a formula or an expression: decide by what it is bound to.
             tok = inner.children[0]
             bound = self.env.get(str(tok))
-            value = bound if isinstance(bound, Formula) else self.var(tok)
+            value = bound if isinstance(bound, Formula) else self.var(tok)  # type: ignore[arg-type]
         elif inner.data in _EXPR_RULES:
             value = self.expr(body)
         else:
             value = self.formula(body)
         if isinstance(value, Formula):
-            value = dataclasses.replace(value, label=name)
+            value = dataclasses.replace(value, label=name)  # type: ignore[type-var]
         self.env[name] = value
-        self.defined_at[name] = name_tok
+        self.defined_at[name] = name_tok  # type: ignore[assignment]
 
     # -- formulas
     def formula(self, tree: Tree) -> Formula:
@@ -718,7 +718,7 @@ class _Builder:
 
     def time(self, tree: Tree) -> float:
         tok = tree.children[0]
-        v = self.number(tok)
+        v = self.number(tok)  # type: ignore[arg-type]
         return -v if tree.data == "neg_time" else v
 
     def number(self, tok: Token) -> float:

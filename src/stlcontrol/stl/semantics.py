@@ -74,8 +74,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import STLError, TraceError
+from ..errors import STLError, STLTypeError, TraceError, check_time_step, whole_steps
 from .ast import (
+    UNTIL_SEMANTICS,
     Always,
     And,
     Eventually,
@@ -86,6 +87,7 @@ from .ast import (
     Predicate,
     TrueF,
     Until,
+    check_until,
 )
 from .sliding import window_max, window_min
 
@@ -98,12 +100,6 @@ __all__ = [
     "smooth_max",
     "smooth_min",
 ]
-
-#: The accepted values of ``until=``.
-UNTIL_SEMANTICS = ("standard", "paper")
-
-#: Relative tolerance for interval bounds to count as whole multiples of ``dt``.
-_MULTIPLE_RTOL = 1e-9
 
 
 # --------------------------------------------------------------------------------------------
@@ -184,32 +180,16 @@ def _as_signals(trace, names) -> dict[str, np.ndarray]:
     return out
 
 
-def _check_dt(dt) -> float:
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise TraceError(f"dt must be a number, got {dt!r}") from None
-    if not (math.isfinite(dt) and dt > 0):
-        raise TraceError(f"dt must be a finite number > 0, got {dt}")
-    return dt
-
-
-def _samples(value: float, dt: float, node: Formula, a: float, b: float) -> int:
-    q = value / dt
-    k = round(q)
-    if abs(q - k) > _MULTIPLE_RTOL * max(1.0, abs(q)):
-        op = {Eventually: "F", Always: "G", Until: "U"}[type(node)]
-        raise TraceError(
-            f"interval {op}[{a:g}, {b:g}] is not a whole multiple of dt={dt:g}"
-            f" ({value:g} / {dt:g} = {q:.12g}) in {_describe(node)}"
-        )
-    return int(k)
+def _samples(value: float, dt: float, node: Eventually | Always | Until, a: float,
+             b: float) -> int:
+    return whole_steps(value, dt, lambda: f"interval {node.OP}[{a:g}, {b:g}]", TraceError,
+                       context=lambda: f" in {_describe(node)}")
 
 
 def _prepare(phi, trace, dt, names, *, intervals: bool):
     if not isinstance(phi, Formula):
         raise STLError(f"expected a formula, got {type(phi).__name__}: {phi!r}")
-    dt = _check_dt(dt)
+    dt = check_time_step(dt, "dt", TraceError)
     env = _as_signals(trace, names)
     missing = sorted(phi.signals() - env.keys())
     if missing:
@@ -316,9 +296,19 @@ def _until0(r1: np.ndarray, r2: np.ndarray, c: int) -> np.ndarray:
             rlen += plen
         length >>= 1
         if not length:
+            assert rv is not None  # length >= 1, so the loop took at least one block
             return rv
         pv, pm = _concat(pv, pm, pv, pm, plen, need_m=True)
         plen *= 2
+
+
+def _nary(node: And | Or, vals: list[np.ndarray]) -> np.ndarray:
+    """min (And) or max (Or) of the operands' values, into one fresh array."""
+    op = np.minimum if isinstance(node, And) else np.maximum
+    out = op(vals[0], vals[1])
+    for v in vals[2:]:
+        op(out, v, out=out)
+    return out
 
 
 class _Evaluator:
@@ -363,12 +353,7 @@ class _Evaluator:
         if isinstance(node, Not):
             return dom.neg(self(node.operand))
         if isinstance(node, And | Or):
-            op = np.minimum if isinstance(node, And) else np.maximum
-            vals = [self(c) for c in node.operands]
-            out = op(vals[0], vals[1])
-            for v in vals[2:]:
-                op(out, v, out=out)
-            return out
+            return _nary(node, [self(c) for c in node.operands])
         if isinstance(node, Implies):
             return np.maximum(dom.neg(self(node.left)), self(node.right))
         if isinstance(node, Eventually):
@@ -391,9 +376,7 @@ class _Evaluator:
 
 
 def _check_until(until: str) -> str:
-    if until not in UNTIL_SEMANTICS:
-        raise STLError(f"until= must be one of {UNTIL_SEMANTICS}, got {until!r}")
-    return until
+    return check_until(until, "until=")
 
 
 def _run(phi, trace, dt, until, names, dom) -> np.ndarray:
@@ -431,8 +414,11 @@ def robustness(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
     Raises
     ------
     TraceError
-        Malformed trace (ragged, empty, missing signal, NaN), ``dt <= 0``, or an interval that
-        is not a multiple of ``dt``.
+        Malformed trace (ragged, empty, missing signal, NaN), a ``dt`` that is not a real
+        number > 0 (``True`` and ``"0.1"`` are refused), or an interval that is not a whole
+        multiple of ``dt``.
+    STLError
+        ``phi`` is not a formula, or ``until`` is not one of ``UNTIL_SEMANTICS``.
 
     Examples
     --------
@@ -469,7 +455,7 @@ def satisfied(phi: Formula, trace, dt: float = 1.0, **kw) -> bool:
     names = kw.pop("names", None)
     until = kw.pop("until", "standard")
     if kw:
-        raise TypeError(f"satisfied() got unexpected keyword(s): {', '.join(kw)}")
+        raise STLTypeError(f"satisfied() got unexpected keyword(s): {', '.join(kw)}")
     until = _check_until(until)
     env, n, dt, steps = _prepare(phi, trace, dt, names, intervals=True)
     # The value at t = 0 depends only on samples 0 .. horizon/dt (also with truncation).
@@ -521,11 +507,7 @@ def observable_robustness(phi: Formula, trace, dt: float = 1.0,
         elif isinstance(node, Not):
             out = -rec(node.operand)
         elif isinstance(node, And | Or):
-            op = np.minimum if isinstance(node, And) else np.maximum
-            vals = [rec(c) for c in node.operands]
-            out = op(vals[0], vals[1])
-            for v in vals[2:]:
-                op(out, v, out=out)
+            out = _nary(node, [rec(c) for c in node.operands])
         elif isinstance(node, Implies):
             out = np.maximum(-rec(node.left), rec(node.right))
         elif isinstance(node, Eventually | Always):
@@ -554,6 +536,13 @@ def _check_eta(eta) -> float:
     return eta
 
 
+def _as_values(values) -> np.ndarray:
+    try:
+        return np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise STLError(f"smooth_min/smooth_max need numbers, got {values!r}") from None
+
+
 def smooth_min(values, eta: float, axis: int | None = 0) -> np.ndarray | float:
     """Log-sum-exp under-approximation of the minimum, eq. (9).
 
@@ -577,7 +566,7 @@ def smooth_min(values, eta: float, axis: int | None = 0) -> np.ndarray | float:
         ``+inf`` gives ``+inf``; any ``-inf`` gives ``-inf``.
     """
     eta = _check_eta(eta)
-    v = np.asarray(values, dtype=np.float64)
+    v = _as_values(values)
     if v.ndim == 0:
         return float(v)
     if axis is None:
@@ -602,5 +591,5 @@ def smooth_max(values, eta: float, axis: int | None = 0) -> np.ndarray | float:
     ``max <= smooth_max <= max + ln(k)/eta``; ``-inf`` entries drop out. Parameters as for
     :func:`smooth_min`.
     """
-    out = smooth_min(np.negative(np.asarray(values, dtype=np.float64)), eta, axis)
+    out = smooth_min(np.negative(_as_values(values)), eta, axis)
     return -out

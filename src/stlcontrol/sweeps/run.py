@@ -89,7 +89,7 @@ def apply_params(data: dict, params: dict, seed: int, fixed: tuple = (),
 
                 params_ = {k: v for k, v in data["system"].items() if k != "kind"}
                 state_names = list(make_system(data["system"]["kind"], **params_).state_names)
-            i = int(m.group(1)) if m else state_names.index(rest)
+            i = int(m.group(1)) if m else list(state_names or ()).index(rest)
             x0 = list(data["simulation"]["x0"])
             x0[i] = (x0[i] + float(value)) if add else float(value)
             data["simulation"]["x0"] = x0
@@ -100,8 +100,11 @@ def apply_params(data: dict, params: dict, seed: int, fixed: tuple = (),
                 raise ScenarioError(f"sweep parameter {name!r}: no `let {rest} = ...;` in the"
                                     " spec text")
             new_value = _format_value(value)
-            data["spec"]["text"] = pattern.sub(
-                lambda mm, v=new_value: mm.group(1) + v + mm.group(3), text, count=1)
+
+            def put(mm: re.Match, v: str = new_value) -> str:
+                return mm.group(1) + v + mm.group(3)
+
+            data["spec"]["text"] = pattern.sub(put, text, count=1)
         elif head in ("controller", "cbf_design"):
             table = data.setdefault(head, {})
             table[rest] = (table.get(rest, 0) + value) if add else value
