@@ -42,6 +42,9 @@ from ..errors import ControllerError
 from .terms import OFF, TermSet, smooth_min_sx
 
 CBF_KINDS = ("hocbf", "dcbf", "none")
+#: Solvers of the per-step program: IPOPT (the reference) or the SQP real-time-iteration
+#: fast path of :mod:`stlcontrol.control.sqp`.
+SOLVERS = ("ipopt", "sqp")
 
 DEFAULT_IPOPT = {
     "ipopt.print_level": 0,
@@ -79,10 +82,14 @@ class ProgramConfig:
     dcbf_rate: float = 0.3
     slack_penalty: float = 1.0e4
     ipopt: dict = field(default_factory=dict)
+    solver: str = "ipopt"
+    sqp: dict = field(default_factory=dict)  # options of the SQP path (see control/sqp.py)
 
     def __post_init__(self):
         if self.cbf not in CBF_KINDS:
             raise ValueError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         if (isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer)
                 or self.horizon < 1):
             raise ValueError(f"horizon must be a positive integer, got {self.horizon!r}")
@@ -221,14 +228,20 @@ class StepProgram:
             xs.append(discrete_fn(xs[-1], U[:, k]))
 
         Q = np.broadcast_to(np.asarray(config.Q, dtype=float), (m,))
+        # J is also kept as least squares, J = 1/2 |r|^2 + c'w (r: ``residuals``, c: the
+        # slack penalty), for the Gauss-Newton Hessian of the SQP path; every term added to
+        # J below adds its residual (tests check that the two agree).
         J = 0
+        res = []
         for k in range(N):
             J += ca.sumsqr(ca.sqrt(Q) * U[:, k]) / N
+            res.append(ca.sqrt(2 * Q / N) * U[:, k])
         if n_e > 0:
             for k in range(1, N + 1):
                 vals = objective_terms.h(xs[k]) + (1 - emask) * OFF
                 rho = smooth_min_sx(vals, config.eta1)
                 J += 0.5 * config.K_F * ca.fmax(0, config.target - rho) ** 2 / N
+                res.append(np.sqrt(config.K_F / N) * ca.fmax(0, config.target - rho))
         if config.K_v > 0:
             # Motion cost on the predicted speed of the position states. The paper has none;
             # without it a double integrator orbits each target (the potential is a spring
@@ -237,6 +250,7 @@ class StepProgram:
             for k in range(N):
                 dp = (xs[k + 1][idx] - xs[k][idx]) / config.step_dt
                 J += config.K_v * ca.sumsqr(dp) / N
+                res.append(np.sqrt(2 * config.K_v / N) * dp)
         if n_rows:
             J += config.slack_penalty * ca.sum1(S)
 
@@ -258,10 +272,13 @@ class StepProgram:
         w = ca.vertcat(ca.vec(U), S)
         p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM))
         g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
-        opts = dict(DEFAULT_IPOPT)
-        opts.update(config.ipopt)
-        self.solver = ca.nlpsol("step", "ipopt", {"x": w, "p": p, "f": J, "g": g}, opts)
+        # The symbolic program, kept for the SQP path (control/sqp.py builds its QP data
+        # from exactly these pieces).
+        self.w, self.p, self.J, self.g = w, p, J, g
+        self.residuals = ca.vertcat(*res) if res else ca.SX(0, 1)
         self.n_rows = n_rows
+        self.linear_cost = np.concatenate([np.zeros(m * N), np.full(n_rows,
+                                                                    config.slack_penalty)])
         lo = np.broadcast_to(np.asarray(system.u_min, float), (m,))
         hi = np.broadcast_to(np.asarray(system.u_max, float), (m,))
         self.lbw = np.concatenate([np.tile(lo, N), np.zeros(n_rows)])
@@ -269,6 +286,16 @@ class StepProgram:
         self.lbg = np.zeros(n_rows)
         self.ubg = np.full(n_rows, np.inf)
         self._b_now = self._b_fn() if n_c else None
+        if config.solver == "sqp":
+            from .sqp import SQPSolver
+
+            self.solver = None
+            self.sqp = SQPSolver(self, config.sqp)
+        else:
+            opts = dict(DEFAULT_IPOPT)
+            opts.update(config.ipopt)
+            self.solver = ca.nlpsol("step", "ipopt", {"x": w, "p": p, "f": J, "g": g}, opts)
+            self.sqp = None
 
     # -- CBF pieces ---------------------------------------------------------------------
     def _b_fn(self) -> ca.Function:
@@ -317,9 +344,9 @@ class StepProgram:
         return float(self._b_now(x, gamma, mask))
 
     # -- solving ------------------------------------------------------------------------
-    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None) -> dict:
-        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics."""
-        p = np.concatenate([
+    def parameters(self, x0, emask, gam, gam1, gam2, cmask) -> np.ndarray:
+        """The parameter vector p of the program from the stage data."""
+        return np.concatenate([
             np.asarray(x0, float).ravel(),
             np.asarray(emask, float).ravel(),
             np.asarray(gam, float).ravel(order="F"),
@@ -327,6 +354,12 @@ class StepProgram:
             np.asarray(gam2, float).ravel(order="F"),
             np.asarray(cmask, float).ravel(order="F"),
         ])
+
+    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None) -> dict:
+        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics."""
+        p = self.parameters(x0, emask, gam, gam1, gam2, cmask)
+        if self.sqp is not None:
+            return self.sqp.solve(p, warm)
         args = {"p": p, "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg}
         if warm is not None:
             args["x0"] = warm["x"]

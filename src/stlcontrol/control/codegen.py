@@ -1,0 +1,124 @@
+"""CasADi functions called through preallocated buffers, compiled to C once and cached.
+
+:func:`buffered_function` turns a CasADi function of dense vector inputs and one dense
+output into a zero-argument callable that reads its inputs from, and writes its output to,
+NumPy arrays allocated once (CasADi's ``Function.buffer``: about 1 us per call, against
+about 45 us for an ordinary call from Python with its conversions to and from ``DM``).
+
+With ``compile_=True`` the function is first generated as C (``Function.generate``), compiled
+with the system C compiler into a shared library and loaded with ``casadi.external``. The
+library is cached under ``$STLCONTROL_CACHE_DIR`` or ``$XDG_CACHE_HOME/stlcontrol/codegen``
+(default ``~/.cache/stlcontrol/codegen``), named by a hash of the generated source, the
+compiler command and the CasADi version: the same program compiles once per machine. When
+no compiler works (none installed, compile error, unwritable cache) the interpreted function
+is used and the returned note says why; results are the same, only slower.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+#: Compiler flags: -O1 compiles these straight-line expression graphs several times faster
+#: than -O2/-O3 for about the same run time (measured on the `paper` program).
+CFLAGS = ("-O1", "-fPIC", "-shared")
+
+
+def cache_dir() -> Path:
+    """Where compiled functions are cached (see the module docstring)."""
+    env = os.environ.get("STLCONTROL_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "stlcontrol" / "codegen"
+
+
+def find_compiler() -> str | None:
+    """The C compiler to use: ``$CC``, else ``cc``, ``gcc`` or ``clang`` on the PATH."""
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def compile_function(fn: ca.Function, compiler: str | None = None,
+                     directory: Path | None = None) -> ca.Function:
+    """``fn`` as generated C, compiled (or found in the cache) and loaded.
+
+    Raises
+    ------
+    RuntimeError
+        No compiler, or the compiler failed (its message included).
+    """
+    compiler = compiler or find_compiler()
+    if compiler is None:
+        raise RuntimeError("no C compiler found ($CC, cc, gcc, clang)")
+    directory = Path(directory) if directory is not None else cache_dir()
+    with tempfile.TemporaryDirectory(prefix="stlcontrol-cg-") as tmp:
+        src_name = f"{fn.name()}.c"
+        cg = ca.CodeGenerator(src_name, {"with_header": False})
+        cg.add(fn)
+        cg.generate(tmp + os.sep)
+        source = Path(tmp, src_name).read_text()
+    key = hashlib.sha256("\n".join([source, compiler, *CFLAGS, ca.__version__]).encode())
+    lib = directory / f"{fn.name()}_{key.hexdigest()[:20]}.so"
+    if not lib.exists():
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix="stlcontrol-cg-", dir=directory) as tmp:
+            src = Path(tmp, src_name)
+            src.write_text(source)
+            out = Path(tmp, lib.name)
+            proc = subprocess.run([compiler, *CFLAGS, "-o", str(out), str(src), "-lm"],
+                                  capture_output=True, text=True, check=False)
+            if proc.returncode != 0 or not out.exists():
+                raise RuntimeError(f"{compiler} failed (exit {proc.returncode}): "
+                                   f"{proc.stderr.strip()[:500]}")
+            os.replace(out, lib)  # atomic: a parallel run sees the whole library or none
+    return ca.external(fn.name(), str(lib))
+
+
+def buffered_function(fn: ca.Function, compile_: bool = True, compiler: str | None = None,
+                      directory: Path | None = None):
+    """A fast, allocation-free way to call ``fn`` (dense vector inputs, one dense output).
+
+    Returns
+    -------
+    call : callable
+        ``call()`` evaluates ``fn`` on the current contents of ``args`` into ``out``.
+    args : list of ndarray
+        One preallocated input array per input of ``fn``; write into them in place.
+    out : ndarray
+        The preallocated output array (overwritten by each call).
+    note : str
+        ``"compiled: <library>"`` or ``"interpreted: <why>"``.
+    """
+    used = fn
+    if compile_:
+        try:
+            used = compile_function(fn, compiler, directory)
+            note = f"compiled: {used.name()} from the codegen cache"
+        except (RuntimeError, OSError) as exc:
+            used = fn
+            note = f"interpreted: code generation unavailable ({exc})"
+    else:
+        note = "interpreted: code generation switched off (sqp option codegen = false)"
+    args = [np.zeros(used.nnz_in(i)) for i in range(used.n_in())]
+    out = np.zeros(used.nnz_out(0))
+    buf, call = used.buffer()
+    for i, a in enumerate(args):
+        buf.set_arg(i, memoryview(a))
+    buf.set_res(0, memoryview(out))
+    # The buffer object must outlive the callable; keep it on a closure.
+    holder = (buf, call, used)
+
+    def evaluate():
+        holder[1]()
+
+    return evaluate, args, out, note
