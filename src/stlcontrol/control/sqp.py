@@ -40,6 +40,7 @@ system compiler and cache it; False: the interpreted CasADi function).
 
 from __future__ import annotations
 
+import math
 import time
 
 import casadi as ca
@@ -94,16 +95,17 @@ def sqp_options(options: dict | None) -> dict:
     return out
 
 
-def qp_data_function(program) -> ca.Function:
+def qp_data_function(program, regularization: float) -> ca.Function:
     """One CasADi function ``(w_bar, p) -> data``: everything a QP of the step needs.
 
-    ``data`` is one dense vector: H (n x n), grad J (n), the row Jacobian A (n_rows x n,
-    row-major), the rows g (n_rows) and J itself, in that order.
+    ``data`` is one dense vector: H (n x n, Gauss-Newton plus ``regularization`` times the
+    identity), grad J (n), the row Jacobian A (n_rows x n, row-major), the rows g (n_rows)
+    and J itself, in that order.
     """
     w, p, r, g = program.w, program.p, program.residuals, program.g
     n = w.numel()
     jr = ca.jacobian(r, w)
-    hess = ca.mtimes(jr.T, jr)
+    hess = ca.mtimes(jr.T, jr) + regularization * ca.DM.eye(n)
     grad = ca.mtimes(jr.T, r) + ca.DM(program.linear_cost)
     jg = ca.jacobian(g, w)
     obj = 0.5 * ca.sumsqr(r) + ca.dot(ca.DM(program.linear_cost), w)
@@ -135,7 +137,7 @@ class SQPSolver:
         self.n = n = program.w.numel()
         self.n_rows = nr = program.g.numel()
         self.n_u = program.m * program.N
-        fn = qp_data_function(program)
+        fn = qp_data_function(program, self.options["hessian_regularization"])
         self._call, self._args, self._out, self.codegen_note = buffered_function(
             fn, compile_=self.options["codegen"])
         out = self._out
@@ -149,76 +151,87 @@ class SQPSolver:
         self._g = out[o:o + nr]
         o += nr
         self._J = out[o:o + 1]
-        self._reg = self.options["hessian_regularization"] * np.eye(n)
-        self._lbw = np.where(np.isfinite(program.lbw), program.lbw, -_INF)
-        self._ubw = np.where(np.isfinite(program.ubw), program.ubw, _INF)
-        self._lbg = np.where(np.isfinite(program.lbg), program.lbg, -_INF)
-        self._ubg = np.where(np.isfinite(program.ubg), program.ubg, _INF)
+        lbw = np.where(np.isfinite(program.lbw), program.lbw, -_INF)
+        ubw = np.where(np.isfinite(program.ubw), program.ubw, _INF)
+        lbg = np.where(np.isfinite(program.lbg), program.lbg, -_INF)
+        ubg = np.where(np.isfinite(program.ubg), program.ubg, _INF)
+        # Bounds of the QP in d: [ubw; ubg] - [w_bar; g(w_bar)] (and the same for lower).
+        # One subtraction per bound fills both parts: a stacked [w_bar; g] view of the
+        # buffers would need a copy, so w_bar is written next to g (see solve).
+        self._ub = np.concatenate([ubw, ubg])
+        self._lb = np.concatenate([lbw, lbg])
+        self._wg = np.empty(n + nr)
         self._bu = np.empty(n + nr)
         self._bl = np.empty(n + nr)
         self._sense = np.zeros(n + nr, dtype=np.int32)
         self._w_cold = np.clip(np.zeros(n), program.lbw, program.ubw)
         self._lam_cold = np.zeros(n + nr)
+        # The receding-horizon shift of the plan and of the QP multipliers as one fancy
+        # index each (StepProgram._shift applied to the positions).
+        self._shift_w = program._shift(np.arange(n), program.m).astype(np.intp)
+        self._shift_lam = np.concatenate([self._shift_w,
+                                          n + program._shift(np.arange(nr), 0).astype(np.intp)])
+        self._qp_iter_limit = int(self.options["qp_iter_limit"])
 
     def solve(self, p: np.ndarray, warm: dict | None = None) -> dict:
         """One control step: QPs from the warm start; the dict of ``StepProgram.solve``."""
         t0 = time.perf_counter()
         opts = self.options
-        prog = self.program
         if warm is None:
-            w = self._w_cold.copy()
+            w = self._w_cold
             lam = self._lam_cold
             max_iter = opts["max_iter_cold"]
         else:
-            w = warm["x"].copy()
+            w = warm["x"]
             lam = warm["lam"]
             max_iter = opts["max_iter"]
         w_arg, p_arg = self._args
         p_arg[:] = p
-        n, bu, bl = self.n, self._bu, self._bl
+        n, wg, bu, bl, out = self.n, self._wg, self._bu, self._bl, self._out
+        g_view = self._g
         success, status, qp_iters, it = True, "", 0, 0
         for it in range(1, max_iter + 1):  # noqa: B007 (it is read after the loop)
             w_arg[:] = w
             self._call()
-            if not np.all(np.isfinite(self._out)):
-                success, status = False, "non-finite QP data (NaN or inf in J, g or a derivative)"
+            # One sum is NaN or inf when any entry is (cheaper than isfinite on each).
+            if not math.isfinite(out.sum()):
+                success = False
+                status = "non-finite QP data (NaN or inf in J, g or a derivative)"
                 break
-            bu[:n] = self._ubw - w
-            bl[:n] = self._lbw - w
-            bu[n:] = self._ubg - self._g
-            bl[n:] = self._lbg - self._g
+            wg[:n] = w
+            wg[n:] = g_view
+            np.subtract(self._ub, wg, out=bu)
+            np.subtract(self._lb, wg, out=bl)
             d, _fval, flag, info = self._daqp.solve(
-                self._H + self._reg, self._f, self._A, bu, bl, self._sense,
-                iter_limit=opts["qp_iter_limit"], dual_start=lam)
-            qp_iters += int(info["iterations"])
+                self._H, self._f, self._A, bu, bl, self._sense,
+                iter_limit=self._qp_iter_limit, dual_start=lam)
+            qp_iters += info["iterations"]
             lam = info["lam"]
             if flag < 1:
                 success = False
                 status = (f"QP {DAQP_EXITFLAGS.get(flag, 'failed')} (DAQP exit flag {flag})"
                           f" at SQP iteration {it}")
-                if np.all(np.isfinite(d)):
+                if math.isfinite(d.sum()):
                     w = w + d
                 break
             w = w + d
-            if float(np.max(np.abs(d), initial=0.0)) <= opts["tol"]:
+            if max_iter > 1 and np.abs(d).max() <= opts["tol"]:
                 break
         if success:
-            status = f"{'converged' if it < max_iter else 'RTI'}: {it} QP(s), DAQP optimal"
-        elapsed = time.perf_counter() - t0
-        U = w[: self.n_u].reshape(prog.N, prog.m)
+            status = ("RTI: 1 QP, DAQP optimal" if max_iter == 1
+                      else f"{'converged' if it < max_iter else 'iteration limit'}: {it} QPs,"
+                           " DAQP optimal")
         S = w[self.n_u:]
-        return {
-            "U": U,
-            "slack": max(0.0, float(S.max())) if S.size else 0.0,
+        slack = float(S.max()) if S.size else 0.0
+        result = {
+            "U": w[: self.n_u].reshape(self.program.N, self.program.m),
+            "slack": slack if slack > 0.0 else 0.0,
             "success": success,
             "status": status,
             "iterations": qp_iters,
-            "solve_time_s": elapsed,
             # J at the last linearisation point (the data function returns it for free)
             "objective": float(self._J[0]),
-            "warm": {
-                "x": prog._shift(w, prog.m),
-                "lam": np.concatenate([prog._shift(lam[:n], prog.m),
-                                       prog._shift(lam[n:], 0)]),
-            },
+            "warm": {"x": w[self._shift_w], "lam": lam[self._shift_lam]},
         }
+        result["solve_time_s"] = time.perf_counter() - t0
+        return result
