@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 import click
@@ -118,10 +119,27 @@ def metrics_table(results: dict, title: str) -> Table:
     return table
 
 
-def _progress() -> Progress:
+def _progress(auto_refresh: bool = True) -> Progress:
+    # `run` passes auto_refresh=False: rich's refresh thread takes the GIL in the middle of a
+    # control step and shows up in that step's solve time (p99 ~10 ms instead of ~0.2 ms with
+    # the SQP fast path); _ticker redraws from the loop instead, between steps.
     return Progress(TextColumn("{task.description}"), BarColumn(),
                     TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
-                    console=console, transient=False)
+                    console=console, transient=False, auto_refresh=auto_refresh)
+
+
+def _ticker(bar: Progress, task, period_s: float = 0.1):
+    """A ``progress(k, n)`` callback that redraws ``bar`` at most every ``period_s``."""
+    last = [0.0]
+
+    def tick(k: int, n: int) -> None:
+        now = time.perf_counter()
+        redraw = k == n or now - last[0] >= period_s
+        if redraw:
+            last[0] = now
+        bar.update(task, completed=k, refresh=redraw)
+
+    return tick
 
 
 @main.command()
@@ -131,21 +149,24 @@ def _progress() -> Progress:
 @click.option("--cbf", type=click.Choice(["hocbf", "dcbf"]), default=None,
               help="CBF variant (default: the scenario's).")
 @click.option("--horizon", type=int, default=None, help="Prediction horizon in steps.")
+@click.option("--solver", type=click.Choice(["ipopt", "sqp"]), default=None,
+              help="Per-step solver: IPOPT or the SQP fast path (default: the scenario's).")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
-def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
+def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: str | None,
         no_figures: bool) -> None:
     """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller."""
     from .report.plots import save_run_figures
     from .runner import run_scenario
     from .scenario import load_scenario
 
-    overrides = {k: v for k, v in (("cbf", cbf), ("horizon", horizon)) if v is not None}
+    overrides = {k: v for k, v in (("cbf", cbf), ("horizon", horizon), ("solver", solver))
+                 if v is not None}
     try:
         scen = load_scenario(scenario)
         steps = int(round(scen.t_final / scen.dt))
-        with _progress() as bar:
+        with _progress(auto_refresh=False) as bar:
             task = bar.add_task(f"{scen.name}: decomposition", total=steps)
-            result = run_scenario(scen, progress=lambda k, n: bar.update(task, completed=k),
+            result = run_scenario(scen, progress=_ticker(bar, task),
                                   **overrides)
     except ValueError as exc:  # every stlcontrol error is a ValueError with a clear message
         _fail(exc)

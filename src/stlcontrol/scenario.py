@@ -62,6 +62,8 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "k2": (_NUM, "a positive number"),
         "dcbf_rate": (_NUM, "a number in (0, 1]"),
         "slack_penalty": (_NUM, "a positive number"),
+        "solver": (str, "'ipopt' or 'sqp'"),
+        "sqp": (dict, "a table of SQP options (docs/scenarios.md)"),
     },
     "cbf_design": {
         "margin": (_NUM, "a number >= 0"),

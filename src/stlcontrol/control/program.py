@@ -90,6 +90,9 @@ class ProgramConfig:
             raise ValueError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        from .sqp import sqp_options
+
+        sqp_options(self.sqp)  # checked whichever solver is chosen: a typo fails early
         if (isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer)
                 or self.horizon < 1):
             raise ValueError(f"horizon must be a positive integer, got {self.horizon!r}")
