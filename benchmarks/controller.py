@@ -1,20 +1,25 @@
-"""Time the closed loop of the decomposition controller per CBF variant and horizon.
+"""Time the closed loop of the decomposition controller per scenario, solver, CBF and horizon.
 
-For each ``--cbf`` variant x ``--horizons`` value the scenario is simulated once with
-:func:`stlcontrol.runner.run_scenario` (method ``decomposition``) and one row is printed:
-set-up time, per-step IPOPT solve time (median, p99, max), wall time of the whole loop, and
-the trajectory's metrics (spec satisfied, path length, violating samples, solver failures).
-``ratio`` is the row's median solve time over the scenario's own configuration's (its
-[controller] cbf and horizon, same step_dt), which is run as a reference even when it is not
-asked for.
+For each ``--scenarios`` x ``--cbf`` x ``--horizons`` x ``--solvers`` value the scenario is
+simulated once with :func:`stlcontrol.runner.run_scenario` (method ``decomposition``) and one
+row is printed: set-up time, per-step solve time (median, p99, max, total), wall time of the
+whole loop, and the trajectory's outcome beside the times (spec satisfied, violating
+samples, solver failures, path length). ``speedup`` is the IPOPT row's median solve time over
+the row's, for the same scenario, CBF and horizon (1.00 on the IPOPT rows).
+
+Without ``--cbf`` / ``--horizons`` each scenario runs with its own [controller] cbf and
+horizon; ``--step-dt`` overrides every scenario's prediction step. The default scenarios are
+``paper``, ``warehouse``, ``unicycle`` and every shipped scenario whose name starts with
+``stlpy``.
 
 A configuration that fails the spec (horizon 1 may) is a result, not an error; an exception
 while building or running one is caught and printed in its row.
 
 Usage::
 
-    python benchmarks/controller.py [--scenario paper] [--cbf hocbf dcbf]
-        [--horizons 1 5 10 20] [--step-dt 0.1] [--json out.json]
+    python benchmarks/controller.py [--scenarios paper warehouse unicycle]
+        [--solvers ipopt sqp] [--cbf hocbf dcbf] [--horizons 5 10 20] [--step-dt 0.2]
+        [--json out.json]
 
 Times are from one run each on a possibly shared machine: compare ratios, not absolutes.
 """
@@ -35,7 +40,7 @@ import casadi
 import numpy as np
 
 from stlcontrol.runner import run_scenario
-from stlcontrol.scenario import load_scenario
+from stlcontrol.scenario import load_scenario, shipped_scenarios
 
 DEFAULT_CBF = "hocbf"
 DEFAULT_HORIZON = 10
@@ -52,7 +57,14 @@ def cpu_model() -> str:
     return ""
 
 
-def header_lines(scenario, step_dt: float) -> list[str]:
+def default_scenarios() -> list[str]:
+    """paper, warehouse, unicycle and the shipped stlpy-* scenarios (where they exist)."""
+    shipped = shipped_scenarios()
+    return ([n for n in ("paper", "warehouse", "unicycle") if n in shipped]
+            + [n for n in shipped if n.startswith("stlpy")])
+
+
+def header_lines() -> list[str]:
     proc = platform.processor() or platform.machine()
     model = cpu_model()
     return [
@@ -62,18 +74,25 @@ def header_lines(scenario, step_dt: float) -> list[str]:
         f"date: {_dt.datetime.now().astimezone().isoformat(timespec='seconds')}"
         f" | python {platform.python_version()} | casadi {casadi.__version__}"
         f" | numpy {np.__version__}",
-        f"scenario: {scenario.name} (t_final {scenario.t_final:g} s, dt {scenario.dt:g} s,"
-        f" {int(round(scenario.t_final / scenario.dt))} steps) | step_dt {step_dt:g}"
-        f" | method decomposition | one run per row",
+        "method decomposition | one run per row",
     ]
 
 
-def run_one(scenario, cbf: str, horizon: int, step_dt: float) -> dict:
-    row = {"cbf": cbf, "horizon": horizon, "step_dt": step_dt}
+def scenario_line(scenario) -> str:
+    c = scenario.controller
+    return (f"scenario {scenario.name}: t_final {scenario.t_final:g} s, dt {scenario.dt:g} s,"
+            f" {int(round(scenario.t_final / scenario.dt))} steps; own cbf"
+            f" {c.get('cbf', DEFAULT_CBF)}, horizon {c.get('horizon', DEFAULT_HORIZON)},"
+            f" step_dt {c.get('step_dt', scenario.dt):g}")
+
+
+def run_one(scenario, solver: str, cbf: str, horizon: int, step_dt: float) -> dict:
+    row = {"scenario": scenario.name, "solver": solver, "cbf": cbf, "horizon": horizon,
+           "step_dt": step_dt}
     t0 = time.perf_counter()
     try:
         res = run_scenario(scenario, method="decomposition", cbf=cbf, horizon=horizon,
-                           step_dt=step_dt)
+                           step_dt=step_dt, solver=solver)
         m = res.metrics
     except Exception as exc:  # a failing configuration is a row, not the end of the run
         traceback.print_exc(file=sys.stderr)
@@ -102,19 +121,22 @@ def run_one(scenario, cbf: str, horizon: int, step_dt: float) -> dict:
 
 COLUMNS = [
     # (title, key, format)
+    ("scenario", "scenario", "{}"),
+    ("solver", "solver", "{}"),
     ("cbf", "cbf", "{}"),
     ("N", "horizon", "{}"),
     ("step_dt", "step_dt", "{:g}"),
-    ("setup s", "setup_s", "{:.3f}"),
+    ("setup s", "setup_s", "{:.2f}"),
     ("median ms", "solve_median_ms", "{:.3f}"),
     ("p99 ms", "solve_p99_ms", "{:.3f}"),
-    ("max ms", "solve_max_ms", "{:.3f}"),
+    ("max ms", "solve_max_ms", "{:.2f}"),
+    ("total s", "solve_total_s", "{:.3f}"),
     ("loop s", "loop_s", "{:.2f}"),
-    ("ratio", "ratio_median", "{:.2f}"),
+    ("speedup", "speedup", "{:.1f}"),
     ("sat", "satisfied", "{}"),
-    ("distance", "distance", "{:.2f}"),
     ("viol", "violating_samples", "{}"),
     ("fail", "solver_failures", "{}"),
+    ("distance", "distance", "{:.2f}"),
 ]
 
 
@@ -133,7 +155,7 @@ def format_table(rows: list[dict]) -> str:
     cells = [[_cell(r, key, fmt) for _, key, fmt in COLUMNS] for r in rows]
     titles = [t for t, _, _ in COLUMNS]
     widths = [max(len(titles[i]), *(len(c[i]) for c in cells)) for i in range(len(titles))]
-    left = {0}
+    left = {0, 1, 2}
 
     def line(vals):
         return "  ".join(v.ljust(w) if i in left else v.rjust(w)
@@ -143,7 +165,7 @@ def format_table(rows: list[dict]) -> str:
     for r, c in zip(rows, cells, strict=True):
         text = line(c)
         if r.get("reference_only"):
-            text += "  (reference, not requested)"
+            text += "  (IPOPT reference, not requested)"
         if r.get("error"):
             text += f"  ERROR {r['error']}"
         out.append(text)
@@ -161,54 +183,65 @@ def _json_safe(obj):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", default="paper", help="shipped name or TOML path")
-    ap.add_argument("--cbf", nargs="+", default=["hocbf", "dcbf"], choices=["hocbf", "dcbf"])
-    ap.add_argument("--horizons", nargs="+", type=int, default=[1, 5, 10, 20])
+    ap.add_argument("--scenarios", nargs="+", default=None,
+                    help="shipped names or TOML paths (default: paper warehouse unicycle"
+                         " stlpy-*)")
+    ap.add_argument("--solvers", nargs="+", default=["ipopt", "sqp"], choices=["ipopt", "sqp"])
+    ap.add_argument("--cbf", nargs="+", default=None, choices=["hocbf", "dcbf"],
+                    help="CBF variants (default: each scenario's own)")
+    ap.add_argument("--horizons", nargs="+", type=int, default=None,
+                    help="horizons in steps (default: each scenario's own)")
     ap.add_argument("--step-dt", type=float, default=None,
-                    help="prediction step (default: the scenario's [controller] step_dt, "
+                    help="prediction step (default: each scenario's [controller] step_dt, "
                          "else its simulation dt)")
     ap.add_argument("--json", metavar="PATH", help="write the rows as a JSON list")
     args = ap.parse_args(argv)
 
-    scenario = load_scenario(args.scenario)
-    step_dt = float(args.step_dt if args.step_dt is not None
-                    else scenario.controller.get("step_dt", scenario.dt))
-    for line in header_lines(scenario, step_dt):
+    for line in header_lines():
         print(line)
+    scenarios = [load_scenario(n) for n in (args.scenarios or default_scenarios())]
+    for scen in scenarios:
+        print(scenario_line(scen))
     print(flush=True)
 
-    configs = [(c, int(h)) for c in args.cbf for h in args.horizons]
-    # The reference is the scenario's own configuration (what `stlcontrol run` uses).
-    ref_key = (scenario.controller.get("cbf", DEFAULT_CBF),
-               int(scenario.controller.get("horizon", DEFAULT_HORIZON)))
-    plan = list(configs) + ([] if ref_key in configs else [ref_key])
+    plan = []
+    for scen in scenarios:
+        c = scen.controller
+        step_dt = float(args.step_dt if args.step_dt is not None
+                        else c.get("step_dt", scen.dt))
+        for cbf in args.cbf or [c.get("cbf", DEFAULT_CBF)]:
+            for horizon in args.horizons or [int(c.get("horizon", DEFAULT_HORIZON))]:
+                # IPOPT first: the reference of the speedup column (run even when not asked)
+                for solver in ["ipopt"] + [s_ for s_ in args.solvers if s_ != "ipopt"]:
+                    plan.append((scen, solver, cbf, int(horizon), step_dt,
+                                 solver not in args.solvers))
     rows = []
-    for i, (cbf, horizon) in enumerate(plan, 1):
-        print(f"[{i}/{len(plan)}] {cbf} N={horizon} step_dt={step_dt:g} ...",
-              file=sys.stderr, flush=True)
-        row = run_one(scenario, cbf, horizon, step_dt)
-        row["reference_only"] = (cbf, horizon) not in configs
+    for i, (scen, solver, cbf, horizon, step_dt, ref_only) in enumerate(plan, 1):
+        print(f"[{i}/{len(plan)}] {scen.name} {solver} {cbf} N={horizon} step_dt={step_dt:g}"
+              " ...", file=sys.stderr, flush=True)
+        row = run_one(scen, solver, cbf, horizon, step_dt)
+        row["reference_only"] = ref_only
         rows.append(row)
 
-    ref = next(r for r in rows if (r["cbf"], r["horizon"]) == ref_key)
-    ref_median = ref.get("solve_median_ms")
+    by_key = {(r["scenario"], r["cbf"], r["horizon"], r["step_dt"]): r
+              for r in rows if r["solver"] == "ipopt"}
     for r in rows:
-        med = r.get("solve_median_ms")
-        r["ratio_median"] = (med / ref_median if med is not None and ref_median else None)
+        ref = by_key.get((r["scenario"], r["cbf"], r["horizon"], r["step_dt"]), {})
+        med, ref_med = r.get("solve_median_ms"), ref.get("solve_median_ms")
+        r["speedup"] = ref_med / med if med and ref_med else None
+        if r.get("solve_total_ms") is not None:
+            r["solve_total_s"] = r["solve_total_ms"] / 1e3
 
     print(format_table(rows))
     print()
-    print(f"ratio = row's median solve time / the scenario's configuration's ({ref_key[0]}, "
-          f"horizon {ref_key[1]}, step_dt {step_dt:g}); loop s = closed-loop wall time "
-          f"(set-up excluded); viol = violating samples; fail = solver failures")
-    if ref.get("error") is None:
-        share = ref["solve_total_ms"] / 1e3 / ref["loop_s"]
-        print(f"reference ({ref_key[0]}, N={ref_key[1]}): solve time "
-              f"{ref['solve_total_ms'] / 1e3:.2f} s of {ref['loop_s']:.2f} s loop wall time "
-              f"= {share:.1%} of the loop in IPOPT solves ({ref['steps']} steps)")
-        ref["solve_share"] = share
-    else:
-        print(f"reference ({ref_key[0]}, N={ref_key[1]}) failed: {ref['error']}")
+    print("median/p99/max ms = per-step solve time; total s = sum of the solve times; loop s ="
+          " closed-loop wall time (set-up excluded); speedup = IPOPT's median / the row's"
+          " (same scenario, cbf, N); viol = violating samples; fail = solver failures;"
+          " distance = path length")
+    for r in rows:
+        if r.get("error") is None and r.get("loop_s"):
+            share = r["solve_total_ms"] / 1e3 / r["loop_s"]
+            r["solve_share"] = share
 
     if args.json:
         with open(args.json, "w") as fh:

@@ -67,7 +67,7 @@ def test_sqp_follows_ipopt_closely(both_runs):
     a, b = both_runs["ipopt"].states, both_runs["sqp"].states
     length = [float(np.sum(np.linalg.norm(np.diff(s[:, :2], axis=0), axis=1))) for s in (a, b)]
     assert length[1] == pytest.approx(length[0], rel=0.05)
-    assert float(np.max(np.linalg.norm(a[:, :2] - b[:, :2], axis=1))) < 0.5
+    assert float(np.max(np.linalg.norm(a[:, :2] - b[:, :2], axis=1))) < 0.05
 
 
 def test_sqp_matches_ipopt_on_a_nonlinear_system():
