@@ -108,7 +108,7 @@ def buffered_function(fn: ca.Function, compile_: bool = True, compiler: str | No
             used = fn
             note = f"interpreted: code generation unavailable ({exc})"
     else:
-        note = "interpreted: code generation switched off (sqp option codegen = false)"
+        note = "interpreted: code generation not asked for (compile_=False)"
     args = [np.zeros(used.nnz_in(i)) for i in range(used.n_in())]
     out = np.zeros(used.nnz_out(0))
     buf, call = used.buffer()

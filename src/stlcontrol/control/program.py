@@ -289,6 +289,12 @@ class StepProgram:
         self.lbg = np.zeros(n_rows)
         self.ubg = np.full(n_rows, np.inf)
         self._b_now = self._b_fn() if n_c else None
+        if n_c:
+            # Called every step: through a buffer (~1 us) rather than a DM call (~45 us).
+            from .codegen import buffered_function
+
+            self._b_call, self._b_args, self._b_out, _ = buffered_function(self._b_now,
+                                                                          compile_=False)
         if config.solver == "sqp":
             from .sqp import SQPSolver
 
@@ -344,7 +350,12 @@ class StepProgram:
             return float("nan")
         if not np.any(mask):
             return float("nan")
-        return float(self._b_now(x, gamma, mask))
+        x_arg, gamma_arg, mask_arg = self._b_args
+        x_arg[:] = x
+        gamma_arg[:] = gamma
+        mask_arg[:] = mask
+        self._b_call()
+        return float(self._b_out[0])
 
     # -- solving ------------------------------------------------------------------------
     def parameters(self, x0, emask, gam, gam1, gam2, cmask) -> np.ndarray:

@@ -140,6 +140,8 @@ class SQPSolver:
         fn = qp_data_function(program, self.options["hessian_regularization"])
         self._call, self._args, self._out, self.codegen_note = buffered_function(
             fn, compile_=self.options["codegen"])
+        if not self.options["codegen"]:
+            self.codegen_note = "interpreted: sqp option codegen = false"
         out = self._out
         o = 0
         self._H = out[o:o + n * n].reshape(n, n)

@@ -10,6 +10,7 @@ term.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -53,9 +54,20 @@ class TermSet:
     def n_terms(self) -> int:
         return int(self.task_of_term.size)
 
+    @cached_property
+    def _h_buffered(self):
+        # Called every step: through a buffer (~1 us) rather than a DM call (~45 us).
+        from .codegen import buffered_function
+
+        call, (x_arg,), out, _ = buffered_function(self.h, compile_=False)
+        return call, x_arg, out
+
     def task_robustness(self, x: np.ndarray) -> np.ndarray:
         """Robustness of each task's conjunction at state x (min over its terms)."""
-        vals = self.h(x).full().ravel()
+        call, x_arg, out = self._h_buffered
+        x_arg[:] = x
+        call()
+        vals = out
         out = np.full(len(self.tasks), np.inf)
         for j, i in enumerate(self.task_of_term):
             out[i] = min(out[i], vals[j])
