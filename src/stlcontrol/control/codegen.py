@@ -26,8 +26,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-#: Compiler flags: -O1 compiles these straight-line expression graphs several times faster
-#: than -O2/-O3 for about the same run time (measured on the `paper` program).
+#: Compiler flags. Measured on the QP data function (loaded machine, /tmp timings): `paper`
+#: compiles in 2.0 / 5.2 / 7.3 s at -O0 / -O1 / -O2 and evaluates in 22.8 / 1.5 / 1.5 us
+#: (interpreted: 108 us); `warehouse` 11.6 / 33.4 / 36.1 s and 121 / 28 / 41 us (interpreted
+#: 437 us). -O1 is as fast as -O2 and compiles sooner.
 CFLAGS = ("-O1", "-fPIC", "-shared")
 
 
