@@ -30,12 +30,19 @@ from stlcontrol.sim.simulate import simulate
 INF = 1e30
 
 
-def record_qps(scenario) -> tuple[list[dict], int, int]:
-    """Run the SQP closed loop and record every QP (as DAQP saw it)."""
+def record_qps(scenario) -> tuple[list[dict], int, int, list]:
+    """Run the SQP closed loop and record every QP (as DAQP saw it) and every step's
+    ``(p, warm)`` arguments."""
     ctrl = build_controller(scenario, solver="sqp")
     sqp = ctrl.program.sqp
     daqp_mod = sqp._daqp
     qps = []
+    calls = []
+    solve = sqp.solve
+
+    def recording_solve(p, warm=None):
+        calls.append((p.copy(), warm))
+        return solve(p, warm)
 
     class Recorder:
         @staticmethod
@@ -45,10 +52,61 @@ def record_qps(scenario) -> tuple[list[dict], int, int]:
             return daqp_mod.solve(H, f, A, bu, bl, sense, **kw)
 
     sqp._daqp = Recorder
+    sqp.solve = recording_solve
     simulate(ctrl.system, ctrl, np.asarray(scenario.x0), scenario.t_final, scenario.dt,
              spec=scenario.formula())
     sqp._daqp = daqp_mod
-    return qps, sqp.n, sqp.n_rows
+    del sqp.solve
+    return qps, sqp.n, sqp.n_rows, (sqp, calls)
+
+
+def step_breakdown(sqp, calls, repeat: int = 5) -> dict:
+    """Median per step (us) of the whole SQP step, its data-function call and its DAQP
+    call, replayed on the recorded steps after the first (warm started); the rest is the
+    Python around them. Each figure is the best of ``repeat`` passes (least disturbed)."""
+    warm_calls = [c for c in calls if c[1] is not None]
+
+    def best(fn):
+        times = []
+        for _ in range(repeat):
+            t = []
+            for p, warm in warm_calls:
+                t0 = time.perf_counter()
+                fn(p, warm)
+                t.append(time.perf_counter() - t0)
+            times.append(np.median(t))
+        return float(min(times)) * 1e6
+
+    def data(p, warm):
+        sqp._args[0][:] = warm["x"]
+        sqp._args[1][:] = p
+        sqp._call()
+
+    daqp_mod = sqp._daqp
+    captured = []
+
+    class Capture:
+        @staticmethod
+        def solve(*a, **kw):
+            captured.append((a, kw))
+            return daqp_mod.solve(*a, **kw)
+
+    sqp._daqp = Capture
+    for p, warm in warm_calls:
+        sqp.solve(p, warm)
+    sqp._daqp = daqp_mod
+    qp_args = [([x.copy() for x in a], dict(kw)) for a, kw in captured]
+    counter = [0]
+
+    def qp(p, warm):  # the QPs of the steps in order (one per warm step)
+        a, kw = qp_args[counter[0] % len(qp_args)]
+        counter[0] += 1
+        daqp_mod.solve(*a, **kw)
+
+    total = best(sqp.solve)
+    t_data = best(data)
+    t_qp = best(qp)
+    return {"step": total, "data": t_data, "qp": t_qp, "python": total - t_data - t_qp}
 
 
 def feasible(q, x, n, tol=1e-5) -> bool:
@@ -182,8 +240,12 @@ def main(argv=None) -> int:
     ap.add_argument("--solvers", nargs="+", default=list(CANDIDATES), choices=list(CANDIDATES))
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
-    qps, n, nr = record_qps(scenario)
-    print(f"scenario {scenario.name}: {len(qps)} QPs, {n} variables, {nr} rows")
+    qps, n, nr, (sqp, calls) = record_qps(scenario)
+    print(f"scenario {scenario.name}: {len(qps)} QPs, {n} variables, {nr} rows;"
+          f" QP data function {sqp.codegen_note}")
+    b = step_breakdown(sqp, calls)
+    print(f"SQP step (median over the warm-started steps, best of 5 passes): {b['step']:.1f} us"
+          f" = data function {b['data']:.1f} + DAQP {b['qp']:.1f} + Python {b['python']:.1f}")
     ref = None
     rows = []
     for name in args.solvers:
