@@ -76,7 +76,8 @@ def test_sqp_matches_ipopt_on_a_nonlinear_system():
     spec = "F[0, 15] (norm([x, y] - [5, 1]) <= 0.7) & G[0, 15] (norm([x, y] - [2.5, 0.3]) >= 0.8)"
     phi = sc.parse(spec)
     for solver in ("ipopt", "sqp"):
-        cfg = ProgramConfig(horizon=10, step_dt=0.3, K_v=0.5, target=0.6, solver=solver)
+        cfg = ProgramConfig(horizon=10, step_dt=0.3, K_v=0.5, target=0.6, solver=solver,
+                            sqp={"codegen": False})  # no compile in the test run
         ctrl = DecompositionController(system, spec, DT, cfg)
         res = sc.simulate(system, ctrl, np.zeros(3), 15.0, DT)
         assert sc.satisfied(phi, res.trace(), DT), solver
