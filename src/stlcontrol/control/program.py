@@ -28,6 +28,10 @@ CBF rows, on the composed b(x, t) = smoothmin_eta2(h_j(x) - gamma_j(t)) of the a
 
 Time enters through parameters: gamma_j and its first two derivatives at each stage time, and
 a 0/1 activity mask per term and stage.
+
+``ProgramConfig.solver`` chooses who solves it: IPOPT (default, the reference) or the SQP
+real-time iteration of :mod:`stlcontrol.control.sqp`, which reads the symbolic pieces kept
+here (``w``, ``p``, ``J``, ``residuals``, ``g``, bounds) and returns the same dict.
 """
 
 from __future__ import annotations
