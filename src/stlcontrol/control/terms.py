@@ -62,12 +62,16 @@ class TermSet:
         call, (x_arg,), out, _ = buffered_function(self.h, compile_=False)
         return call, x_arg, out
 
-    def task_robustness(self, x: np.ndarray) -> np.ndarray:
-        """Robustness of each task's conjunction at state x (min over its terms)."""
+    def values(self, x: np.ndarray) -> np.ndarray:
+        """Every term's value at state x (a new array; the same as ``h(x)``, faster)."""
         call, x_arg, out = self._h_buffered
         x_arg[:] = x
         call()
-        vals = out
+        return out.copy()
+
+    def task_robustness(self, x: np.ndarray) -> np.ndarray:
+        """Robustness of each task's conjunction at state x (min over its terms)."""
+        vals = self.values(x)
         out = np.full(len(self.tasks), np.inf)
         for j, i in enumerate(self.task_of_term):
             out[i] = min(out[i], vals[j])
