@@ -11,6 +11,9 @@ Usage::
 
     python benchmarks/qp_solvers.py [--scenario paper] [--solvers daqp proxsuite ...]
 
+The Python solvers other than DAQP (``osqp``, ``proxsuite``) are not dependencies of the
+package; a solver that cannot be imported gets an ERROR row.
+
 Times are from one run on a possibly shared machine: compare ratios, not absolutes.
 """
 
