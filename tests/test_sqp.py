@@ -17,7 +17,12 @@ from click.testing import CliRunner
 
 import stlcontrol as sc
 from stlcontrol.cli import main
-from stlcontrol.control.codegen import buffered_function
+from stlcontrol.control.codegen import (
+    buffered_function,
+    find_compiler,
+    generated_source,
+    library_path,
+)
 from stlcontrol.control.decomposition import DecompositionController
 from stlcontrol.control.program import ProgramConfig
 from stlcontrol.dynamics import double_integrator, unicycle
@@ -194,6 +199,21 @@ def test_codegen_compiles_once_and_caches(tmp_path, monkeypatch):
     np.testing.assert_allclose(out, _expected(x, p), rtol=1e-14)
     buffered_function(_small_function())  # the same source: the cached library, no compile
     assert [lib.stat().st_mtime_ns for lib in (tmp_path / "cache").glob("*.so")] == [mtime]
+
+
+def test_codegen_compiles_a_damaged_cache_entry_again(tmp_path):
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("stl_test_damaged", [x], [ca.cos(x) * 3])  # never loaded before
+    compiler = find_compiler()
+    assert compiler is not None, "this machine has a C compiler (gcc)"
+    lib = library_path(fn, generated_source(fn), compiler, tmp_path)
+    lib.write_bytes(b"not a shared library")
+    call, (x_arg,), out, note = buffered_function(fn, directory=tmp_path)
+    assert note.startswith("compiled"), note
+    x_arg[:] = [0.5, -1.0]
+    call()
+    np.testing.assert_allclose(out, 3 * np.cos([0.5, -1.0]), rtol=1e-14)
+    assert lib.read_bytes()[:4] == b"\x7fELF"
 
 
 def test_codegen_falls_back_to_the_interpreted_function(tmp_path, monkeypatch):

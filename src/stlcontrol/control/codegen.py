@@ -50,9 +50,28 @@ def find_compiler() -> str | None:
     return None
 
 
+def generated_source(fn: ca.Function) -> str:
+    """The C source CasADi generates for ``fn``."""
+    with tempfile.TemporaryDirectory(prefix="stlcontrol-cg-") as tmp:
+        src_name = f"{fn.name()}.c"
+        cg = ca.CodeGenerator(src_name, {"with_header": False})
+        cg.add(fn)
+        cg.generate(tmp + os.sep)
+        return Path(tmp, src_name).read_text()
+
+
+def library_path(fn: ca.Function, source: str, compiler: str, directory: Path) -> Path:
+    """The cache entry of ``fn``: named by a hash of its source, the compiler command and
+    the CasADi version."""
+    key = hashlib.sha256("\n".join([source, compiler, *CFLAGS, ca.__version__]).encode())
+    return Path(directory) / f"{fn.name()}_{key.hexdigest()[:20]}.so"
+
+
 def compile_function(fn: ca.Function, compiler: str | None = None,
                      directory: Path | None = None) -> ca.Function:
     """``fn`` as generated C, compiled (or found in the cache) and loaded.
+
+    A cache entry that does not load (damaged) is compiled again.
 
     Raises
     ------
@@ -63,26 +82,26 @@ def compile_function(fn: ca.Function, compiler: str | None = None,
     if compiler is None:
         raise RuntimeError("no C compiler found ($CC, cc, gcc, clang)")
     directory = Path(directory) if directory is not None else cache_dir()
-    with tempfile.TemporaryDirectory(prefix="stlcontrol-cg-") as tmp:
-        src_name = f"{fn.name()}.c"
-        cg = ca.CodeGenerator(src_name, {"with_header": False})
-        cg.add(fn)
-        cg.generate(tmp + os.sep)
-        source = Path(tmp, src_name).read_text()
-    key = hashlib.sha256("\n".join([source, compiler, *CFLAGS, ca.__version__]).encode())
-    lib = directory / f"{fn.name()}_{key.hexdigest()[:20]}.so"
-    if not lib.exists():
-        directory.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix="stlcontrol-cg-", dir=directory) as tmp:
-            src = Path(tmp, src_name)
-            src.write_text(source)
-            out = Path(tmp, lib.name)
-            proc = subprocess.run([compiler, *CFLAGS, "-o", str(out), str(src), "-lm"],
-                                  capture_output=True, text=True, check=False)
-            if proc.returncode != 0 or not out.exists():
-                raise RuntimeError(f"{compiler} failed (exit {proc.returncode}): "
-                                   f"{proc.stderr.strip()[:500]}")
-            os.replace(out, lib)  # atomic: a parallel run sees the whole library or none
+    source = generated_source(fn)
+    lib = library_path(fn, source, compiler, directory)
+    if lib.exists():
+        try:
+            return ca.external(fn.name(), str(lib))
+        except RuntimeError:  # a damaged cache entry: compile it again below
+            lib.unlink(missing_ok=True)
+    directory.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="stlcontrol-cg-", dir=directory) as tmp:
+        src = Path(tmp, f"{fn.name()}.c")
+        src.write_text(source)
+        out = Path(tmp, lib.name)
+        proc = subprocess.run([compiler, *CFLAGS, "-o", str(out), str(src), "-lm"],
+                              capture_output=True, text=True, check=False)
+        if proc.returncode != 0 or not out.exists():
+            raise RuntimeError(f"{compiler} failed (exit {proc.returncode}): "
+                               f"{proc.stderr.strip()[:500]}")
+        # Atomic, and a new file: a parallel run sees the whole library or none, and a
+        # library another process has loaded is never overwritten in place.
+        os.replace(out, lib)
     return ca.external(fn.name(), str(lib))
 
 
