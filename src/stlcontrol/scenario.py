@@ -20,6 +20,12 @@ from .stl.ast import Formula
 
 _NUM = (int, float)
 
+#: Most simulation steps (``t_final / dt``) a scenario may ask for. A run stores every state
+#: and every step's solver record, and each step solves an NLP in about 2 ms: a million steps
+#: is about half an hour and a few hundred MB. Past it the run is surely a typo (``dt = 1e-9``)
+#: and would end in a memory error or never, so it is refused before anything is built.
+MAX_STEPS = 1_000_000
+
 # section -> key -> (type check, description). A missing section/key takes the default.
 _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
     "": {
@@ -51,6 +57,10 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "center": (list, "an array of numbers"),
         "radius": (_NUM, "a positive number"),
         "kind": (str, "'target' or 'obstacle'"),
+        "shape": (str, "'ball', 'box' or 'halfplane'"),
+        "bounds": (list, "an array of numbers [xmin, xmax, ymin, ymax]"),
+        "a": (list, "an array of numbers (the normal a of a'p <= b)"),
+        "b": (_NUM, "a number (the bound b of a'p <= b)"),
     },
     "controller": {
         "horizon": (int, "a positive integer"),
@@ -89,14 +99,32 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
 }
 
 
+#: Region shapes of ``[[regions]]`` and the keys each one needs (docs/scenarios.md).
+REGION_SHAPES = {"ball": ("center", "radius"), "box": ("bounds",), "halfplane": ("a", "b")}
+
+
 @dataclass(frozen=True)
 class Region:
-    """A disc drawn on the trajectory figure (targets green, obstacles red)."""
+    """A region drawn on the trajectory figure (targets green, obstacles red hatched).
+
+    ``shape`` is ``ball`` (``center``, ``radius``), ``box`` (``bounds`` = lower, upper bound
+    per position coordinate: [xmin, xmax, ymin, ymax]) or ``halfplane`` (the set a'p <= b).
+    """
 
     name: str
-    center: tuple[float, ...]
-    radius: float
+    center: tuple[float, ...] = ()
+    radius: float = 0.0
     kind: str = "target"
+    shape: str = "ball"
+    bounds: tuple[float, ...] = ()
+    a: tuple[float, ...] = ()
+    b: float = 0.0
+
+    @property
+    def dim(self) -> int:
+        """Number of position coordinates the region is given in."""
+        return {"ball": len(self.center), "box": len(self.bounds) // 2,
+                "halfplane": len(self.a)}[self.shape]
 
 
 @dataclass(frozen=True)
@@ -229,14 +257,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         if not isinstance(reg, dict):
             raise ScenarioError(f"{source}: regions[{i}] must be a table")
         _check_keys(reg, "region", where, source)
-        for key in ("name", "center", "radius"):
-            if key not in reg:
-                raise ScenarioError(f"{source}: missing key {where}{key}")
-        kind = reg.get("kind", "target")
-        if kind not in ("target", "obstacle"):
-            raise ScenarioError(f"{source}: {where}kind = {kind!r} is not 'target' or 'obstacle'")
-        regions.append(Region(reg["name"], _numbers(reg["center"], where + "center", source),
-                              _positive(reg["radius"], where + "radius", source), kind))
+        regions.append(_region(reg, where, source))
     for sec in ("controller", "cbf_design", "milp"):
         _check_keys(data.get(sec, {}), sec, sec + ".", source)
     methods = _check_methods(data.get("methods", {}), source)
@@ -257,6 +278,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         methods=methods,
     )
     # Check everything that can be checked before a run starts.
+    _check_step_count(scen, source)
     sys_ = scen.system()
     if len(scen.x0) != sys_.n:
         raise ScenarioError(
@@ -297,15 +319,18 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     scen.program_config()
     for name in scen.methods:
         scen.program_config(method=name)
+    _check_prediction_horizon(scen, "controller.horizon", source)
     scen.cbf()
     _check_milp(scen, sys_, source)
     pos = tuple(getattr(sys_, "position_names", ()) or ())
     for i, reg in enumerate(scen.regions):
-        if len(reg.center) != len(pos):
+        if reg.dim != len(pos):
+            key, value = {"ball": ("center", reg.center), "box": ("bounds", reg.bounds),
+                          "halfplane": ("a", reg.a)}[reg.shape]
             raise ScenarioError(
-                f"{source}: regions[{i}].center = {list(reg.center)} has {len(reg.center)}"
+                f"{source}: regions[{i}].{key} = {list(value)} has {len(value)}"
                 f" entries; the plot plane of system {sys_.name!r} has {len(pos)}"
-                f" ({', '.join(pos)})"
+                f" ({', '.join(pos)})" + (", two bounds each" if reg.shape == "box" else "")
             )
     from .stl.decompose import decompose
 
@@ -332,6 +357,89 @@ def _check_methods(table: dict, source: str) -> dict:
         _check_keys(sub, "controller", f"methods.{name}.", source)
         out[name] = dict(sub)
     return out
+def _check_step_count(scen: Scenario, source: str) -> None:
+    """The run must have at most :data:`MAX_STEPS` steps (checked before anything is built)."""
+    steps = scen.t_final / scen.dt
+    if steps > MAX_STEPS:
+        raise ScenarioError(
+            f"{source}: simulation.t_final = {scen.t_final:g} with simulation.dt ="
+            f" {scen.dt:g} is {steps:.3g} steps; at most {MAX_STEPS:,} are allowed"
+            " (raise dt or shorten t_final)"
+        )
+
+
+def _check_prediction_horizon(scen: Scenario, key: str, source: str) -> None:
+    """An explicit controller.horizon must not predict past the end of the run: the NLP grows
+    with the horizon (horizon 400 took minutes per run) and gains nothing beyond t_final."""
+    if "horizon" not in scen.controller:
+        return
+    n = scen.controller["horizon"]
+    step_dt = scen.controller.get("step_dt", scen.dt)
+    steps = int(round(scen.t_final / scen.dt))
+    if n * step_dt > scen.t_final * (1 + 1e-9):
+        raise ScenarioError(
+            f"{source}: {key} = {n} prediction steps of {step_dt:g} s ({n * step_dt:g} s) is"
+            f" longer than the run (simulation.t_final = {scen.t_final:g} s, {steps} steps)"
+        )
+
+
+def override(scen: Scenario, flag: str, section: str, key: str, value) -> Scenario:
+    """``scen`` with ``[section] key = value`` (a command-line flag), validated exactly as the
+    same key in the file would be; an error names ``flag`` in place of the file.
+
+    Parameters
+    ----------
+    scen : Scenario
+    flag : str
+        The flag that gave the value (``--horizon``), used in error messages.
+    section : {"controller", "milp"}
+    key : str
+    value : object
+    """
+    from dataclasses import replace
+
+    _check_keys({key: value}, section, f"{section}.", flag)
+    new = replace(scen, **{section: {**getattr(scen, section), key: value}})
+    as_flag = replace(new, source=flag)
+    if section == "controller":
+        as_flag.program_config()
+        _check_prediction_horizon(as_flag, f"{section}.{key}", flag)
+    elif section == "milp":
+        _check_milp(as_flag, None, flag)
+    return new
+
+
+def _region(reg: dict, where: str, source: str) -> Region:
+    """One ``[[regions]]`` table: its shape's keys are required, other shapes' keys refused."""
+    shape = reg.get("shape", "ball")
+    if shape not in REGION_SHAPES:
+        raise ScenarioError(f"{source}: {where}shape = {shape!r} is not one of"
+                            f" {', '.join(repr(k) for k in REGION_SHAPES)}")
+    for key in ("name", *REGION_SHAPES[shape]):
+        if key not in reg:
+            raise ScenarioError(f"{source}: missing key {where}{key} (needed by shape {shape})")
+    for other in {k for keys in REGION_SHAPES.values() for k in keys} - set(
+            REGION_SHAPES[shape]):
+        if other in reg:
+            raise ScenarioError(f"{source}: {where}{other} is not used by shape {shape!r}"
+                                f" (it needs {', '.join(REGION_SHAPES[shape])})")
+    kind = reg.get("kind", "target")
+    if kind not in ("target", "obstacle"):
+        raise ScenarioError(f"{source}: {where}kind = {kind!r} is not 'target' or 'obstacle'")
+    if shape == "ball":
+        return Region(reg["name"], _numbers(reg["center"], where + "center", source),
+                      _positive(reg["radius"], where + "radius", source), kind)
+    if shape == "box":
+        bounds = _numbers(reg["bounds"], where + "bounds", source)
+        if not bounds or len(bounds) % 2 or any(lo >= hi for lo, hi in
+                                                zip(bounds[::2], bounds[1::2], strict=True)):
+            raise ScenarioError(f"{source}: {where}bounds = {list(bounds)} must be pairs"
+                                " lower < upper, one per coordinate: [xmin, xmax, ymin, ymax]")
+        return Region(reg["name"], kind=kind, shape="box", bounds=bounds)
+    a = _numbers(reg["a"], where + "a", source)
+    if not a or not any(a):
+        raise ScenarioError(f"{source}: {where}a = {list(a)} must have a nonzero entry")
+    return Region(reg["name"], kind=kind, shape="halfplane", a=a, b=float(reg["b"]))
 
 
 def _check_milp(scen: Scenario, sys_, source: str) -> None:
@@ -379,8 +487,10 @@ def _check_intervals(phi: Formula, dt: float, source: str) -> None:
 def read_scenario_table(name_or_path: str | Path) -> tuple[dict, str]:
     """The raw table of a scenario (as read from TOML) and its source name, unvalidated."""
     p = Path(name_or_path)
-    if p.suffix != ".toml" and not p.exists():
+    if p.suffix != ".toml" and not p.is_file():
         root = resources.files("stlcontrol") / "scenarios" / f"{name_or_path}.toml"
+        if not root.is_file() and p.is_dir():
+            raise ScenarioError(f"scenario {str(p)!r} is a directory, not a TOML file")
         if not root.is_file():
             raise ScenarioError(
                 f"no scenario {str(name_or_path)!r}: not a file, and not a shipped scenario"
@@ -388,9 +498,13 @@ def read_scenario_table(name_or_path: str | Path) -> tuple[dict, str]:
             )
         text, source = root.read_text(), f"{name_or_path}.toml"
     else:
+        if p.is_dir():
+            raise ScenarioError(f"scenario {str(p)!r} is a directory, not a TOML file")
         if not p.is_file():
             raise ScenarioError(f"scenario file {str(p)!r} does not exist")
-        text, source = p.read_text(), str(p)
+        from .traceio import read_text
+
+        text, source = read_text(p, ScenarioError), str(p)
     try:
         return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as exc:

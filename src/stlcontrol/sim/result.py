@@ -12,6 +12,7 @@ import numpy as np
 
 from ..control.base import StepInfo
 from ..jsonsafe import json_safe
+from ..outputs import write_text
 from ..stl.ast import Formula
 
 
@@ -83,9 +84,26 @@ class SimulationResult:
     def cbf_values(self) -> np.ndarray:
         return np.array([s.cbf_value for s in self.steps])
 
+    def solver_failures_detail(self) -> list[dict]:
+        """Every failed control step: its time [s], the solver's status string, iterations
+        and largest CBF slack, in time order."""
+        return [{"t": float(self.times[k]), "status": s.status, "iterations": int(s.iterations),
+                 "slack": float(s.slack)}
+                for k, s in enumerate(self.steps) if not s.success]
+
+    @cached_property
+    def diagnostics(self):
+        """Facts found on the finished trajectory (:func:`stlcontrol.sim.diagnostics.diagnose`):
+        ``stalls``, Eventually tasks that stopped progressing while their deadline neared."""
+        from .diagnostics import diagnose
+
+        return diagnose(self)
+
     def to_dict(self, include_trajectory: bool = False) -> dict:
         out = {"controller": self.controller_name, "dt": self.dt,
-               "spec": str(self.spec), **self.metrics.to_dict()}
+               "spec": str(self.spec), **self.metrics.to_dict(),
+               "solver_failures_detail": self.solver_failures_detail(),
+               "diagnostics": self.diagnostics.to_dict()}
         if self.solver_info:
             out["solver_info"] = dict(self.solver_info)
         if self.uncertainty:
@@ -102,7 +120,7 @@ class SimulationResult:
         """JSON text of the metrics (and optionally the trajectory); written if ``path``."""
         text = json.dumps(json_safe(self.to_dict(include_trajectory)), indent=2)
         if path is not None:
-            Path(path).write_text(text + "\n")
+            write_text(path, text + "\n")
         return text
 
     def to_csv(self, path: str | Path) -> None:
@@ -123,7 +141,7 @@ class SimulationResult:
                 us = [""] * len(inputs)
                 extra = [""] * 5
             rows.append(",".join([f"{t:.6g}", *xs, *us, *extra]))
-        Path(path).write_text("\n".join(rows) + "\n")
+        write_text(path, "\n".join(rows) + "\n")
 
     def plot(self, kind: str = "trajectory", ax=None, regions=None):
         """Draw one of the paper's figures: ``trajectory`` (Fig. 2/3), ``cbf`` (Fig. 4a) or
