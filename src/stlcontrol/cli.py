@@ -13,6 +13,7 @@ import functools
 import math
 import re
 import sys
+import time
 from pathlib import Path
 
 import click
@@ -218,10 +219,27 @@ def metrics_table(results: dict, title: str) -> Table:
     return table
 
 
-def _progress() -> Progress:
+def _progress(auto_refresh: bool = True) -> Progress:
+    # `run` passes auto_refresh=False: rich's refresh thread takes the GIL in the middle of a
+    # control step and shows up in that step's solve time (p99 ~10 ms instead of ~0.2 ms with
+    # the SQP fast path); _ticker redraws from the loop instead, between steps.
     return Progress(TextColumn("{task.description}"), BarColumn(),
                     TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
-                    console=console, transient=False)
+                    console=console, transient=False, auto_refresh=auto_refresh)
+
+
+def _ticker(bar: Progress, task, period_s: float = 0.1):
+    """A ``progress(k, n)`` callback that redraws ``bar`` at most every ``period_s``."""
+    last = [0.0]
+
+    def tick(k: int, n: int) -> None:
+        now = time.perf_counter()
+        redraw = k == n or now - last[0] >= period_s
+        if redraw:
+            last[0] = now
+        bar.update(task, completed=k, refresh=redraw)
+
+    return tick
 
 
 def _run_method(scen, method: str, bar: Progress, preset: str = "shared",
@@ -236,9 +254,11 @@ def _run_method(scen, method: str, bar: Progress, preset: str = "shared",
     _activity.scenario, _activity.method = scen.name, label
     _activity.step, _activity.n_steps, _activity.dt = 0, steps, scen.dt
 
+    tick = _ticker(bar, task)
+
     def progress(k, n):
         _activity.step = k
-        bar.update(task, completed=k)
+        tick(k, n)
 
     with interrupt.deferred_sigint():
         result = run_scenario(scen, method, progress=progress, preset=preset)
@@ -286,21 +306,24 @@ def _write_outputs(outdir: Path, write, last: str, candidates: tuple) -> list[Pa
 @click.option("--cbf", type=click.Choice(["hocbf", "dcbf"]), default=None,
               help="CBF variant (default: the scenario's).")
 @click.option("--horizon", type=int, default=None, help="Prediction horizon in steps.")
+@click.option("--solver", type=click.Choice(["ipopt", "sqp"]), default=None,
+              help="Per-step solver: IPOPT or the SQP fast path (default: the scenario's).")
 @click.option("--no-figures", is_flag=True,
               help="Skip the PNG figures (and delete an older run's figures in --out).")
 @_command
-def run(scenario: str, out: str, cbf: str | None, horizon: int | None,
+def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: str | None,
         no_figures: bool) -> None:
     """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller."""
     from .outputs import check_output_dir
     from .report.plots import save_run_figures
 
     scen = _load(scenario, (("--cbf", "controller", "cbf", cbf),
-                            ("--horizon", "controller", "horizon", horizon)))
+                            ("--horizon", "controller", "horizon", horizon),
+                            ("--solver", "controller", "solver", solver)))
     outdir = Path(out)
     check_output_dir(outdir, RUN_FILES)
     _activity.note = "no results.json was written"
-    with _progress() as bar:
+    with _progress(auto_refresh=False) as bar:
         result = _run_method(scen, "decomposition", bar)
     console.print(metrics_table({"decomposition": result}, f"scenario {scen.name}"))
 

@@ -77,6 +77,8 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "dcbf_rate": (_NUM, "a number in (0, 1]"),
         "slack_penalty": (_NUM, "a positive number"),
         "motion_states": (list, "an array of state names"),
+        "solver": (str, "'ipopt' or 'sqp'"),
+        "sqp": (dict, "a table of SQP options (docs/scenarios.md)"),
     },
     "cbf_design": {
         "margin": (_NUM, "a number >= 0"),

@@ -28,20 +28,32 @@ CBF rows, on the composed b(x, t) = smoothmin_eta2(h_j(x) - gamma_j(t)) of the a
 
 Time enters through parameters: gamma_j and its first two derivatives at each stage time, and
 a 0/1 activity mask per term and stage.
+
+``ProgramConfig.solver`` chooses who solves it: IPOPT (default, the reference) or the SQP
+real-time iteration of :mod:`stlcontrol.control.sqp`, which reads the symbolic pieces kept
+here (``w``, ``p``, ``J``, ``residuals``, ``g``, bounds) and returns the same dict.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError, ControllerError
+
+if TYPE_CHECKING:
+    from .sqp import SQPSolver
+
 from .terms import OFF, TermSet, smooth_min_sx
 
 CBF_KINDS = ("hocbf", "dcbf", "none")
+#: Solvers of the per-step program: IPOPT (the reference) or the SQP real-time-iteration
+#: fast path of :mod:`stlcontrol.control.sqp`.
+SOLVERS = ("ipopt", "sqp")
 
 DEFAULT_IPOPT = {
     "ipopt.print_level": 0,
@@ -82,10 +94,17 @@ class ProgramConfig:
     #: ``position_names`` (all states when it has none).
     motion_states: tuple[str, ...] | None = None
     ipopt: dict = field(default_factory=dict)
+    solver: str = "ipopt"
+    sqp: dict = field(default_factory=dict)  # options of the SQP path (see control/sqp.py)
 
     def __post_init__(self):
         if self.cbf not in CBF_KINDS:
             raise ConfigError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
+        if self.solver not in SOLVERS:
+            raise ConfigError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        from .sqp import sqp_options
+
+        sqp_options(self.sqp)  # checked whichever solver is chosen: a typo fails early
         if (isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer)
                 or self.horizon < 1):
             raise ConfigError(f"horizon must be a positive integer, got {self.horizon!r}")
@@ -237,14 +256,20 @@ class StepProgram:
             xs.append(discrete_fn(xs[-1], U[:, k]))
 
         Q = np.broadcast_to(np.asarray(config.Q, dtype=float), (m,))
+        # J is also kept as least squares, J = 1/2 |r|^2 + c'w (r: ``residuals``, c: the
+        # slack penalty), for the Gauss-Newton Hessian of the SQP path; every term added to
+        # J below adds its residual (tests check that the two agree).
         J: ca.SX = ca.SX(0)
+        res = []
         for k in range(N):
             J += ca.sumsqr(ca.sqrt(Q) * U[:, k]) / N
+            res.append(ca.sqrt(2 * Q / N) * U[:, k])
         if n_e > 0:
             for k in range(1, N + 1):
                 vals = objective_terms.h(xs[k]) + (1 - emask) * OFF
                 rho = smooth_min_sx(vals, config.eta1)
                 J += 0.5 * config.K_F * ca.fmax(0, config.target - rho) ** 2 / N
+                res.append(np.sqrt(config.K_F / N) * ca.fmax(0, config.target - rho))
         self.motion_states = motion_state_names(system, config)
         if config.K_v > 0:
             # Motion cost on the predicted speed of the motion states (by default the
@@ -255,6 +280,7 @@ class StepProgram:
             for k in range(N):
                 dp = (xs[k + 1][idx] - xs[k][idx]) / config.step_dt
                 J += config.K_v * ca.sumsqr(dp) / N
+                res.append(np.sqrt(2 * config.K_v / N) * dp)
         if n_rows:
             J += config.slack_penalty * ca.sum1(S)
 
@@ -276,10 +302,13 @@ class StepProgram:
         w = ca.vertcat(ca.vec(U), S)
         p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM))
         g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
-        opts: dict = dict(DEFAULT_IPOPT)
-        opts.update(config.ipopt)
-        self.solver = ca.nlpsol("step", "ipopt", {"x": w, "p": p, "f": J, "g": g}, opts)
+        # The symbolic program, kept for the SQP path (control/sqp.py builds its QP data
+        # from exactly these pieces).
+        self.w, self.p, self.J, self.g = w, p, J, g
+        self.residuals = ca.vertcat(*res) if res else ca.SX(0, 1)
         self.n_rows = n_rows
+        self.linear_cost = np.concatenate([np.zeros(m * N), np.full(n_rows,
+                                                                    config.slack_penalty)])
         lo = np.broadcast_to(np.asarray(system.u_min, float), (m,))
         hi = np.broadcast_to(np.asarray(system.u_max, float), (m,))
         self.lbw = np.concatenate([np.tile(lo, N), np.zeros(n_rows)])
@@ -287,6 +316,22 @@ class StepProgram:
         self.lbg = np.zeros(n_rows)
         self.ubg = np.full(n_rows, np.inf)
         self._b_now = self._b_fn() if n_c else None
+        if self._b_now is not None:
+            # Called every step: through a buffer (~1 us) rather than a DM call (~45 us).
+            from .codegen import buffered_function
+
+            self._b_call, self._b_args, self._b_out, _ = buffered_function(self._b_now,
+                                                                          compile_=False)
+        if config.solver == "sqp":
+            from .sqp import SQPSolver
+
+            self.solver = None
+            self.sqp: SQPSolver | None = SQPSolver(self, config.sqp)
+        else:
+            opts: dict[str, Any] = dict(DEFAULT_IPOPT)
+            opts.update(config.ipopt)
+            self.solver = ca.nlpsol("step", "ipopt", {"x": w, "p": p, "f": J, "g": g}, opts)
+            self.sqp = None
 
     # -- CBF pieces ---------------------------------------------------------------------
     def _b_fn(self) -> ca.Function:
@@ -332,12 +377,17 @@ class StepProgram:
             return float("nan")
         if not np.any(mask):
             return float("nan")
-        return float(self._b_now(x, gamma, mask))
+        x_arg, gamma_arg, mask_arg = self._b_args
+        x_arg[:] = x
+        gamma_arg[:] = gamma
+        mask_arg[:] = mask
+        self._b_call()
+        return float(self._b_out[0])
 
     # -- solving ------------------------------------------------------------------------
-    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None) -> dict:
-        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics."""
-        p = np.concatenate([
+    def parameters(self, x0, emask, gam, gam1, gam2, cmask) -> np.ndarray:
+        """The parameter vector p of the program from the stage data."""
+        return np.concatenate([
             np.asarray(x0, float).ravel(),
             np.asarray(emask, float).ravel(),
             np.asarray(gam, float).ravel(order="F"),
@@ -345,6 +395,13 @@ class StepProgram:
             np.asarray(gam2, float).ravel(order="F"),
             np.asarray(cmask, float).ravel(order="F"),
         ])
+
+    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None) -> dict:
+        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics."""
+        p = self.parameters(x0, emask, gam, gam1, gam2, cmask)
+        if self.sqp is not None:
+            return self.sqp.solve(p, warm)
+        assert self.solver is not None  # built in __init__ when the solver is "ipopt"
         args = {"p": p, "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg}
         if warm is not None:
             args["x0"] = warm["x"]

@@ -210,7 +210,7 @@ class Supervisor:
         """The task robustness and barrier-term values at state x."""
         ev = (self.ev_terms.task_robustness(x) if self.decomposition.eventually
               else np.zeros(0))
-        bar = (self.cbf_terms.h(x).full().ravel() if self.cbf_terms.n_terms
+        bar = (self.cbf_terms.values(x) if self.cbf_terms.n_terms
                else np.zeros(0))
         return TaskValues(ev, bar)
 
