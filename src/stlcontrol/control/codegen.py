@@ -63,7 +63,8 @@ def generated_source(fn: ca.Function) -> str:
 def library_path(fn: ca.Function, source: str, compiler: str, directory: Path) -> Path:
     """The cache entry of ``fn``: named by a hash of its source, the compiler command and
     the CasADi version."""
-    key = hashlib.sha256("\n".join([source, compiler, *CFLAGS, getattr(ca, "__version__", "?")]).encode())
+    version = getattr(ca, "__version__", "?")
+    key = hashlib.sha256("\n".join([source, compiler, *CFLAGS, version]).encode())
     return Path(directory) / f"{fn.name()}_{key.hexdigest()[:20]}.so"
 
 
