@@ -53,6 +53,7 @@ EXPECTED = {
 DOCTEST_MODULES = [
     "stlcontrol.errors",
     "stlcontrol.jsonsafe",
+    "stlcontrol.stats",
     "stlcontrol.stl.ast",
     "stlcontrol.stl.expr",
     "stlcontrol.stl.semantics",

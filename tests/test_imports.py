@@ -27,7 +27,7 @@ PACKAGE = "stlcontrol"
 LAYERS = {
     # leaves: import nothing of the package but errors (jsonsafe, outputs and traceio are
     # added by other branches of this session)
-    "errors": 0, "interrupt": 0, "jsonsafe": 0, "outputs": 0, "traceio": 0,
+    "errors": 0, "interrupt": 0, "stats": 0, "jsonsafe": 0, "outputs": 0, "traceio": 0,
     "stl": 1,
     "dynamics": 2,
     "control": 3,

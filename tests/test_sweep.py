@@ -195,3 +195,74 @@ def test_rows_report_measured_robustness(tmp_path):
     row = df.iloc[0]
     assert np.isfinite(row["robustness"])
     assert bool(row["satisfied"]) == (row["robustness"] >= 0)
+
+
+def test_success_plot_survives_groups_where_every_run_succeeds():
+    """Wilson's upper bound for n/n rounds to 0.999...: error bars must not go negative."""
+    from stlcontrol.report.sweep_plots import plot_success_vs
+
+    for n in (4, 10, 34, 69):
+        plot_success_vs([{"param:a": 0.0, "satisfied": True}] * n, "param:a")
+        plot_success_vs([{"param:a": 0.0, "satisfied": False}] * n, "param:a")
+    for n in range(1, 200):
+        for k in (0, n):
+            lo, hi = wilson_interval(k, n)
+            assert lo <= k / n <= hi
+
+
+@pytest.mark.parametrize("patch, fragment, where", [
+    ('"x0.y" = {uniform = [-0.2, 0.2]}', '"controller.horizon" = {values = [0]}',
+     "controller.horizon"),
+    ('"x0.y" = {uniform = [-0.2, 0.2]}', '"controller.horizon" = {uniform = [3, 8]}',
+     "controller.horizon"),
+    ('"x0.y" = {uniform = [-0.2, 0.2]}', '"controller.cbf" = {values = ["bogus"]}',
+     "controller.cbf"),
+    ('"x0.y" = {uniform = [-0.2, 0.2]}', '"uncertainty.input_noise" = {values = [-1.0]}',
+     "input_noise"),
+    ('"x0.y" = {uniform = [-0.2, 0.2]}', '"x0.y" = {values = ["a"]}', "x0.y"),
+    ('"x0.y" = {uniform = [-0.2, 0.2]}',
+     '"uncertainty.measurement_noise" = {values = [0.1], add = true}', "add"),
+    ('time_limit = 60.0', 'time_limit = 60.0\n[sweep.uncertainty]\nprocess_noise_kind = "laplace"',
+     "process_noise_kind"),
+])
+def test_bad_sweep_values_are_refused_before_any_run(tmp_path, patch, fragment, where):
+    text = TINY.replace(patch, fragment)
+    with pytest.raises(ScenarioError, match=where):
+        load_sweep(write(tmp_path, text))
+
+
+def test_add_on_an_unset_controller_key_adds_to_the_library_default():
+    from stlcontrol.control.program import ProgramConfig
+
+    data = {"simulation": {"x0": [0.0]}, "spec": {"text": "F[0,1] x>=0"}}
+    out, _ = apply_params(data, {"controller.K_v": 0.5}, seed=0, adds=("controller.K_v",))
+    assert out["controller"]["K_v"] == ProgramConfig().K_v + 0.5
+
+
+def test_resume_keys_cover_the_fixed_uncertainty_and_errors_run_again(tmp_path):
+    scen = write(tmp_path)
+    out = tmp_path / "o"
+    sc.sweep(scen, out=out, workers=0, samples=2, time_limit=1e-4, figures=False)
+    df = sc.sweep(scen, out=out, workers=0, samples=2, figures=False)
+    assert df["error"].isna().all() and len(df) == 2  # the timeouts ran again
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timing"]["runs_executed"] == 2
+    sc.sweep(scen, out=out, workers=0, samples=2, figures=False)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timing"]["runs_executed"] == 0 and summary["resumed_runs"] == 2
+    other = TINY.replace("time_limit = 60.0", "time_limit = 60.0\n[sweep.uncertainty]\n"
+                         "measurement_noise = 0.01")
+    seen = []
+    sc.sweep(write(tmp_path, other, "other.toml"), out=out, workers=0, samples=2,
+             figures=False, on_row=lambda r, f, t: seen.append(r))
+    assert len(seen) == 2  # another study: nothing reused
+
+
+def test_rows_have_one_schema_and_the_file_is_readable_by_others(tmp_path):
+    out = tmp_path / "o"
+    df = sc.sweep(write(tmp_path), out=out, workers=0, samples=1, time_limit=1e-4,
+                  figures=False)
+    for col in ("robustness", "distance", "violating_samples", "solve_ms_median"):
+        assert col in df.columns
+    mode = (out / "runs.parquet").stat().st_mode & 0o777
+    assert mode & 0o044 == 0o044 & ~os.umask(os.umask(0))

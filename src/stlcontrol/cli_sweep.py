@@ -47,11 +47,13 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
                         TextColumn("{task.completed}/{task.total} runs"),
                         TextColumn("{task.fields[failed]} not satisfied"),
                         TimeElapsedColumn(), console=out_console)
-    state = {"task": None, "failed": 0}
+    state: dict = {"task": None, "failed": 0}
+
+    def on_start(done, total):
+        state["task"] = progress.add_task(f"sweep {scenario}", total=total, completed=done,
+                                          failed=0)
 
     def on_row(row, finished, total):
-        if state["task"] is None:
-            state["task"] = progress.add_task(f"sweep {scenario}", total=total, failed=0)
         state["failed"] += not row.get("satisfied")
         progress.update(state["task"], completed=finished, failed=state["failed"])
 
@@ -59,7 +61,7 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         with progress:
             sweep(scenario, samples=samples, seed=seed, out=out, workers=workers,
                   scheduler=scheduler, time_limit=time_limit, figures=not no_figures,
-                  on_row=on_row)
+                  on_row=on_row, on_start=on_start)
     except KeyboardInterrupt:
         err_console.print(f"interrupted: sweep {escape(scenario)}; the finished runs are in "
                           f"{escape(out)}/runs.parquet (rerun the same command to resume)",
@@ -67,6 +69,11 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         sys.exit(130)
     except (STLError, OSError) as exc:
         err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
+        sys.exit(2)
+    except ImportError as exc:  # pyarrow, pandas or dask missing
+        err_console.print(f"[bold red]error:[/] stlcontrol sweep needs the 'sweep' extra"
+                          f" ({escape(str(exc))}): pip install 'stlcontrol[sweep]'",
+                          highlight=False)
         sys.exit(2)
     import json
     from pathlib import Path
@@ -77,6 +84,7 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         f"{s['runs']} runs: success rate {s['success_rate']:.3f} (95% Wilson interval "
         f"{lo:.3f}-{hi:.3f}), {s['errors']} errors, "
         f"{s['violations']['runs_with_violations']} runs with violating samples; "
-        f"{s['timing']['runs_per_s']:.3g} runs/s ({s['resumed_runs']} resumed)",
-        highlight=False)
-    out_console.print(f"wrote runs.parquet, summary.json to {escape(out)}/", highlight=False)
+        f"{s['timing']['runs_per_s']:.3g} runs/s over the {s['timing']['runs_executed']} runs"
+        f" made now ({s['resumed_runs']} resumed)", highlight=False)
+    written = ", ".join(["runs.parquet", "summary.json", *s.get("figures", [])])
+    out_console.print(f"wrote {escape(written)} to {escape(out)}/", highlight=False)

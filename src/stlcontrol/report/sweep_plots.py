@@ -7,24 +7,15 @@ so they work in scripts, notebooks and on machines without a screen.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from ..stats import wilson_interval
+
 SUCCESS, FAILURE = "#1b9e77", "#d95f02"  # colour-blind-safe pair (ColorBrewer Dark2)
-
-
-def _wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (max(0.0, c - h), min(1.0, c + h))
 
 
 def plot_overlay(rows: list[dict], regions=(), ax=None):
@@ -94,7 +85,7 @@ def plot_success_vs(rows: list[dict], col: str, ax=None, bins: int = 6):
             if n == 0:
                 continue
             k = int(sat[mask].sum())
-            a, b = _wilson(k, n)
+            a, b = wilson_interval(k, n)
             centres.append(c)
             rates.append(k / n)
             lo.append(k / n - a)
@@ -105,7 +96,7 @@ def plot_success_vs(rows: list[dict], col: str, ax=None, bins: int = 6):
         for i, lab in enumerate(labels):
             mask = np.array([str(v) == lab for v in vals])
             k, n = int(sat[mask].sum()), int(mask.sum())
-            a, b = _wilson(k, n)
+            a, b = wilson_interval(k, n)
             ax.errorbar([i], [k / n], yerr=[[k / n - a], [b - k / n]], fmt="o", capsize=3,
                         color="#7570b3")
         ax.set_xticks(range(len(labels)), labels, rotation=30, fontsize=7)

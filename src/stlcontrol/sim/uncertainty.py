@@ -110,6 +110,13 @@ class Uncertainty:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or (
                 self.seed < 0):
             raise UncertaintyError(f"seed = {self.seed!r} must be an integer >= 0")
+        for name in ("process_noise", "input_noise", "measurement_noise"):
+            v = getattr(self, name)
+            ok = _numeric(v)
+            arr = np.atleast_1d(np.asarray(v, dtype=float)) if ok else None
+            if arr is None or arr.ndim != 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise UncertaintyError(f"{name} = {v!r} must be a number >= 0 or an array of"
+                                       " numbers >= 0")
         for name, c in dict(self.drag).items():
             if isinstance(c, bool) or not isinstance(c, int | float) or not math.isfinite(c):
                 raise UncertaintyError(f"drag[{name!r}] = {c!r} must be a finite number")

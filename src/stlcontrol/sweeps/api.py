@@ -10,21 +10,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..errors import ScenarioError
-from .run import Job, run_key, run_seed
-from .spec import SweepSpec, parse_sweep
+from ..errors import ScenarioError, STLError
+from ..stats import wilson_interval
+from .run import Job, apply_params, run_key, run_seed
+from .spec import Parameter, SweepSpec, parse_sweep
 from .store import RunStore
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95% Wilson score interval of a success rate (``(0, 1)`` when ``n = 0``)."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 def load_sweep(scenario: str | Path | dict) -> tuple[dict, str, SweepSpec]:
@@ -41,11 +31,51 @@ def load_sweep(scenario: str | Path | dict) -> tuple[dict, str, SweepSpec]:
     scen = parse_scenario(data, source)  # the scenario itself must be valid
     if "sweep" not in data:
         raise ScenarioError(f"{source}: no [sweep] table: add one to say what varies (see "
-                            "docs/scenarios.md, section Sweeps)")
+                            "docs/sweeps.md)")
     spec = parse_sweep(data["sweep"], source, tuple(scen.system().state_names),
                        tuple(_SCHEMA["controller"]), tuple(_SCHEMA["cbf_design"]),
                        scen.spec_text)
+    check_values(data, source, spec)
     return data, source, spec
+
+
+def _candidates(p: Parameter) -> list:
+    """Values that stand for a distribution when the sweep's values are checked: every
+    listed value; both ends and the middle of a uniform range (the middle is not an integer
+    where the ends are, which an integer key refuses); the mean of a normal."""
+    if p.distribution == "values":
+        return list(p.args)
+    if p.distribution == "uniform":
+        lo, hi = p.args
+        return [lo, hi, 0.5 * (lo + hi)]
+    return [p.args[0]]
+
+
+def check_values(data: dict, source: str, spec: SweepSpec) -> None:
+    """Before any run: apply every swept value (one parameter at a time, the others at their
+    first value) and the fixed uncertainty to the scenario, and build what a run builds from
+    them, so that a bad value is an error naming ``sweep.vary.<name>`` instead of a column of
+    error rows."""
+    from ..scenario import parse_scenario
+    from ..sim.uncertainty import Plant
+
+    adds = tuple(p.name for p in spec.parameters if p.add)
+    # each value alone (the others keep the scenario's own values), so that an error names
+    # the value that causes it; then the fixed uncertainty with no value applied
+    checks: list[tuple[str, dict]] = [
+        (f"sweep.vary.{p.name!r} = {v!r}", {p.name: v})
+        for p in spec.parameters for v in _candidates(p)]
+    checks.append(("sweep.uncertainty", {}))
+    for where, params in checks:
+        try:
+            table, unc = apply_params(data, params, 0, spec.uncertainty, adds)
+            scen = parse_scenario(table, where)
+            scen.program_config()
+            Plant(scen.system(), scen.dt, unc)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{source}: {exc}") from exc
+        except (STLError, TypeError, ValueError) as exc:
+            raise ScenarioError(f"{source}: {where}: {exc}") from exc
 
 
 def plan_jobs(data: dict, spec: SweepSpec, samples: int | None = None,
@@ -56,14 +86,17 @@ def plan_jobs(data: dict, spec: SweepSpec, samples: int | None = None,
     jobs = []
     for i, params in enumerate(spec.draws(samples, seed)):
         s = run_seed(seed, i)
-        jobs.append(Job(i, run_key(data, params, s, spec.method), data, params, s, spec.method,
+        key = run_key(data, params, s, spec.method, spec.uncertainty, adds)
+        jobs.append(Job(i, key, data, params, s, spec.method,
                         spec.time_limit if time_limit is None else time_limit,
                         spec.uncertainty, adds))
     return jobs
 
 
-def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any) -> dict:
-    """The numbers of ``summary.json``."""
+def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any,
+              executed: int | None = None) -> dict:
+    """The numbers of ``summary.json`` (``executed``: runs made by this call, for the
+    throughput; resumed rows took no time now)."""
     n = len(rows)
     ok = [r for r in rows if not r.get("error")]
     sat = sum(bool(r.get("satisfied")) for r in rows)
@@ -83,7 +116,9 @@ def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any) ->
             "mean_violating_samples": (sum(viol) / len(viol)) if viol else float("nan"),
             "max_violating_samples": max(viol) if viol else 0,
         },
-        "timing": {"wall_s": wall_s, "runs_per_s": n / wall_s if wall_s > 0 else float("nan"),
+        "timing": {"wall_s": wall_s, "runs_executed": n if executed is None else executed,
+                   "runs_per_s": ((n if executed is None else executed) / wall_s
+                                  if wall_s > 0 else float("nan")),
                    "run_total_s_median": med, "workers": workers},
         "design": spec.design,
         "parameters": [p.name for p in spec.parameters],
@@ -93,7 +128,8 @@ def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any) ->
 def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int | None = None,
           out: str | Path | None = None, workers: int | None = None,
           scheduler: str | None = None, client=None, time_limit: float | None = None,
-          figures: bool = True, on_row: Callable[[dict, int, int], None] | None = None):
+          figures: bool = True, on_row: Callable[[dict, int, int], None] | None = None,
+          on_start: Callable[[int, int], None] | None = None):
     """Run the ``[sweep]`` of ``scenario`` and return one row per run (a pandas DataFrame).
 
     Parameters
@@ -115,6 +151,11 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
         Use this client (a user's own cluster, e.g. from dask-jobqueue).
     on_row : callable, optional
         ``on_row(row, finished, total)`` after every finished run (progress bars).
+    on_start : callable, optional
+        ``on_start(already_done, total)`` before the first run.
+
+    Rows with an error (a failed run, a timeout) are run again by a rerun into the same
+    ``out``; their new row replaces the old one.
     """
     from .. import interrupt
     from .engine import execute_dask, execute_serial
@@ -126,6 +167,12 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 0):
         raise ScenarioError(f"workers = {workers!r} must be an integer >= 0")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ScenarioError(f"seed = {seed!r} must be an integer >= 0")
+    if time_limit is not None and (isinstance(time_limit, bool)
+                                   or not isinstance(time_limit, int | float)
+                                   or not math.isfinite(time_limit) or time_limit <= 0):
+        raise ScenarioError(f"time_limit = {time_limit!r} must be a positive number of seconds")
     jobs = plan_jobs(data, spec, samples, seed, time_limit)
     outdir = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="stlsweep-"))
     store = RunStore(outdir)
@@ -133,6 +180,8 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
     todo = [j for j in jobs if j.key not in done]
     finished = len(jobs) - len(todo)
     total = len(jobs)
+    if on_start is not None:
+        on_start(finished, total)
 
     def record(row: dict) -> None:
         nonlocal finished
@@ -158,7 +207,7 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
     wall = time.perf_counter() - t0
     keys = {j.key for j in jobs}
     rows = [r for r in table.to_pylist() if r.get("key") in keys]
-    summary = summarise(rows, spec, wall, mode)
+    summary = summarise(rows, spec, wall, mode, executed=finished - (len(jobs) - len(todo)))
     summary.update({"scenario": source, "resumed_runs": len(jobs) - len(todo),
                     "method": spec.method})
     _write_json(outdir / "summary.json", summary)
@@ -166,7 +215,9 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
         from ..report.sweep_plots import save_sweep_figures
         from ..scenario import parse_scenario
 
-        save_sweep_figures(rows, parse_scenario(data, source), outdir)
+        summary["figures"] = [p.name for p in save_sweep_figures(
+            rows, parse_scenario(data, source), outdir)]
+        _write_json(outdir / "summary.json", summary)
     import pandas as pd
 
     return pd.DataFrame(rows)

@@ -9,11 +9,17 @@ error. The first Ctrl-C (see :mod:`stlcontrol.interrupt`) cancels what has not f
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Iterable
 
 from .. import interrupt
+from ..errors import STLError
 from .run import Job, run_job
+
+
+class SweepError(STLError):
+    """A sweep cannot run (no scheduler at the address, a missing extra)."""
 
 
 def _error_row(job: Job, exc: BaseException) -> dict:
@@ -35,13 +41,24 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
                  fn: Callable[[Job], dict] = run_job) -> None:
     """Run ``jobs`` on Dask; ``on_row`` is called in this process for every finished run
     (``fn`` runs one job on a worker: the engine's overhead is measured with a no-op)."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:
+        raise SweepError(f"running a sweep on Dask needs the 'sweep' extra ({exc}): pip install"
+                         " 'stlcontrol[sweep]', or use workers=0 (--workers 0)") from None
 
     own_cluster = own_client = None
     if client is None:
         if scheduler is not None:
-            client = own_client = Client(scheduler)
+            try:
+                client = own_client = Client(scheduler, timeout="10s")
+            except (OSError, ValueError, TimeoutError) as exc:
+                raise SweepError(f"--scheduler {scheduler!r}: cannot connect to a Dask"
+                                 f" scheduler there ({type(exc).__name__}: {exc})") from None
         else:
+            # Quiet: a cancelled task or a restarted worker is reported by the rows, not by
+            # Dask's log warnings.
+            logging.getLogger("distributed").setLevel(logging.ERROR)
             own_cluster = LocalCluster(n_workers=workers or 1, threads_per_worker=1,
                                        processes=True, dashboard_address=None)
             client = own_client = Client(own_cluster)
@@ -64,10 +81,14 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
                     row = _error_row(job, exc)
                 on_row(row)
             if interrupt.requested():
-                client.cancel([f for f, _ in by_key.values() if not f.done()])
                 raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        if own_cluster is None:  # someone else's workers: cancel what is queued there
+            client.cancel([f for f, _ in by_key.values() if not f.done()])
+        raise
     finally:
+        # Our own workers are killed, not drained: their rows would be thrown away anyway.
         if own_client is not None:
-            own_client.close()
+            own_client.close(timeout=2)
         if own_cluster is not None:
-            own_cluster.close()
+            own_cluster.close(timeout=2)

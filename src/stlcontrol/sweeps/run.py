@@ -48,11 +48,16 @@ class Job:
     adds: tuple[str, ...] = ()
 
 
-def run_key(data: dict, params: dict, seed: int, method: str) -> str:
-    """A stable key of a run: the scenario (without its [sweep] table), values, seed, method."""
+def run_key(data: dict, params: dict, seed: int, method: str, fixed: tuple = (),
+            adds: tuple = ()) -> str:
+    """A stable key of a run: everything that shapes its outcome (the scenario without its
+    [sweep] table, the run's values and which of them add, its seed, the method, the fixed
+    uncertainty). The time limit is not part of it: a run that timed out is an error row,
+    and error rows are run again on a rerun."""
     base = {k: v for k, v in data.items() if k != "sweep"}
-    blob = json.dumps({"scenario": base, "params": params, "seed": seed, "method": method},
-                      sort_keys=True, default=str)
+    blob = json.dumps({"scenario": base, "params": params, "seed": seed, "method": method,
+                       "fixed_uncertainty": [list(kv) for kv in fixed],
+                       "adds": sorted(adds)}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -107,7 +112,7 @@ def apply_params(data: dict, params: dict, seed: int, fixed: tuple = (),
             data["spec"]["text"] = pattern.sub(put, text, count=1)
         elif head in ("controller", "cbf_design"):
             table = data.setdefault(head, {})
-            table[rest] = (table.get(rest, 0) + value) if add else value
+            table[rest] = (_own_value(head, rest, table) + value) if add else value
         elif head == "uncertainty":
             if rest.startswith("drag."):
                 unc["drag"][rest[5:]] = float(value)
@@ -121,6 +126,26 @@ def apply_params(data: dict, params: dict, seed: int, fixed: tuple = (),
             unc[k] = tuple(unc[k])
     return data, Uncertainty(**unc)
 
+
+def _own_value(section: str, key: str, table: dict):
+    """The scenario's value of ``[section] key``, or the library's default when unset."""
+    if key in table:
+        return table[key]
+    if section == "controller":
+        from ..control.program import ProgramConfig as cls
+    else:
+        from ..control.supervisor import CBFDesign as cls  # type: ignore[assignment]
+    default = cls.__dataclass_fields__[key].default
+    if not isinstance(default, int | float) or isinstance(default, bool):
+        raise ScenarioError(f"sweep: add = true on {section}.{key}, which has no numeric"
+                            " default; set it in the scenario")
+    return default
+
+
+#: Columns of every row, so that the table has one schema whatever the outcomes.
+METRIC_COLUMNS = ("satisfied", "robustness", "violating_samples", "distance",
+                  "solve_ms_median", "solve_ms_p99", "solver_failures", "total_time_s",
+                  "error", "error_traceback", "trace_x", "trace_y")
 
 _CACHE: dict[str, Any] = {}
 
@@ -147,6 +172,7 @@ def run_job(job: Job) -> dict:
     row: dict[str, Any] = {"key": job.key, "index": job.index, "seed": job.seed,
                            "method": job.method, "worker_pid": os.getpid()}
     row.update({f"param:{k}": _cell(v) for k, v in job.params.items()})
+    row.update(dict.fromkeys(METRIC_COLUMNS))
     t0 = time.perf_counter()
     try:
         data, unc = apply_params(job.data, job.params, job.seed, job.fixed_uncertainty,

@@ -189,6 +189,9 @@ def _parse_distribution(name, dist, source, design) -> Parameter:
     if len(kinds) != 1 or kinds[0] not in DISTRIBUTIONS:
         raise ScenarioError(f"{where} = {dist!r} needs exactly one of {', '.join(DISTRIBUTIONS)}"
                             " (and optionally add = true)")
+    if add and not (name.startswith(("x0.", "x0[", "controller.", "cbf_design."))):
+        raise ScenarioError(f"{where}: add = true applies to x0, controller and cbf_design"
+                            " values only (a spec binding or a noise level is set, not added)")
     kind = kinds[0]
     args = dist[kind]
     if not isinstance(args, list):

@@ -24,10 +24,17 @@ def _atomic_write_table(table: pa.Table, path: Path) -> None:
     os.close(fd)
     try:
         pq.write_table(table, tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs are world-readable
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _table(rows: list[dict]) -> pa.Table:
@@ -63,30 +70,24 @@ class RunStore:
         self.parts.mkdir(parents=True, exist_ok=True)
 
     def done_keys(self) -> set[str]:
-        """Keys of every run already on disk (merged file and parts)."""
-        keys: set[str] = set()
-        runs = self.dir / RUNS
-        if runs.exists():
-            keys |= set(pq.read_table(runs, columns=["key"]).column("key").to_pylist())
-        keys |= {p.stem for p in self.parts.glob("*.parquet")}
-        return keys
+        """Keys of the runs on disk that need not run again: those without an error (a
+        failed or timed-out run is run again by a rerun, and its new row replaces it)."""
+        return {r["key"] for r in self.rows() if not r.get("error")}
 
     def append(self, row: dict) -> None:
         """Write one finished run's row (atomically)."""
         _atomic_write_table(_table([row]), self.parts / f"{row['key']}.parquet")
 
     def rows(self) -> list[dict]:
-        out: list[dict] = []
-        seen: set[str] = set()
+        """One row per key, in run order; a part (newer) replaces the merged file's row."""
+        by_key: dict[str, dict] = {}
         runs = self.dir / RUNS
         sources = ([pq.read_table(runs)] if runs.exists() else []) + [
             pq.read_table(p) for p in sorted(self.parts.glob("*.parquet"))]
         for t in sources:
             for r in t.to_pylist():
-                if r["key"] not in seen:
-                    seen.add(r["key"])
-                    out.append(r)
-        return sorted(out, key=lambda r: r.get("index", 0))
+                by_key[r["key"]] = r
+        return sorted(by_key.values(), key=lambda r: r.get("index", 0))
 
     def consolidate(self) -> pa.Table:
         """Merge everything into ``runs.parquet`` and remove the merged parts."""
