@@ -87,8 +87,10 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
             client.cancel([f for f, _ in by_key.values() if not f.done()])
         raise
     finally:
-        # Our own workers are killed, not drained: their rows would be thrown away anyway.
+        # Closing our own cluster stops its workers mid-run (their unfinished rows would be
+        # thrown away anyway). A shorter timeout makes distributed raise and hang instead.
+        wait_s = 2
         if own_client is not None:
-            own_client.close(timeout=2)
+            own_client.close(timeout=wait_s)
         if own_cluster is not None:
-            own_cluster.close(timeout=2)
+            own_cluster.close(timeout=wait_s)
