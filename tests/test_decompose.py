@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import stlcontrol as sc
-from stlcontrol.stl.ast import Always, And, Eventually, Not, Predicate, TrueF, Until
+from stlcontrol.stl.ast import Always, And, Eventually, Implies, Not, Or, Predicate, TrueF, Until
 from stlcontrol.stl.decompose import check_fragment, decompose
 
 PAPER = """
@@ -41,6 +41,7 @@ def test_conjunction_and_negation_inside_psi():
     g = dec.always[0]
     assert len(g.predicates) == 3
     assert isinstance(g.predicates[1], Not) and isinstance(g.predicates[2], TrueF)
+    assert g.is_conjunction
     # h of a negated predicate is -h; of true it is 1
     env = {"x": np.array([1.0]), "y": np.array([0.5])}
     vals = [float(np.asarray(h.evaluate(env))[0]) if np.ndim(h.evaluate(env)) else
@@ -52,10 +53,11 @@ def test_conjunction_and_negation_inside_psi():
 @pytest.mark.parametrize("text, fragment, why", [
     ("G[0, 10] F[0, 5] (x >= 0)", "F[0, 5] (x >= 0)", "nested temporal"),
     ("F[0, 1] (x >= 0) | G[0, 1] (y >= 0)", "|", "disjunction"),
-    ("!(F[0, 1] (x >= 0))", "!", "negation"),
+    ("!((x >= 0) U[0, 1] (y >= 0))", "!", "negated Until"),
     ("x >= 0 & F[0, 1] (y >= 0)", "x >= 0", "only t = 0"),
-    ("G[0, 1] (x >= 0 | y >= 0)", "|", "disjunction"),
+    ("G[0, 1] (x >= 0 | F[0, 2] (y >= 0))", "F[0, 2]", "nested temporal"),
     ("F[0, 1] (x >= 0) -> G[0, 1] (y >= 0)", "->", "implication"),
+    ("F[0, 1] (x >= 0) | F[0, 2] (y >= 0)", "|", "same interval"),
 ])
 def test_outside_fragment_names_the_subformula_and_position(text, fragment, why):
     with pytest.raises(sc.FragmentError) as err:
@@ -75,6 +77,29 @@ def test_fragment_error_caret_points_at_the_nested_operator():
     assert "line 2, column 12" in msg
     caret_line = msg.splitlines()[msg.splitlines().index("    G[0, 10] F[2, 3] (y >= 1)") + 1]
     assert caret_line.index("^") == 2 + 11  # excerpt indent + column - 1
+
+
+def test_boolean_trees_inside_temporal_operators_are_in_the_fragment():
+    """A box obstacle written as a negated conjunction becomes one disjunctive conjunct."""
+    dec = decompose("G[0, 10] !(x >= 3 & x <= 5 & y >= 4 & y <= 6) & F[0, 5] (x >= 1 -> y >= 2)")
+    g = dec.always[0]
+    assert len(g.predicates) == 1 and isinstance(g.predicates[0], Or)
+    assert all(isinstance(c, Not) for c in g.predicates[0].operands)
+    assert not g.is_conjunction
+    with pytest.raises(TypeError, match="Boolean tree"):
+        g.h_exprs  # noqa: B018
+    f = dec.eventually[0]
+    assert isinstance(f.predicates[0], Or)
+    # negation in front of F / G is pushed through by duality
+    dec2 = decompose("!F[0, 2] (x >= 1) & !G[1, 3] (y <= 0)")
+    assert [(t.kind, t.a, t.b) for t in dec2.tasks] == [("eventually", 1, 3), ("always", 0, 2)]
+
+
+def test_same_interval_eventually_choice_is_merged():
+    dec = decompose("F[0, 25] (x >= 7 & y >= 8) | F[0, 25] (x <= 1) | F[0, 25] (y <= 0)")
+    assert len(dec.eventually) == 1 and not dec.always
+    body = dec.eventually[0].predicates[0]
+    assert isinstance(body, Or) and len(body.operands) == 3
 
 
 def test_check_fragment_accepts_the_paper_spec_and_rejects_nesting():
@@ -100,6 +125,23 @@ PRED = st.sampled_from([
 ])
 
 
+def boolean_trees(depth: int = 2):
+    """Boolean combinations of PRED with every connective (normalised by decompose)."""
+    leaf = PRED | PRED.map(Not) | st.just(TrueF())
+    if depth == 0:
+        return leaf
+
+    def node(kids):
+        return st.one_of(
+            st.lists(kids, min_size=2, max_size=3).map(lambda c: And(tuple(c))),
+            st.lists(kids, min_size=2, max_size=3).map(lambda c: Or(tuple(c))),
+            kids.map(Not),
+            st.tuples(kids, kids).map(lambda lr: Implies(*lr)),
+        )
+
+    return st.recursive(leaf, node, max_leaves=5)
+
+
 @st.composite
 def fragment_formulas(draw):
     n = draw(st.integers(1, 3))
@@ -108,7 +150,7 @@ def fragment_formulas(draw):
         kind = draw(st.sampled_from(["F", "G", "U"]))
         a = draw(st.integers(0, 4))
         b = a + draw(st.integers(0, 4))
-        p1, p2 = draw(PRED), draw(PRED)
+        p1, p2 = draw(boolean_trees()), draw(boolean_trees())
         if kind == "F":
             parts.append(Eventually(p1, a, b))
         elif kind == "G":
@@ -127,7 +169,11 @@ def test_rewriting_implies_the_original(phi, samples, until):
     and its robustness is a lower bound."""
     trace = {"x": np.array([s[0] for s in samples], float) + 0.25,
              "y": np.array([s[1] for s in samples], float) - 0.25}
-    rewritten = decompose(phi, until=until).formula
+    try:
+        rewritten = decompose(phi, until=until).formula
+    except sc.FragmentError as err:  # a conjunct `false` (from ~true) is refused, rightly
+        assert "can never be satisfied" in str(err)
+        assume(False)
     if sc.satisfied(rewritten, trace, 1.0, until=until):
         assert sc.satisfied(phi, trace, 1.0, until=until)
     r_new = sc.robustness(rewritten, trace, 1.0, until=until)[0]

@@ -1,8 +1,23 @@
-"""CasADi building blocks shared by the controllers: predicate terms, smooth minimum, masks.
+"""CasADi building blocks shared by the controllers: predicate terms, smooth min/max, masks.
 
-A *term* is one predicate function h_ij of one task i (a task's conjunction contributes one
-term per predicate). Terms of inactive tasks are switched off by adding a large constant
-(``OFF``) before the smooth minimum, so one NLP built once serves every activity pattern:
+A *term* is one top-level conjunct of one task i: a predicate function h_ij when the conjunct
+is a literal (a task's conjunction contributes one term per predicate, as in the paper), or
+the composed value of a Boolean tree (:func:`compose`) when it has a disjunction in it.
+
+Composition along the tree (docs/method.md, "General STL"): a conjunction of k values is the
+smooth minimum :func:`smooth_min_sx`, a disjunction the *under-approximating* smooth maximum
+:func:`smooth_max_under_sx`, both with the same eta. With ``L = ln(k) / eta``::
+
+    min(v) - L <= smooth_min(v)       <= min(v)
+    max(v) - L <= smooth_max_under(v) <= max(v)
+
+Both are monotone in every argument, so by induction on the tree the composed value is at
+most the true robustness of the tree (and at least the true robustness minus the sum of the
+L of the nodes on the longest root-to-leaf path). ``composed >= 0`` therefore implies that the
+Boolean formula holds, which is what a barrier needs.
+
+Terms of inactive tasks are switched off by adding a large constant (``OFF``) before the
+smooth minimum, so one NLP built once serves every activity pattern:
 exp(-eta * OFF) underflows to exactly 0 after the shift, which is the same as removing the
 term.
 """
@@ -32,6 +47,37 @@ def smooth_min_sx(values: ca.SX, eta: float) -> ca.SX:
     return m - ca.log(ca.sum1(ca.exp(-eta * (values - m)))) / eta
 
 
+def smooth_max_under_sx(values: ca.SX, eta: float) -> ca.SX:
+    """Log-sum-exp maximum shifted down by ln(k)/eta: an under-approximation of max.
+
+    ``M + (1/eta) ln sum exp(eta (v - M)) - ln(k)/eta`` with ``M = max(v)``; the log-sum-exp
+    lies in ``[max, max + ln(k)/eta]``, so the shifted value lies in ``[max - ln(k)/eta, max]``.
+    """
+    k = values.numel()
+    if k == 1:
+        return values
+    m = ca.mmax(values)
+    return m + ca.log(ca.sum1(ca.exp(eta * (values - m)))) / eta - np.log(k) / eta
+
+
+def compose(node, env: dict, eta: float, exact: bool = False):
+    """CasADi value of a Boolean tree in NNF: literals evaluated, ``&`` a smooth minimum,
+    ``|`` the under-approximating smooth maximum (``exact``: the true min and max)."""
+    from ..stl.ast import And, Or
+    from ..stl.decompose import is_literal, literal_h
+
+    if is_literal(node):
+        val = literal_h(node).evaluate(env, "casadi")
+        return ca.SX(val) if not isinstance(val, ca.SX) else val
+    if isinstance(node, And | Or):
+        vals = ca.vertcat(*[compose(c, env, eta, exact) for c in node.operands])
+        if exact:
+            return ca.mmin(vals) if isinstance(node, And) else ca.mmax(vals)
+        return smooth_min_sx(vals, eta) if isinstance(node, And) else (
+            smooth_max_under_sx(vals, eta))
+    raise TypeError(f"cannot compose `{node}`: not a Boolean formula in negation normal form")
+
+
 @dataclass(frozen=True)
 class TermSet:
     """The predicate functions of a list of tasks, flattened into one vector.
@@ -42,20 +88,25 @@ class TermSet:
     task_of_term : numpy int array
         ``task_of_term[j]`` is the index (into ``tasks``) of the task term j belongs to.
     h : casadi.Function
-        ``h(x) -> (n_terms, 1)``: every term's value.
+        ``h(x) -> (n_terms, 1)``: every term's value (a tree composed smoothly, see
+        :func:`compose`: a lower bound of its robustness).
+    rho : casadi.Function
+        The same with the true min and max: every term's robustness.
     """
 
     tasks: tuple[Task, ...]
     task_of_term: np.ndarray
     h: ca.Function
+    rho: ca.Function | None = None
 
     @property
     def n_terms(self) -> int:
         return int(self.task_of_term.size)
 
     def task_robustness(self, x: np.ndarray) -> np.ndarray:
-        """Robustness of each task's conjunction at state x (min over its terms)."""
-        vals = self.h(x).full().ravel()
+        """Robustness of each task's conjunction at state x (min over its terms; exact, not
+        the smooth lower bound)."""
+        vals = (self.rho or self.h)(x).full().ravel()
         out = np.full(len(self.tasks), np.inf)
         for j, i in enumerate(self.task_of_term):
             out[i] = min(out[i], vals[j])
@@ -68,22 +119,29 @@ class TermSet:
         )
 
 
-def build_terms(tasks: tuple[Task, ...], system, name: str) -> TermSet:
-    """Compile the predicate functions of ``tasks`` for ``system`` into one CasADi Function."""
+def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = 10.0) -> TermSet:
+    """Compile the terms of ``tasks`` for ``system`` into CasADi Functions.
+
+    ``eta`` is the sharpness of the smooth min/max inside a tree term (literal terms do not
+    use it; the program composes terms with its own eta1/eta2).
+    """
     x = ca.SX.sym("x", system.n)
     env = system.signal_env(x)
     exprs = []
+    exact = []
     owner = []
     for i, task in enumerate(tasks):
-        for h in task.h_exprs:
-            unknown = h.signals() - set(env)
+        for conjunct in task.predicates:
+            unknown = conjunct.signals() - set(env)
             if unknown:
                 raise ValueError(
                     f"task {task.name!r} reads {sorted(unknown)}, which system "
                     f"{system.name!r} does not have; its signals are {sorted(env)}"
                 )
-            val = h.evaluate(env, "casadi")
-            exprs.append(ca.SX(val) if not isinstance(val, ca.SX) else val)
+            exprs.append(compose(conjunct, env, eta))
+            exact.append(compose(conjunct, env, eta, exact=True))
             owner.append(i)
     out = ca.vertcat(*exprs) if exprs else ca.SX(0, 1)
-    return TermSet(tuple(tasks), np.asarray(owner, dtype=int), ca.Function(name, [x], [out]))
+    out_exact = ca.vertcat(*exact) if exact else ca.SX(0, 1)
+    return TermSet(tuple(tasks), np.asarray(owner, dtype=int), ca.Function(name, [x], [out]),
+                   ca.Function(name + "_rho", [x], [out_exact]))

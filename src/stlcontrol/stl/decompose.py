@@ -1,13 +1,22 @@
 """The supported fragment (Problem 1) and its decomposition (Lemma 1, Theorem 1).
 
-Fragment, eq. (5)::
+Fragment. The paper's eq. (5) has ``psi ::= true | mu | !mu | psi & psi``; here a ``psi`` may
+be any Boolean combination of predicates (``~``, ``&``, ``|``, ``->``), which the formula's
+negation normal form (:func:`~stlcontrol.stl.nnf.normalise`) brings to a tree of ``&`` and
+``|`` over literals (a predicate, a negated predicate, ``true``)::
 
-    psi ::= true | mu | !mu | psi & psi
+    psi ::= true | mu | !mu | psi & psi | psi | psi
     phi ::= F[a,b] psi | G[a,b] psi | psi U[a,b] psi | phi & phi
 
+A task keeps its ``psi`` as the list of its top-level conjuncts: each is a literal (one term
+of the controller, as in the paper) or a tree with a disjunction in it (one composed term,
+see :mod:`stlcontrol.control.terms`). ``F[a,b] p | F[a,b] q`` is first rewritten to
+``F[a,b] (p | q)`` (exact), and a negation in front of F or G is pushed through by duality.
+
 Membership is a local rule on each node combined up the tree: :func:`check_fragment` walks
-the top-level conjunction, then each temporal operand must be a ``psi``. The first node that
-breaks a rule is reported with its text, its position in the source (when parsed) and why.
+the top-level conjunction of the normal form, then each temporal operand must be a ``psi``.
+The first node that breaks a rule is reported with its text, its position in the source (when
+parsed) and why.
 
 Until rewriting. Under the paper's own Until (phi1 checked on [t+a, t']),
 ``G[a,b] psi1 & F[a,b] psi2`` implies ``psi1 U[a,b] psi2``. Under the standard Until (phi1
@@ -35,6 +44,7 @@ from .ast import (
     Until,
 )
 from .expr import Const, Expr
+from .nnf import normalise
 
 UntilSemantics = Literal["standard", "paper"]
 UNTIL_CHOICES = ("standard", "paper")
@@ -50,7 +60,9 @@ class Task:
     a, b : float
         The interval in seconds.
     predicates : tuple of Formula
-        The conjunction: each a :class:`Predicate`, a ``Not(Predicate)`` or :class:`TrueF`.
+        The top-level conjuncts of ``psi``: each a literal (:class:`Predicate`,
+        ``Not(Predicate)``, :class:`TrueF`) or a Boolean tree in negation normal form with a
+        disjunction in it (:func:`is_literal` tells them apart).
     name : str
         The ``let`` label of the source sub-formula, or a generated name (``F1``, ``G2``).
     origin : "eventually", "always" or "until"
@@ -69,16 +81,23 @@ class Task:
 
     @property
     def h_exprs(self) -> tuple[Expr, ...]:
-        """Predicate functions whose minimum is the robustness of the conjunction."""
+        """Predicate functions whose minimum is the robustness of the conjunction.
+
+        Only for tasks whose conjuncts are all literals; a tree conjunct has no single
+        expression (its value is composed by :mod:`stlcontrol.control.terms`).
+        """
         out = []
         for p in self.predicates:
-            if isinstance(p, Predicate):
-                out.append(p.h)
-            elif isinstance(p, Not):
-                out.append(-p.operand.h)
-            else:  # TrueF: robustness 1
-                out.append(Const(1.0))
+            if not is_literal(p):
+                raise TypeError(f"task {self.name!r}: conjunct `{p}` is a Boolean tree, not a"
+                                " literal; compose it with stlcontrol.control.terms.compose")
+            out.append(literal_h(p))
         return tuple(out)
+
+    @property
+    def is_conjunction(self) -> bool:
+        """True when every conjunct is a literal (the paper's fragment)."""
+        return all(is_literal(p) for p in self.predicates)
 
     @property
     def psi(self) -> Formula:
@@ -93,6 +112,24 @@ class Task:
 
     def __str__(self) -> str:
         return f"{self.name}: {self.formula}"
+
+
+def is_literal(node: Formula) -> bool:
+    """A predicate, a negated predicate, or ``true``."""
+    return isinstance(node, Predicate | TrueF) or (
+        isinstance(node, Not) and isinstance(node.operand, Predicate))
+
+
+def literal_h(node: Formula) -> Expr:
+    """The predicate function of a literal: ``h``, ``-h`` for a negation, 1 for ``true``
+    (the paper's rho(True) = 1)."""
+    if isinstance(node, Predicate):
+        return node.h
+    if isinstance(node, Not) and isinstance(node.operand, Predicate):
+        return -node.operand.h
+    if isinstance(node, TrueF):
+        return Const(1.0)
+    raise TypeError(f"`{node}` is not a literal")
 
 
 @dataclass(frozen=True)
@@ -143,7 +180,8 @@ def _fail(node: Formula, why: str, hint: str, text: str | None) -> FragmentError
 
 
 def _psi_parts(node: Formula, text: str | None) -> tuple[Formula, ...]:
-    """Flatten a ``psi`` (conjunction of literals) or raise naming the bad node."""
+    """Top-level conjuncts of a ``psi`` in NNF (literals or Boolean trees), or raise naming
+    the bad node."""
     if isinstance(node, Predicate | TrueF):
         return (node,)
     if isinstance(node, Not):
@@ -151,34 +189,33 @@ def _psi_parts(node: Formula, text: str | None) -> tuple[Formula, ...]:
             return (node,)
         if isinstance(node.operand, TrueF):
             raise _fail(node, "'false' (not true) can never be satisfied", "remove it", text)
-        raise _fail(
-            node,
-            "negation is allowed only directly on a predicate",
-            "push the negation into the predicate (e.g. write `x < 1` for `!(x >= 1)`)",
-            text,
-        )
+        _check_boolean(node.operand, text)  # names a nested temporal operator if any
+        raise _fail(node, f"unsupported negation of {type(node.operand).__name__}",
+                    "push the negation into the predicates", text)
     if isinstance(node, And):
         out: list[Formula] = []
         for c in node.operands:
             out.extend(_psi_parts(c, text))
         return tuple(out)
-    if isinstance(node, Eventually | Always | Until):
-        raise _fail(
-            node,
-            "nested temporal operators are not in the fragment (temporal operators apply"
-            " only to conjunctions of predicates)",
-            "flatten the nesting by hand, e.g. G[a,b] F[c,d] mu is not supported",
-            text,
-        )
-    if isinstance(node, Or | Implies):
-        raise _fail(
-            node,
-            "disjunction and implication are not in the fragment (a conjunction of"
-            " predicates is)",
-            "split the specification into cases and run each, or use the MILP baseline",
-            text,
-        )
+    if isinstance(node, Or):
+        _check_boolean(node, text)
+        return (node,)
+    _check_boolean(node, text)
     raise _fail(node, f"unsupported node {type(node).__name__}", "rewrite the formula", text)
+
+
+def _check_boolean(node: Formula, text: str | None) -> None:
+    """Raise naming the first temporal operator inside a Boolean operand."""
+    for sub in node.walk():
+        if isinstance(sub, Eventually | Always | Until):
+            raise _fail(
+                sub,
+                "nested temporal operators are not in the fragment (temporal operators apply"
+                " only to Boolean combinations of predicates)",
+                "flatten the nesting by hand where you can (F[a,b] G[0,0] p is F[a,b] p), or"
+                " use the MILP baseline",
+                text,
+            )
 
 
 def check_fragment(phi: Formula, text: str | None = None) -> None:
@@ -200,6 +237,7 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
         raise ValueError(f"until must be one of {UNTIL_CHOICES}, got {until!r}")
     ev: list[tuple] = []
     al: list[tuple] = []
+    phi = normalise(phi)
     for idx, node in enumerate(_top_conjuncts(phi), 1):
         if isinstance(node, Eventually):
             ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually", idx))
@@ -211,12 +249,12 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
             g_start = 0.0 if until == "standard" else node.a
             al.append((node, g_start, node.b, left, "until", idx))
             ev.append((node, node.a, node.b, right, "until", idx))
-        elif isinstance(node, Not) and not isinstance(node.operand, Predicate | TrueF):
+        elif isinstance(node, Not) and isinstance(node.operand, Until):
             raise _fail(
                 node,
-                "negation of a temporal or compound formula is not in the fragment",
-                "push the negation inwards: !F[a,b] mu is G[a,b] !mu, !G[a,b] mu is"
-                " F[a,b] !mu, and negate a predicate by flipping its comparison",
+                "a negated Until has no dual in this grammar (there is no Release operator)",
+                "write the property it stands for with F and G, e.g. !(p U[a,b] q) holds"
+                " when G[0,b] !q does",
                 text,
             )
         elif isinstance(node, Predicate | TrueF | Not):
@@ -229,8 +267,11 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
         elif isinstance(node, Or | Implies):
             raise _fail(
                 node,
-                "disjunction and implication of temporal formulas are not in the fragment",
-                "split the specification into cases, or use the MILP baseline",
+                "a disjunction (or implication) of temporal formulas is a choice between"
+                " tasks, and only choices between Eventually tasks with one interval are"
+                " rewritten (F[a,b] p | F[a,b] q is F[a,b] (p | q))",
+                "give the Eventually branches the same interval, split the specification"
+                " into cases and run each, or use the MILP baseline",
                 text,
             )
         else:
