@@ -133,15 +133,18 @@ class Scenario:
             raise ScenarioError(f"{self.source}: [spec] text: {exc}") from exc
 
     def program_config(self, **overrides):
-        from .control.program import ProgramConfig
+        from .control.defaults import default_config
+        from .stl.decompose import decompose
 
-        params = {"step_dt": self.dt, **self.controller, **overrides}
+        # The values the scenario leaves out are chosen from the problem (control/defaults.py).
+        params = {**self.controller, **overrides}
         if "Q" in params and not isinstance(params["Q"], list | tuple):
             params["Q"] = (float(params["Q"]),)
         elif "Q" in params:
             params["Q"] = tuple(float(q) for q in params["Q"])
         try:
-            return ProgramConfig(**params)
+            dec = decompose(self.formula(), until=self.until)
+            return default_config(self.system(), dec, self.x0, self.dt, **params)
         except (TypeError, ValueError) as exc:
             raise ScenarioError(f"{self.source}: [controller]: {exc}") from exc
 
@@ -267,7 +270,6 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     ):
         raise ScenarioError(f"{source}: controller.Q = {q!r} must be a positive number or"
                             f" {sys_.m} positive numbers (one per input {list(sys_.input_names)})")
-    scen.program_config()
     scen.cbf()
     _check_milp(scen, sys_, source)
     pos = tuple(getattr(sys_, "position_names", ()) or ())
@@ -285,6 +287,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         decompose(scen.spec_text, until=scen.until)
     except STLError as exc:
         raise ScenarioError(f"{source}: [spec] text: {exc}") from exc
+    scen.program_config()  # after the fragment check: the defaults read the tasks
     return scen
 
 

@@ -1,0 +1,61 @@
+"""stlpy's benchmark suite as shipped scenarios, and the problem-derived defaults."""
+
+import numpy as np
+import pytest
+
+import stlcontrol as sc
+from stlcontrol.control.defaults import default_config
+from stlcontrol.dynamics.models import double_integrator, unicycle
+from stlcontrol.runner import run_scenario
+from stlcontrol.scenario import load_scenario, shipped_scenarios
+from stlcontrol.stl.decompose import decompose
+
+SUITE = [n for n in shipped_scenarios() if n.startswith("stlpy-")]
+
+
+def test_the_suite_ships_and_loads():
+    assert {"stlpy-reach-avoid", "stlpy-narrow-passage", "stlpy-multitarget",
+            "stlpy-door-puzzle", "stlpy-nonlinear-reach-avoid"} <= set(SUITE)
+    for name in SUITE:
+        scen = load_scenario(name)
+        assert scen.dt == 0.1
+        assert scen.formula().horizon <= scen.t_final
+
+
+def test_multitarget_boxes_are_stlpys_seeded_draws():
+    """RandomMultitarget(1, 5, 2, seed=0) draws with numpy's legacy global generator: the
+    obstacle's x, y, then every target's x, y, each uniform(0, 9)."""
+    rs = np.random.RandomState(0)  # the generator np.random.seed(0) resets
+    draws = [rs.uniform(0, 9) for _ in range(2 * (1 + 5 * 2))]
+    text = load_scenario("stlpy-multitarget").spec_text
+    ox, oy = draws[0], draws[1]
+    assert f"x >= {ox!r} & x <= {ox + 2!r} & y >= {oy!r} & y <= {oy + 2!r}" in text
+    for k in range(10):
+        tx, ty = draws[2 + 2 * k], draws[3 + 2 * k]
+        assert f"x >= {tx!r} & x <= {tx + 1!r} & y >= {ty!r} & y <= {ty + 1!r}" in text
+
+
+def test_defaults_follow_the_problem():
+    di = double_integrator(2, u_max=0.5)
+    dec = decompose("F[0, 15] (norm([x, y] - [7.5, 8.5]) <= 0.75)")
+    cfg = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1)
+    assert cfg.Q == pytest.approx((1e-3 * cfg.K_F / 0.25,) * 2)  # normalised by u_max^2
+    assert cfg.K_v > 0  # relative degree 2: a damper
+    assert cfg.target == pytest.approx(0.375, abs=1e-3)  # half the goal's radius
+    assert 1.0 <= cfg.horizon * cfg.step_dt <= 3.0 + 1e-9
+    uni = unicycle(v_max=10.0, v_min=0.0, omega_max=5.0)
+    cfg_u = default_config(uni, dec, np.array([1.0, 2.0, 0.0]), 0.1)
+    assert cfg_u.K_v == 0.0 and cfg_u.Q == pytest.approx((1e-4, 4e-4))
+    assert cfg_u.horizon * cfg_u.step_dt == pytest.approx(1.0)
+    # a value given is kept; a horizon in steps keeps the control period as step
+    cfg_o = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1, K_v=0.25, horizon=7)
+    assert (cfg_o.K_v, cfg_o.horizon, cfg_o.step_dt) == (0.25, 7, 0.1)
+    with pytest.raises(ValueError, match="unknown ProgramConfig fields"):
+        default_config(di, dec, np.zeros(4), 0.1, speed=3)
+
+
+def test_nonlinear_reach_avoid_is_solved_with_the_defaults():
+    scen = load_scenario("stlpy-nonlinear-reach-avoid")
+    res = run_scenario(scen)
+    assert sc.robustness(scen.formula(), res.trace(), scen.dt)[0] > 0
+    assert res.metrics.solver_failures == 0
