@@ -51,7 +51,9 @@ def test_conjunction_and_negation_inside_psi():
 
 
 @pytest.mark.parametrize("text, fragment, why", [
-    ("G[0, 10] F[0, 5] (x >= 0)", "F[0, 5] (x >= 0)", "nested temporal"),
+    ("(x >= 1) U[0, 10] F[0, 5] (x >= 0)", "F[0, 5] (x >= 0)", "nested temporal"),
+    ("F[0, 10] (G[0, 5] (x >= 0) & y >= 1)", "G[0, 5]", "reach and stay"),
+    ("F[0, 10] (G[0, 5] (x >= 0) | G[0, 4] (y >= 1))", "F[0, 10]", "different dwell"),
     ("F[0, 1] (x >= 0) | G[0, 1] (y >= 0)", "|", "disjunction"),
     ("!((x >= 0) U[0, 1] (y >= 0))", "!", "negated Until"),
     ("x >= 0 & F[0, 1] (y >= 0)", "x >= 0", "only t = 0"),
@@ -70,13 +72,14 @@ def test_outside_fragment_names_the_subformula_and_position(text, fragment, why)
 
 
 def test_fragment_error_caret_points_at_the_nested_operator():
-    text = "F[0, 1] (x >= 0) &\n  G[0, 10] F[2, 3] (y >= 1)"
+    text = "F[0, 1] (x >= 0) &\n  x >= 1 U[0, 10] F[2, 3] (y >= 1)"
     with pytest.raises(sc.FragmentError) as err:
         decompose(text)
     msg = str(err.value)
-    assert "line 2, column 12" in msg
-    caret_line = msg.splitlines()[msg.splitlines().index("    G[0, 10] F[2, 3] (y >= 1)") + 1]
-    assert caret_line.index("^") == 2 + 11  # excerpt indent + column - 1
+    assert "line 2, column 19" in msg
+    lines = msg.splitlines()
+    caret_line = lines[lines.index("    x >= 1 U[0, 10] F[2, 3] (y >= 1)") + 1]
+    assert caret_line.index("^") == 2 + 18  # excerpt indent + column - 1
 
 
 def test_boolean_trees_inside_temporal_operators_are_in_the_fragment():
@@ -105,7 +108,25 @@ def test_same_interval_eventually_choice_is_merged():
 def test_check_fragment_accepts_the_paper_spec_and_rejects_nesting():
     check_fragment(sc.parse(PAPER))
     with pytest.raises(sc.FragmentError):
-        check_fragment(Always(Eventually(Predicate(sc.signal("x"), ">=", 0), 0, 1), 0, 2))
+        check_fragment(Always(Eventually(Predicate(sc.signal("x"), ">=", 0), 1, 1), 0, 2))
+    with pytest.raises(sc.FragmentError):
+        check_fragment(Until(Eventually(Predicate(sc.signal("x"), ">=", 0), 0, 1),
+                             Predicate(sc.signal("y"), ">=", 0), 0, 2))
+
+
+def test_nested_patterns_become_run_time_tasks():
+    dec = decompose("F[0, 15] (G[0, 5] (x >= 1 & x <= 2) | G[0, 5] (y >= 3))"
+                    " & G[2, 10] F[0, 3] (y <= 1) & F[1, 4] G[2, 3] (x <= 0)")
+    choice, recur, stay = dec.eventually
+    assert (choice.origin, choice.a, choice.b, choice.dwell) == ("reach_stay", 0, 15, 5)
+    assert len(choice.branches) == 2 and isinstance(choice.predicates[0], Or)
+    assert (recur.origin, recur.a, recur.b, recur.recur) == ("recurrence", 2, 5, (0, 3, 10))
+    assert (stay.a, stay.b, stay.dwell, stay.branches) == (3, 6, 1, ())
+    # the tasks' formulas are equivalent to the source conjuncts (shifted windows)
+    trace = {"x": np.linspace(-1, 3, 40), "y": np.linspace(4, -2, 40)}
+    for t in dec.eventually:
+        assert np.isclose(sc.robustness(t.formula, trace, 0.5)[0],
+                          sc.robustness(t.source, trace, 0.5)[0])
 
 
 def test_paper_rewriting_is_unsound_for_standard_until():

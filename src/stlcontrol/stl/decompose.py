@@ -65,10 +65,25 @@ class Task:
         disjunction in it (:func:`is_literal` tells them apart).
     name : str
         The ``let`` label of the source sub-formula, or a generated name (``F1``, ``G2``).
-    origin : "eventually", "always" or "until"
-        ``until`` when the task is one half of a rewritten Until.
+    origin : "eventually", "always", "until", "reach_stay" or "recurrence"
+        ``until`` when the task is one half of a rewritten Until; ``reach_stay`` for
+        ``F[a,b] G[c,d] p`` (and ``F[a,b] (G[c,d] p1 | G[c,d] p2 | ...)``), ``recurrence`` for
+        ``G[a,b] F[c,d] p``: both are decided at run time (see below).
     source : Formula
         The top-level conjunct of the original formula this task came from.
+    dwell : float
+        Reach and stay: ``F[a,b] G[c,d] p`` is the task "reach p in ``[a+c, b+c]``" (this
+        task's window) with ``dwell = d - c``; once p first holds at ``t*`` in the window, the
+        supervisor commits to ``G[t*, t*+dwell] p`` (p holds on ``[t+c, t+d]`` for
+        ``t = t* - c`` in ``[a, b]``: the original holds).
+    branches : tuple of tuple of Formula
+        For a reach-and-stay choice ``F[a,b] (G[c,d] p1 | ... )``: the conjuncts of every
+        ``p_j``; the commitment picks one branch (empty: the one branch is ``predicates``).
+    recur : (c, d, b_outer) or None
+        Recurrence ``G[a,b] F[c,d] p``: a chain of Eventually tasks; the first has this task's
+        window ``[a+c, a+d]``; when one is met at ``t_i`` the next has ``[t_i + dt,
+        t_i + d - c]``, until ``t_i - c >= b`` (every ``t`` in ``[a, b]`` then has a ``t_i``
+        in ``[t+c, t+d]``).
     """
 
     kind: Literal["eventually", "always"]
@@ -76,8 +91,11 @@ class Task:
     b: float
     predicates: tuple[Formula, ...]
     name: str
-    origin: Literal["eventually", "always", "until"]
+    origin: Literal["eventually", "always", "until", "reach_stay", "recurrence"]
     source: Formula = field(compare=False, repr=False)
+    dwell: float = 0.0
+    branches: tuple[tuple[Formula, ...], ...] = ()
+    recur: tuple[float, float, float] | None = None
 
     @property
     def h_exprs(self) -> tuple[Expr, ...]:
@@ -105,8 +123,23 @@ class Task:
         return self.predicates[0] if len(self.predicates) == 1 else And(self.predicates)
 
     @property
+    def branch_psis(self) -> tuple[Formula, ...]:
+        """Each branch of a reach-and-stay choice as one formula (one branch: ``psi``)."""
+        if not self.branches:
+            return (self.psi,)
+        return tuple(b[0] if len(b) == 1 else And(b) for b in self.branches)
+
+    @property
     def formula(self) -> Formula:
-        """``F[a,b] psi`` or ``G[a,b] psi``."""
+        """``F[a,b] psi`` or ``G[a,b] psi``; the nested forms for reach-and-stay and
+        recurrence tasks (equivalent to the source conjunct)."""
+        if self.dwell > 0:
+            stays = [Always(p, 0.0, self.dwell) for p in self.branch_psis]
+            body = stays[0] if len(stays) == 1 else Or(tuple(stays))
+            return Eventually(body, self.a, self.b)
+        if self.recur is not None:
+            c, d, b_outer = self.recur
+            return Always(Eventually(self.psi, c, d), self.a - c, b_outer)
         cls = Eventually if self.kind == "eventually" else Always
         return cls(self.psi, self.a, self.b)
 
@@ -239,7 +272,11 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
     al: list[tuple] = []
     phi = normalise(phi)
     for idx, node in enumerate(_top_conjuncts(phi), 1):
-        if isinstance(node, Eventually):
+        if isinstance(node, Eventually) and _has_temporal(node.operand):
+            ev.append(_reach_stay(node, idx, text))
+        elif isinstance(node, Always) and isinstance(node.operand, Eventually):
+            ev.append(_recurrence(node, idx, text))
+        elif isinstance(node, Eventually):
             ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually", idx))
         elif isinstance(node, Always):
             al.append((node, node.a, node.b, _psi_parts(node.operand, text), "always", idx))
@@ -277,6 +314,46 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
         else:
             raise _fail(node, f"unsupported node {type(node).__name__}", "rewrite it", text)
     return ev, al
+
+
+def _has_temporal(node: Formula) -> bool:
+    return any(isinstance(n, Eventually | Always | Until) for n in node.walk())
+
+
+def _reach_stay(node: Eventually, idx: int, text: str | None) -> tuple:
+    """``F[a,b] G[c,d] p`` or ``F[a,b] (G[c,d] p1 | ... | G[c,d] pk)`` (one [c, d])."""
+    body = node.operand
+    stays = body.operands if isinstance(body, Or) else (body,)
+    if not all(isinstance(g, Always) for g in stays):
+        bad = next(g for g in stays if not isinstance(g, Always))
+        raise _fail(bad if _has_temporal(bad) else node,
+                    "inside F, only G[c,d] p (reach and stay) or a disjunction of such with"
+                    " one interval is decided at run time",
+                    "write F[a,b] G[c,d] p, or F[a,b] (G[c,d] p | G[c,d] q), or use the MILP"
+                    " baseline", text)
+    c, d = stays[0].a, stays[0].b
+    if any((g.a, g.b) != (c, d) for g in stays):
+        raise _fail(node, "the branches of a reach-and-stay choice have different dwell"
+                    " intervals", "give every G[c,d] branch the same interval", text)
+    branches = tuple(_psi_parts(g.operand, text) for g in stays)
+    if len(branches) == 1:
+        preds = branches[0]
+        branches = ()
+    else:
+        preds = (Or(tuple(b[0] if len(b) == 1 else And(b) for b in branches)),)
+    return (node, node.a + c, node.b + c, preds, "reach_stay", idx,
+            {"dwell": d - c, "branches": branches})
+
+
+def _recurrence(node: Always, idx: int, text: str | None) -> tuple:
+    """``G[a,b] F[c,d] p``: a chain of Eventually tasks (needs d > c)."""
+    inner = node.operand
+    if inner.b <= inner.a:
+        raise _fail(node, "G[a,b] F[c,c] p asks p at every time (the recurrence has no slack)",
+                    "write G[a+c, b+c] p instead", text)
+    preds = _psi_parts(inner.operand, text)
+    return (node, node.a + inner.a, node.a + inner.b, preds, "recurrence", idx,
+            {"recur": (inner.a, inner.b, node.b)})
 
 
 def _name(node: Formula, operand: Formula, prefix: str, index: int) -> str:
@@ -320,10 +397,11 @@ def decompose(phi: Formula | str, until: UntilSemantics = "standard") -> Decompo
     ev, al = _decompose_conjuncts(phi, until, text)
     eventually = []
     # Generated names carry the position of the top-level conjunct (F1, G2, U3_F, U3_G).
-    for node, a, b, preds, origin, i in ev:
+    for node, a, b, preds, origin, i, *extra in ev:
         operand = node.right if isinstance(node, Until) else node.operand
         name = _name(node, operand, "F", i)
-        eventually.append(Task("eventually", a, b, preds, name, origin, node))
+        eventually.append(Task("eventually", a, b, preds, name, origin, node,
+                               **(extra[0] if extra else {})))
     always = []
     for node, a, b, preds, origin, i in al:
         operand = node.left if isinstance(node, Until) else node.operand
