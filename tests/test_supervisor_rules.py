@@ -1,0 +1,135 @@
+"""The run-time task rules on hand-made traces: each is sound (what it commits to implies the
+original formula), checked with the semantics module."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import stlcontrol as sc
+from stlcontrol.control.task_rules import (
+    StallState,
+    commit_dwell,
+    detour_waypoint,
+    next_recurrence_window,
+    pick_tied,
+    until_released,
+    update_stall,
+)
+from stlcontrol.stl.decompose import decompose
+
+DT = 0.5
+TRACES = st.lists(st.integers(-3, 3), min_size=30, max_size=40).map(
+    lambda v: np.asarray(v, float) / 2 + 0.25)
+
+
+def _g(start, end, text):
+    """G[start, end] text, evaluated at 0 (the committed task)."""
+    return sc.parse(f"G[{start:g}, {end:g}] ({text})")
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, st.integers(0, 4), st.integers(0, 4), st.integers(0, 3), st.integers(0, 4))
+def test_reach_and_stay_commitment_implies_the_original(xs, a, w, c, dw):
+    b, d = a + w, c + dw
+    text = f"F[{a}, {b}] G[{c}, {d}] (x >= 0)"
+    task = decompose(text).eventually[0]
+    trace = {"x": xs}
+    times = np.arange(xs.size) * DT
+    commit = None
+    for k, t in enumerate(times):
+        commit = commit_dwell(task, t, [xs[k]], margin=0.0)
+        if commit is not None:
+            break
+    if commit is None:
+        return
+    kept = sc.satisfied(_g(commit.start, commit.end, "x >= 0"), trace, DT)
+    if kept:
+        assert sc.satisfied(sc.parse(text), trace, DT)
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, TRACES, st.integers(0, 3))
+def test_reach_and_stay_choice_commits_to_a_branch_that_implies_the_original(xs, ys, a):
+    text = f"F[{a}, {a + 4}] (G[0, 2] (x >= 0) | G[0, 2] (y >= 0))"
+    task = decompose(text).eventually[0]
+    n = min(xs.size, ys.size)
+    trace = {"x": xs[:n], "y": ys[:n]}
+    for k in range(n):
+        commit = commit_dwell(task, k * DT, [xs[k], ys[k]], margin=0.0)
+        if commit is not None:
+            branch = ("x >= 0", "y >= 0")[commit.branch]
+            if sc.satisfied(_g(commit.start, commit.end, branch), trace, DT):
+                assert sc.satisfied(sc.parse(text), trace, DT)
+            return
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, st.integers(0, 3), st.integers(0, 4), st.integers(0, 2), st.integers(1, 4))
+def test_recurrence_chain_met_throughout_implies_the_original(xs, a, w, c, dw):
+    b, d = a + w, c + dw
+    text = f"G[{a}, {b}] F[{c}, {d}] (x >= 0)"
+    task = decompose(text).eventually[0]
+    trace = {"x": xs}
+    times = np.arange(xs.size) * DT
+    window = (task.a, task.b)
+    done = False
+    for k, t in enumerate(times):
+        if t > window[1] + 1e-9:
+            return  # a visit missed: the chain (and the run) failed; nothing to check
+        if window[0] - 1e-9 <= t and xs[k] >= 0:
+            window = next_recurrence_window(task, t, DT)
+            if window is None:
+                done = True
+                break
+    if done:
+        assert sc.satisfied(sc.parse(text), trace, DT)
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, TRACES, st.integers(0, 3), st.integers(0, 4))
+def test_exact_until_release_implies_the_standard_until(ls, rs, a, w):
+    """Left kept until the right side is first met inside [a, b], then released: whatever the
+    left does afterwards, the standard Until holds."""
+    b = a + w
+    n = min(ls.size, rs.size)
+    ls, rs = ls[:n].copy(), rs[:n]
+    met = None
+    for k in range(n):
+        t = k * DT
+        if met is None and a - 1e-9 <= t <= b + 1e-9 and rs[k] >= 0:
+            met = t
+        if until_released(met, t):
+            ls[k] = -5.0  # released: the left operand may fail from now on
+    text = f"(l >= 0) U[{a}, {b}] (r >= 0)"
+    trace = {"l": ls, "r": rs}
+    kept = met is not None and bool(np.all(ls[: int(round(met / DT)) + 1] >= 0))
+    if kept:
+        assert sc.satisfied(sc.parse(text), trace, DT, until="standard")
+
+
+def test_pick_tied_keeps_the_current_task_and_else_takes_the_closest():
+    deadlines = [25, 25, 25, 40]
+    assert pick_tied(deadlines, [-3, -1, -2, 0], [True] * 4, None) == 1
+    assert pick_tied(deadlines, [-3, -1, -2, 0], [True] * 4, 2) == 2  # hysteresis
+    assert pick_tied(deadlines, [-3, -1, -2, 0], [True, False, True, True], 1) == 2
+    assert pick_tied(deadlines, [0, 0, 0, -9], [False, False, False, True], None) == 3
+    assert pick_tied(deadlines, [0, 0, 0, 0], [False] * 4, None) is None
+
+
+def test_stall_is_no_progress_over_the_window():
+    s = StallState()
+    stalled = []
+    for k, rho in enumerate([-3.0, -2.8, -2.6, -2.58, -2.57, -2.57, -2.57, -2.57]):
+        s, flag = update_stall(s, 0.5 * k, rho, window=1.5, min_gain=0.05)
+        stalled.append(flag)
+    assert stalled == [False, False, False, False, False, True, True, True]
+
+
+def test_detour_goes_along_the_tangent_towards_the_goal():
+    p = np.array([0.0, 0.0])
+    normal = np.array([0.0, -1.0])  # obstacle above
+    w = detour_waypoint(p, normal, np.array([0.3, 1.0]), 1.0, lambda q: 0.0)
+    assert w[0] > 0.9 and w[1] < 0  # to the right (the pull's side), pushed off downwards
+    # head-on: the side with more room
+    w2 = detour_waypoint(p, normal, np.array([0.0, 1.0]), 1.0, lambda q: -q[0])
+    assert w2[0] < 0
