@@ -63,8 +63,8 @@ def test_reach_and_stay_choice_commits_to_a_branch_that_implies_the_original(xs,
             return
 
 
-@settings(max_examples=150, deadline=None)
-@given(TRACES, st.integers(0, 3), st.integers(0, 4), st.integers(0, 2), st.integers(1, 4))
+@settings(max_examples=300, deadline=None)
+@given(TRACES, st.integers(0, 3), st.integers(2, 6), st.integers(1, 3), st.integers(1, 4))
 def test_recurrence_chain_met_throughout_implies_the_original(xs, a, w, c, dw):
     b, d = a + w, c + dw
     text = f"G[{a}, {b}] F[{c}, {d}] (x >= 0)"
