@@ -237,6 +237,17 @@ class StepProgram:
             for k in range(N):
                 dp = (xs[k + 1][idx] - xs[k][idx]) / config.step_dt
                 J += config.K_v * ca.sumsqr(dp) / N
+        # Tangential term (the supervisor's way out of the potential/CBF deadlock in front
+        # of an obstacle, docs/method.md "Deadlock"): a reward, on the scale of the
+        # potential, for predicted motion of the position states along the unit direction
+        # TD (tangent to the blocking barrier), weighted by TK (0: off).
+        pos = _position_index(system)
+        self.n_pos = len(pos)
+        TD = ca.SX.sym("TD", self.n_pos)
+        TK = ca.SX.sym("TK")
+        for k in range(N):
+            dp = (xs[k + 1][pos] - xs[k][pos]) / config.step_dt
+            J -= config.K_F * TK * ca.dot(TD, dp) / N
         if n_rows:
             J += config.slack_penalty * ca.sum1(S)
 
@@ -256,7 +267,7 @@ class StepProgram:
                 g_rows.append(bk1 - (1 - config.dcbf_rate) * bk + S[k])
 
         w = ca.vertcat(ca.vec(U), S)
-        p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM))
+        p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM), TD, TK)
         g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
         opts = dict(DEFAULT_IPOPT)
         opts.update(config.ipopt)
@@ -317,8 +328,14 @@ class StepProgram:
         return float(self._b_now(x, gamma, mask))
 
     # -- solving ------------------------------------------------------------------------
-    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None) -> dict:
-        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics."""
+    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None, tangent=None) -> dict:
+        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics.
+
+        ``tangent``: (direction, weight) of the tangential term (None: off)."""
+        if tangent is None:
+            wp, wk = np.zeros(self.n_pos), 0.0
+        else:
+            wp, wk = np.asarray(tangent[0], float).ravel(), float(tangent[1])
         p = np.concatenate([
             np.asarray(x0, float).ravel(),
             np.asarray(emask, float).ravel(),
@@ -326,6 +343,7 @@ class StepProgram:
             np.asarray(gam1, float).ravel(order="F"),
             np.asarray(gam2, float).ravel(order="F"),
             np.asarray(cmask, float).ravel(order="F"),
+            wp, [wk],
         ])
         args = {"p": p, "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg}
         if warm is not None:

@@ -31,6 +31,12 @@ import numpy as np
 
 from ..stl.decompose import Task
 
+#: Sharpness of the smooth min/max inside a Boolean tree term. Sharper than the eta of 10 that
+#: composes terms: the tree's ln(k)/eta is paid in full where one branch dominates (outside a
+#: box, away from its corners), and at 10 a box costs 0.14 m of clearance, which closes
+#: stlpy's NarrowPassage (0.5 m wide); at 30 it is 0.046 m, with corners rounded over ~3 cm.
+TREE_ETA = 30.0
+
 #: Offset that switches a term off inside a smooth minimum.
 OFF = 1.0e4
 
@@ -119,7 +125,7 @@ class TermSet:
         )
 
 
-def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = 10.0) -> TermSet:
+def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = TREE_ETA) -> TermSet:
     """Compile the terms of ``tasks`` for ``system`` into CasADi Functions.
 
     ``eta`` is the sharpness of the smooth min/max inside a tree term (literal terms do not
