@@ -97,22 +97,28 @@ def test_potential_field_reaches_a_single_region():
     assert sc.robustness(phi, res.trace(), 0.1)[0] > 0
 
 
-def test_known_limitation_deadlock_when_robot_obstacle_and_goal_line_up():
-    """Documented limitation (docs/method.md, "Known limitations"), not a wanted behaviour:
-    CBF + potential field has a boundary equilibrium. With the obstacle exactly on the line
-    to the goal and a symmetric start, the single integrator stops in front of the obstacle;
-    the spec is violated, and safety is kept. This records the measured outcome of today's
-    method: a fix of the deadlock (e.g. a symmetry-breaking term) should flip the spec
-    assertion, and this test must then be rewritten to require satisfaction."""
-    system = single_integrator(2)
+@pytest.mark.parametrize("make, x0", [(single_integrator, np.zeros(2)),
+                                       (double_integrator, np.zeros(4))])
+def test_no_deadlock_when_robot_obstacle_and_goal_line_up(make, x0):
+    """CBF + potential field has a boundary equilibrium: with the obstacle exactly on the line
+    to the goal and a symmetric start, the robot used to stop in front of the obstacle. The
+    supervisor's tangential term (docs/method.md, "Deadlock") takes it round: the goal is
+    reached and the obstacle kept clear, measured on the trace."""
+    system = make(2)
     phi = sc.parse("F[0, 20] (norm([x, y] - [10, 0]) <= 1) & "
                    "G[0, 20] (norm([x, y] - [5, 0]) >= 1.5)")
     ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(step_dt=0.1, K_v=0.5))
-    res = sc.simulate(system, ctrl, np.zeros(2), 20.0, 0.1)
+    res = sc.simulate(system, ctrl, x0, 20.0, 0.1)
     assert _min_clearance(res.states, (5.0, 0.0), 1.5) >= -1e-6
-    assert not sc.satisfied(phi, res.trace(), 0.1)
-    assert abs(res.states[-1, 1]) < 1e-3  # stuck on the symmetry line
-    assert res.states[-1, 0] < 3.6        # in front of the obstacle
+    assert sc.satisfied(phi, res.trace(), 0.1)
+    assert np.max(np.abs(res.states[:, 1])) > 0.5  # it left the symmetry line
+    events = [e for s in res.steps for e in s.events]
+    assert any(e.startswith("tangential term on") for e in events)
+    # with the term switched off the deadlock is still there (the test can fail)
+    stuck = DecompositionController(system, phi, 0.1, ProgramConfig(step_dt=0.1, K_v=0.5),
+                                    tangent_weight=0.0)
+    res0 = sc.simulate(system, stuck, x0, 20.0, 0.1)
+    assert not sc.satisfied(phi, res0.trace(), 0.1)
 
 
 def test_solver_failure_is_reported_not_hidden():

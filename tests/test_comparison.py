@@ -40,8 +40,10 @@ TWO_REACH = {
     "spec": {"text": "let p = [x, y];\n"
              "F[5, 10] (norm(p - [4, 0]) <= 0.6) & F[14, 20] (norm(p - [4, 6]) <= 0.6) & "
              "G[0, 20] (norm(p - [4.3, 3]) >= 1)"},
-    # shared by every NLP method (no per-method table)
-    "controller": {"horizon": 5, "step_dt": 0.2, "K_v": 0.5},
+    # shared by every NLP method (no per-method table); K_F, Q and target as measured
+    # before the problem-derived defaults (control/defaults.py) existed
+    "controller": {"horizon": 5, "step_dt": 0.2, "K_v": 0.5, "K_F": 1.0, "Q": 1.0,
+                   "target": 1.0},
     "milp": {"grid_dt": 1.0, "sides": 8, "time_limit": 30.0},
 }
 
@@ -52,7 +54,7 @@ UNTIL = {
     "simulation": {"x0": [0.0, 0.0, 0.0, 0.0], "t_final": 20.0, "dt": 0.1},
     "spec": {"text": "let p = [x, y];\n"
                      "(norm(p - [3, 1.2]) >= 1) U[8, 20] (norm(p - [6, 2]) <= 1)"},
-    "controller": {"horizon": 10, "K_v": 0.5},
+    "controller": {"horizon": 10, "K_v": 0.5, "K_F": 1.0, "Q": 1.0, "target": 1.0},
     "milp": {"grid_dt": 1.0, "sides": 8, "time_limit": 30.0},
 }
 UNTIL_OBSTACLE = ((3.0, 1.2), 1.0)
@@ -72,8 +74,13 @@ def _run(scenario_key: str, method: str):
 
 
 def _clearance(res, obstacle) -> float:
+    """Clearance while the obstacle is a barrier: up to an exact Until's release (its
+    obstacle is the Until's left operand, free once the right one is met)."""
     center, radius = obstacle
-    return float(np.min(np.linalg.norm(res.states[:, :2] - np.asarray(center), axis=1))
+    released = [k for k, s in enumerate(res.steps)
+                if any("released" in e for e in getattr(s, "events", ()))]
+    states = res.states[: released[0] + 1] if released else res.states
+    return float(np.min(np.linalg.norm(states[:, :2] - np.asarray(center), axis=1))
                  - radius)
 
 

@@ -44,6 +44,9 @@ class StepInfo:
         Barrier tasks whose gamma ramps were designed (switched on) at this step.
     barrier_on : tuple of str
         Barrier tasks with a CBF row switched on at this step.
+    events : tuple of str
+        Other supervisor decisions at this step (branch commitments, Until releases,
+        recurrence visits, the tangential term switched on or off).
     """
 
     success: bool
@@ -57,6 +60,7 @@ class StepInfo:
     met: tuple[str, ...] = ()
     switched_on: tuple[str, ...] = ()
     barrier_on: tuple[str, ...] = ()
+    events: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

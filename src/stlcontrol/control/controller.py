@@ -27,7 +27,7 @@ from ..stl.decompose import Decomposition, UntilSemantics, decompose
 from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
 from .program import ProgramConfig, StepProgram
-from .supervisor import CBFDesign, Supervisor, SupervisorState
+from .supervisor import CBFDesign, Supervisor, SupervisorState, stay_tasks
 from .terms import TermSet, build_terms
 
 
@@ -68,6 +68,12 @@ class StepController:
     cbf_design : CBFDesign, optional
     until : {"standard", "paper"}
         Semantics the Until rewriting must be sound for.
+    exact_until : bool
+        Release an Until's left barrier once its right operand is met (default); False keeps
+        the static rewrite ``G[0,b] left & F[a,b] right``.
+    tangent_weight : float
+        Weight of the supervisor's tangential term that leaves a deadlock in front of an
+        obstacle (0: off).
 
     Raises
     ------
@@ -78,7 +84,8 @@ class StepController:
 
     def __init__(self, system, spec: Formula | str | Decomposition, dt: float,
                  method: Method | str = DECOMPOSITION, config: ProgramConfig | None = None,
-                 cbf_design: CBFDesign | None = None, until: str = "standard"):
+                 cbf_design: CBFDesign | None = None, until: str = "standard",
+                 exact_until: bool = True, tangent_weight: float = 0.5):
         from ..dynamics import discrete_step
 
         self.method = method_value(method)
@@ -98,6 +105,9 @@ class StepController:
         dec = self.decomposition
         self.obj_tasks = tuple(t for t in dec.tasks if t.kind in self.method.objective_kinds)
         self.cbf_tasks = tuple(t for t in dec.tasks if t.kind in self.method.barrier_kinds)
+        if "always" in self.method.barrier_kinds:
+            # reach-and-stay commitments are barriers, off until the supervisor commits
+            self.cbf_tasks += stay_tasks(dec)
         if self.cbf_tasks and config.cbf == "none":
             names = ", ".join(f"{t.kind} task {t.name!r}" for t in self.cbf_tasks)
             raise ControllerError(
@@ -113,9 +123,14 @@ class StepController:
             # outlasts two control steps: the old plan is then the better guess)
             warm_shift=int(round(self.dt / step_dt)),
         )
+        pos = [list(system.state_names).index(n) for n in
+               (tuple(getattr(system, "position_names", ()) or ()))]
         self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,
                                      self.cbf_terms, config.horizon, step_dt,
-                                     self.cbf_design)
+                                     self.cbf_design, dt=self.dt, exact_until=exact_until,
+                                     position_index=pos if len(pos) == 2 else None,
+                                     eta=config.eta2, target=config.target,
+                                     tangent_weight=tangent_weight)
 
     @property
     def settings(self) -> dict:
@@ -147,7 +162,8 @@ class StepController:
         decision, sup_state = self.supervisor.step(state.supervisor,
                                                    self.supervisor.measure(x), t)
         G, M = decision.gamma, decision.barrier_mask
-        res = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, state.warm)
+        res = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, state.warm,
+                                 tangent=decision.tangent)
         rec = decision.record
         info = StepInfo(
             success=res["success"],
@@ -161,6 +177,7 @@ class StepController:
             met=rec.met,
             switched_on=rec.switched_on,
             barrier_on=rec.barrier_on,
+            events=rec.events,
         )
         new_state = ControllerState(sup_state, res["warm"])
         return StepOutput(u=res["U"][0].copy(), info=info, state=new_state)

@@ -24,10 +24,11 @@ __all__ = ["CBFDesign", "ControllerState", "DecompositionController", "StepContr
 def DecompositionController(system, spec: Formula | str | Decomposition, dt: float,
                             config: ProgramConfig | None = None,
                             cbf_design: CBFDesign | None = None,
-                            until: str = "standard") -> StepController:
+                            until: str = "standard", **options) -> StepController:
     """The paper's method: ``StepController(..., method=DECOMPOSITION)``.
 
-    Parameters as :class:`~stlcontrol.control.controller.StepController`.
+    Parameters as :class:`~stlcontrol.control.controller.StepController` (``options``:
+    ``exact_until``, ``tangent_weight``).
     """
     return StepController(system, spec, dt, method=DECOMPOSITION, config=config,
-                          cbf_design=cbf_design, until=until)
+                          cbf_design=cbf_design, until=until, **options)

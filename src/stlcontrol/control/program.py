@@ -259,7 +259,8 @@ class StepProgram:
         # of an obstacle, docs/method.md "Deadlock"): a reward, on the scale of the
         # potential, for predicted motion of the position states along the unit direction
         # TD (tangent to the blocking barrier), weighted by TK (0: off).
-        pos = _position_index(system)
+        pos = [list(system.state_names).index(n)
+               for n in tuple(getattr(system, "position_names", ()) or ())]
         self.n_pos = len(pos)
         TD = ca.SX.sym("TD", self.n_pos)
         TK = ca.SX.sym("TK")

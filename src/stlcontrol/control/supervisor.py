@@ -24,6 +24,20 @@ It decides (the paper is silent on all of these; docs/method.md gives the reason
 * which objective terms are on: pursued Eventually tasks, and Always tasks given to the
   objective (the robustness method) while t is in [a, b].
 
+Rules beyond the paper's fragment (issue 9; the pure rules are in
+:mod:`~stlcontrol.control.task_rules`, whose tests check their soundness):
+
+* ties: among Eventually tasks with the same earliest deadline, one at a time, the closest
+  (largest robustness now), kept until met (:func:`~.task_rules.pick_tied`);
+* reach and stay ``F[a,b] G[c,d] p`` (and a choice of such): committed when the branch's
+  composed barrier value reaches ``COMMIT_MARGIN`` inside the window; the branch's "stay"
+  barrier terms are then on over ``[t*, t* + d - c]`` with gamma = 0;
+* recurrence ``G[a,b] F[c,d] p``: a chain of windows, moved on at each visit;
+* exact Until (``exact_until``, default): the left operand's barrier terms are switched off
+  after the right operand is met (the static rewrite keeps them on to b);
+* deadlock: when the pull of the pursued task points into a barrier that is nearly active, a
+  tangential term along the barrier's level set (side kept until the barrier is left).
+
 :meth:`Supervisor.step` is a pure function of (state, measured values, t): the measurements
 come in as numbers (:class:`TaskValues`), so the rules can be tested without a solver.
 """
@@ -36,6 +50,7 @@ import numpy as np
 
 from ..errors import ControllerError
 from .gamma import Ramp, design_ramp
+from .task_rules import COMMIT_MARGIN, commit_dwell, next_recurrence_window, pick_tied
 
 #: Tolerance on times (task windows are compared with sample times built by multiplication).
 TIME_TOL = 1e-9
@@ -116,6 +131,8 @@ class TaskValues:
 
     eventually: np.ndarray
     barrier: np.ndarray
+    state: np.ndarray | None = None
+    barrier_smooth: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -132,6 +149,11 @@ class SupervisorState:
 
     satisfied_at: tuple[float | None, ...]
     ramps: tuple[Ramp | None, ...]
+    pursued: int | None = None
+    windows: tuple[tuple[float, float], ...] | None = None
+    commitments: tuple = ()
+    visits: tuple[tuple[float, ...], ...] = ()
+    tangent_side: float | None = None
 
 
 @dataclass(frozen=True)
@@ -154,6 +176,7 @@ class DecisionRecord:
     met: tuple[str, ...] = ()
     switched_on: tuple[str, ...] = ()
     barrier_on: tuple[str, ...] = ()
+    events: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,6 +196,24 @@ class Decision:
     gamma: np.ndarray
     barrier_mask: np.ndarray
     record: DecisionRecord
+    tangent: tuple | None = None
+
+
+def stay_tasks(decomposition) -> tuple:
+    """The "stay" barrier tasks of the reach-and-stay tasks: one per branch, named
+    ``<task>.stay<j>``, kind ``always`` with origin ``stay``; off until the supervisor commits
+    to the branch (their window is the latest the dwell can end)."""
+    from ..stl.decompose import Task
+
+    out = []
+    for task in decomposition.eventually:
+        if task.dwell <= 0:
+            continue
+        branches = task.branches or (task.predicates,)
+        for j, preds in enumerate(branches):
+            out.append(Task("always", task.a, task.b + task.dwell, tuple(preds),
+                            f"{task.name}.stay{j}", "stay", task.source))
+    return tuple(out)
 
 
 class Supervisor:
@@ -185,25 +226,80 @@ class Supervisor:
         ramps are made.
     decomposition : Decomposition
     ev_terms, obj_terms, cbf_terms : TermSet
-        The terms of every Eventually task, of the objective tasks and of the barrier tasks.
+        The terms of every Eventually task, of the objective tasks and of the barrier tasks
+        (the latter with the :func:`stay_tasks` appended when there are reach-and-stay tasks).
     horizon : int
         Stages N of the program (stage data has N + 1 columns).
     step_dt : float
         Length of a stage in seconds.
     cbf_design : CBFDesign
+    dt : float, optional
+        Control period (the spacing of a recurrence chain's visits); defaults to step_dt.
+    exact_until : bool
+        Release an Until's left operand once its right operand is met (default); False keeps
+        the static rewrite ``G[0,b] left``.
+    position_index : sequence of int, optional
+        Position states (for the tangential term); None turns the tangential term off.
+    eta : float
+        Sharpness of the smooth minimum of the barrier composition (the program's eta2).
+    target : float
+        The program's target robustness (the tangential weight follows the pull's size).
+    tangent_weight : float
+        Weight of the tangential term relative to the potential (0 turns it off).
     """
 
+    #: the tangential term switches on below this composed barrier value, off above +0.3
+    TANGENT_ON = 0.5
+
     def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
-                 step_dt: float, cbf_design: CBFDesign):
+                 step_dt: float, cbf_design: CBFDesign, *, dt: float | None = None,
+                 exact_until: bool = True, position_index=None, eta: float = 10.0,
+                 target: float = 1.0, tangent_weight: float = 0.5):
         self.method = method
         self.decomposition = decomposition
         self.ev_terms, self.obj_terms, self.cbf_terms = ev_terms, obj_terms, cbf_terms
         self.horizon, self.step_dt = int(horizon), float(step_dt)
+        self.dt = float(dt) if dt is not None else float(step_dt)
         self.design = cbf_design
+        self.exact_until = bool(exact_until)
         ev = decomposition.eventually
         # Index of each objective / barrier task in decomposition.eventually (-1: Always).
         self._obj_ev = tuple(_index_in(t, ev) for t in obj_terms.tasks)
         self._bar_ev = tuple(_index_in(t, ev) for t in cbf_terms.tasks)
+        # Stay tasks: barrier task index -> (Eventually index, branch).
+        names = {t.name: k for k, t in enumerate(ev)}
+        self._stay = {}
+        for i, t in enumerate(cbf_terms.tasks):
+            if t.origin == "stay":
+                base, _, j = t.name.rpartition(".stay")
+                self._stay[i] = (names[base], int(j))
+        # Until: barrier task index (left half) -> Eventually index (right half).
+        self._until = {}
+        for i, t in enumerate(cbf_terms.tasks):
+            if t.origin == "until" and t.kind == "always":
+                for k, e in enumerate(ev):
+                    if e.origin == "until" and e.source is t.source:
+                        self._until[i] = k
+        self.eta, self.target = float(eta), float(target)
+        self.tangent_weight = float(tangent_weight)
+        self._grads = None
+        if position_index is not None and cbf_terms.n_terms and len(ev) and tangent_weight > 0:
+            self._grads = self._gradient_functions(list(position_index))
+
+    def _gradient_functions(self, pos):
+        import casadi as ca
+
+        from .terms import OFF, smooth_min_sx
+
+        n = self.cbf_terms.h.size_in(0)[0]
+        x = ca.SX.sym("x", n)
+        gam = ca.SX.sym("gam", self.cbf_terms.n_terms)
+        mask = ca.SX.sym("mask", self.cbf_terms.n_terms)
+        b = smooth_min_sx(self.cbf_terms.h(x) - gam + (1 - mask) * OFF, self.eta)
+        em = ca.SX.sym("em", self.ev_terms.n_terms)
+        r = smooth_min_sx(self.ev_terms.h(x) + (1 - em) * OFF, self.eta)
+        return (ca.Function("b_grad", [x, gam, mask], [b, ca.jacobian(b, x)[pos]]),
+                ca.Function("rho_grad", [x, em], [r, ca.jacobian(r, x)[pos]]))
 
     # -- measurements -------------------------------------------------------------------
     def measure(self, x: np.ndarray) -> TaskValues:
@@ -212,25 +308,43 @@ class Supervisor:
               else np.zeros(0))
         bar = (self.cbf_terms.h(x).full().ravel() if self.cbf_terms.n_terms
                else np.zeros(0))
-        return TaskValues(ev, bar)
+        return TaskValues(ev, bar, np.asarray(x, float))
 
     # -- the two calls ------------------------------------------------------------------
     def init(self, values: TaskValues, t0: float = 0.0) -> SupervisorState:
         """State at the start: nothing met; Always terms due at t0 switched on."""
-        n_ev = len(self.decomposition.eventually)
+        tasks_e = self.decomposition.eventually
+        n_ev = len(tasks_e)
         ramps, _ = self._always_ramps((None,) * self.cbf_terms.n_terms, values, t0)
-        return SupervisorState((None,) * n_ev, ramps)
+        return SupervisorState((None,) * n_ev, ramps, None,
+                               tuple((t.a, t.b) for t in tasks_e), (None,) * n_ev,
+                               ((),) * n_ev, None)
 
     def step(self, state: SupervisorState, values: TaskValues,
              t: float) -> tuple[Decision, SupervisorState]:
         """Decide the program data at time t from the measured values."""
         tasks_e = self.decomposition.eventually
-        satisfied = update_satisfied(tasks_e, state.satisfied_at, values.eventually, t)
-        active = active_eventually(tasks_e, satisfied, t)
+        n_ev = len(tasks_e)
+        windows = state.windows or tuple((tk.a, tk.b) for tk in tasks_e)
+        commitments = state.commitments or (None,) * n_ev
+        visits = state.visits or ((),) * n_ev
+        satisfied, windows, commitments, visits, events = self._update_tasks(
+            state.satisfied_at, windows, commitments, visits, values, t)
+        active, pursued = self._pursue(satisfied, windows, values, t, state.pursued)
         ramps, on_a = self._always_ramps(state.ramps, values, t)
         ramps, on_e = self._eventually_ramps(ramps, values, t, active)
+        ramps = self._stay_ramps(ramps, commitments, state.commitments or (None,) * n_ev, t)
         objective_mask = self._objective_mask(active, t)
-        gamma, barrier_mask = self._stage_data(ramps, t, active)
+        gamma, barrier_mask = self._stage_data(ramps, t, active, commitments, satisfied)
+        for i, k in self._until.items():
+            if self.exact_until and satisfied[k] is not None and (
+                    state.satisfied_at[k] is None):
+                events.append(f"{self.cbf_terms.tasks[i].name} released ("
+                              f"{tasks_e[k].name} met at {satisfied[k]:g} s)")
+        tangent, side = self._tangent(values, gamma, barrier_mask, active, state.tangent_side)
+        if side != state.tangent_side:
+            events.append("tangential term " + ("off" if side is None else
+                                                f"on, side {side:+g}"))
         cbf_tasks = self.cbf_terms.tasks
         record = DecisionRecord(
             active=tuple(task.name for task, a in zip(tasks_e, active, strict=True) if a),
@@ -241,11 +355,73 @@ class Supervisor:
             barrier_on=tuple(dict.fromkeys(
                 cbf_tasks[i].name for j, i in enumerate(self.cbf_terms.task_of_term)
                 if barrier_mask[j, 0] > 0)),
+            events=tuple(events),
         )
-        decision = Decision(objective_mask, gamma, barrier_mask, record)
-        return decision, SupervisorState(satisfied, ramps)
+        decision = Decision(objective_mask, gamma, barrier_mask, record, tangent)
+        return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
+                                         visits, side)
 
     # -- rules --------------------------------------------------------------------------
+    def _update_tasks(self, satisfied_at, windows, commitments, visits, values, t):
+        """Met / committed / visited Eventually tasks at t (see the module docstring)."""
+        tasks_e = self.decomposition.eventually
+        sat, win, com, vis = list(satisfied_at), list(windows), list(commitments), list(visits)
+        events: list[str] = []
+        for k, task in enumerate(tasks_e):
+            if sat[k] is not None:
+                continue
+            a, b = win[k]
+            inside = a - TIME_TOL <= t <= b + TIME_TOL
+            if task.dwell > 0:
+                if not inside:
+                    continue
+                vals = [self._branch_value(k, j, values)
+                        for j in range(max(1, len(task.branches)))]
+                c = commit_dwell(task, t, vals, COMMIT_MARGIN)
+                if c is not None:
+                    sat[k], com[k] = float(t), c
+                    events.append(f"{task.name} committed to branch {c.branch}: G[{c.start:g},"
+                                  f" {c.end:g}]")
+            elif task.recur is not None:
+                if inside and values.eventually[k] >= 0:
+                    vis[k] = vis[k] + (float(t),)
+                    nxt = next_recurrence_window(task, t, self.dt)
+                    if nxt is None:
+                        sat[k] = float(t)
+                        events.append(f"{task.name} chain complete at {t:g} s")
+                    else:
+                        win[k] = nxt
+                        events.append(f"{task.name} visit {len(vis[k])} at {t:g} s, next"
+                                      f" window [{nxt[0]:g}, {nxt[1]:g}]")
+            elif inside and values.eventually[k] >= 0:
+                sat[k] = float(t)
+        return tuple(sat), tuple(win), tuple(com), tuple(vis), events
+
+    def _branch_value(self, k: int, j: int, values: TaskValues) -> float:
+        """Composed barrier value (smooth min, gamma = 0) of branch j's stay terms."""
+        idx = [jj for jj, i in enumerate(self.cbf_terms.task_of_term)
+               if self._stay.get(int(i)) == (k, j)]
+        if not idx:  # the method has no stay barrier (CBF terms off): exact robustness
+            return float(values.eventually[k])
+        v = np.asarray(values.barrier, float)[idx]
+        m = v.min()
+        return float(m - np.log(np.exp(-self.eta * (v - m)).sum()) / self.eta)
+
+    def _pursue(self, satisfied, windows, values, t, pursued):
+        """Earliest-deadline rule on the current windows; one task among ties."""
+        n = len(satisfied)
+        live = np.array([satisfied[i] is None and t <= windows[i][1] + TIME_TOL
+                         for i in range(n)], dtype=bool)
+        active = np.zeros(n, dtype=bool)
+        if not live.any():
+            return active, None
+        deadlines = [w[1] for w in windows]
+        k = pick_tied(deadlines, values.eventually, live, pursued)
+        if k is None:
+            return active, None
+        active[k] = True
+        return active, k
+
     def _always_ramps(self, ramps, values: TaskValues, t: float):
         """Design the ramp of every Always barrier term due to be switched on at time t."""
         d = self.design
@@ -253,12 +429,25 @@ class Supervisor:
         switched = []
         for j, i in enumerate(self.cbf_terms.task_of_term):
             task = self.cbf_terms.tasks[i]
-            if task.kind != "always" or out[j] is not None or t < task.a - d.lead - TIME_TOL:
+            if (task.kind != "always" or task.origin == "stay" or out[j] is not None
+                    or t < task.a - d.lead - TIME_TOL):
                 continue
             out[j] = design_ramp(float(values.barrier[j]), t, task.a, d.margin, d.relax,
                                  d.min_ramp)
             switched.append(int(i))
         return tuple(out), switched
+
+    def _stay_ramps(self, ramps, commitments, old, t: float):
+        """gamma = 0 from the commitment on, for the committed branch's stay terms."""
+        out = list(ramps)
+        for j, i in enumerate(self.cbf_terms.task_of_term):
+            key = self._stay.get(int(i))
+            if key is None or out[j] is not None:
+                continue
+            c = commitments[key[0]]
+            if c is not None and c.branch == key[1]:
+                out[j] = Ramp(0.0, 0.0, float(t), float(t))
+        return tuple(out)
 
     def _eventually_ramps(self, ramps, values: TaskValues, t: float, active):
         """Ramps of Eventually barrier terms (CBF-only) whose task became active at t."""
@@ -286,7 +475,7 @@ class Supervisor:
                 flags.append(task.a - TIME_TOL <= t <= task.b + TIME_TOL)
         return self.obj_terms.term_mask(np.array(flags, dtype=bool))
 
-    def _stage_data(self, ramps, t: float, active):
+    def _stage_data(self, ramps, t: float, active, commitments=None, satisfied=None):
         N, n_c = self.horizon, self.cbf_terms.n_terms
         G = np.zeros((3, n_c, N + 1))
         M = np.zeros((n_c, N + 1))
@@ -296,11 +485,47 @@ class Supervisor:
             on_now = k_ev < 0 or bool(active[k_ev])
             if not on_now or ramps[j] is None:  # not switched on (yet), or no longer pursued
                 continue
+            start, end = -np.inf, task.b
+            stay = self._stay.get(int(i))
+            if stay is not None:
+                c = commitments[stay[0]] if commitments else None
+                if c is None or c.branch != stay[1]:
+                    continue
+                start, end = c.start, c.end
+            k_until = self._until.get(int(i))
+            if (self.exact_until and k_until is not None and satisfied is not None
+                    and satisfied[k_until] is not None):
+                end = min(end, satisfied[k_until])
             for k in range(N + 1):
                 tk = t + k * self.step_dt
                 G[:, j, k] = ramps[j].derivatives(tk)
-                M[j, k] = 1.0 if tk <= task.b + TIME_TOL else 0.0
+                M[j, k] = 1.0 if start - TIME_TOL <= tk <= end + TIME_TOL else 0.0
         return G, M
+
+    def _tangent(self, values: TaskValues, gamma, mask, active, side):
+        """The tangential term (direction, weight) and the side kept (None: off)."""
+        if self._grads is None or values.state is None or not active.any():
+            return None, None
+        b_fn, r_fn = self._grads
+        x = values.state
+        if not np.any(mask[:, 0]):
+            return None, None
+        b, nb = b_fn(x, gamma[0][:, 0], mask[:, 0])
+        em = self.ev_terms.term_mask(active)
+        r, g = r_fn(x, em)
+        b, r = float(b), float(r)
+        n, g = np.asarray(nb).ravel(), np.asarray(g).ravel()
+        if b > self.TANGENT_ON + 0.3:
+            return None, None
+        nn, gn = np.linalg.norm(n), np.linalg.norm(g)
+        if b > self.TANGENT_ON or nn < 1e-9 or gn < 1e-9 or n @ g >= 0 or n.size != 2:
+            return None, side
+        n = n / nn
+        direction = np.array([-n[1], n[0]])
+        if side is None:  # the side the pull leans to; counter-clockwise when head-on
+            side = 1.0 if direction @ g / gn >= -0.05 else -1.0
+        weight = self.tangent_weight * max(1.0, self.target - r)
+        return (side * direction, weight), side
 
 
 def _index_in(task, tasks) -> int:

@@ -91,7 +91,7 @@ class Task:
     b: float
     predicates: tuple[Formula, ...]
     name: str
-    origin: Literal["eventually", "always", "until", "reach_stay", "recurrence"]
+    origin: Literal["eventually", "always", "until", "reach_stay", "recurrence", "stay"]
     source: Formula = field(compare=False, repr=False)
     dwell: float = 0.0
     branches: tuple[tuple[Formula, ...], ...] = ()
