@@ -27,7 +27,7 @@ from ..stl.decompose import Decomposition, UntilSemantics, decompose
 from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
 from .program import ProgramConfig, StepProgram
-from .supervisor import CBFDesign, Supervisor, SupervisorState, stay_tasks
+from .supervisor import CBFDesign, Supervisor, SupervisorState, branch_tasks, stay_tasks
 from .terms import TermSet, build_terms
 
 
@@ -104,6 +104,8 @@ class StepController:
         self.cbf_design = cbf_design or CBFDesign()
         dec = self.decomposition
         self.obj_tasks = tuple(t for t in dec.tasks if t.kind in self.method.objective_kinds)
+        # a reach-and-stay choice is pulled towards one branch at a time (supervisor's pick)
+        self.obj_tasks = sum((branch_tasks(t) or (t,) for t in self.obj_tasks), ())
         self.cbf_tasks = tuple(t for t in dec.tasks if t.kind in self.method.barrier_kinds)
         if "always" in self.method.barrier_kinds:
             # reach-and-stay commitments are barriers, off until the supervisor commits

@@ -154,6 +154,7 @@ class SupervisorState:
     commitments: tuple = ()
     visits: tuple[tuple[float, ...], ...] = ()
     tangent_side: float | None = None
+    branch: tuple[int | None, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -216,6 +217,17 @@ def stay_tasks(decomposition) -> tuple:
     return tuple(out)
 
 
+def branch_tasks(task) -> tuple:
+    """The objective pseudo-tasks of a reach-and-stay choice: one per branch, named
+    ``<task>.branch<j>`` (origin ``branch``); empty for any other task."""
+    from ..stl.decompose import Task
+
+    if task.kind != "eventually" or not task.branches:
+        return ()
+    return tuple(Task("eventually", task.a, task.b, tuple(preds), f"{task.name}.branch{j}",
+                      "branch", task.source) for j, preds in enumerate(task.branches))
+
+
 class Supervisor:
     """Task bookkeeping for one method on one decomposition (see the module docstring).
 
@@ -265,6 +277,13 @@ class Supervisor:
         ev = decomposition.eventually
         # Index of each objective / barrier task in decomposition.eventually (-1: Always).
         self._obj_ev = tuple(_index_in(t, ev) for t in obj_terms.tasks)
+        # Branch pseudo-tasks of the objective: objective task index -> (Eventually index, j).
+        ev_names = {t.name: k for k, t in enumerate(ev)}
+        self._branch = {}
+        for i, t in enumerate(obj_terms.tasks):
+            if t.origin == "branch":
+                base, _, j = t.name.rpartition(".branch")
+                self._branch[i] = (ev_names[base], int(j))
         self._bar_ev = tuple(_index_in(t, ev) for t in cbf_terms.tasks)
         # Stay tasks: barrier task index -> (Eventually index, branch).
         names = {t.name: k for k, t in enumerate(ev)}
@@ -282,6 +301,7 @@ class Supervisor:
                         self._until[i] = k
         self.eta, self.target = float(eta), float(target)
         self.tangent_weight = float(tangent_weight)
+        self._pos = list(position_index) if position_index is not None else None
         self._grads = None
         if position_index is not None and cbf_terms.n_terms and len(ev) and tangent_weight > 0:
             self._grads = self._gradient_functions(list(position_index))
@@ -318,7 +338,7 @@ class Supervisor:
         ramps, _ = self._always_ramps((None,) * self.cbf_terms.n_terms, values, t0)
         return SupervisorState((None,) * n_ev, ramps, None,
                                tuple((t.a, t.b) for t in tasks_e), (None,) * n_ev,
-                               ((),) * n_ev, None)
+                               ((),) * n_ev, None, (None,) * n_ev)
 
     def step(self, state: SupervisorState, values: TaskValues,
              t: float) -> tuple[Decision, SupervisorState]:
@@ -331,10 +351,12 @@ class Supervisor:
         satisfied, windows, commitments, visits, events = self._update_tasks(
             state.satisfied_at, windows, commitments, visits, values, t)
         active, pursued = self._pursue(satisfied, windows, values, t, state.pursued)
+        branch = self._choose_branches(state.branch or (None,) * n_ev, active, satisfied,
+                                       windows, values, events)
         ramps, on_a = self._always_ramps(state.ramps, values, t)
         ramps, on_e = self._eventually_ramps(ramps, values, t, active)
         ramps = self._stay_ramps(ramps, commitments, state.commitments or (None,) * n_ev, t)
-        objective_mask = self._objective_mask(active, t)
+        objective_mask = self._objective_mask(active, t, branch)
         gamma, barrier_mask = self._stage_data(ramps, t, active, commitments, satisfied)
         for i, k in self._until.items():
             if self.exact_until and satisfied[k] is not None and (
@@ -359,7 +381,7 @@ class Supervisor:
         )
         decision = Decision(objective_mask, gamma, barrier_mask, record, tangent)
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
-                                         visits, side)
+                                         visits, side, branch)
 
     # -- rules --------------------------------------------------------------------------
     def _update_tasks(self, satisfied_at, windows, commitments, visits, values, t):
@@ -396,6 +418,62 @@ class Supervisor:
             elif inside and values.eventually[k] >= 0:
                 sat[k] = float(t)
         return tuple(sat), tuple(win), tuple(com), tuple(vis), events
+
+    def _choose_branches(self, branch, active, satisfied, windows, values, events):
+        """Pick the branch a pursued reach-and-stay choice is pulled towards, once (kept until
+        the task is met): the branch with the least predicted distance, from here to the
+        branch plus from the branch's best point to the next pending Eventually task."""
+        out = list(branch)
+        tasks_e = self.decomposition.eventually
+        for k, task in enumerate(tasks_e):
+            if not task.branches or out[k] is not None or not active[k]:
+                continue
+            rows = [i for i, (kk, _) in sorted(self._branch.items()) if kk == k]
+            if not rows or values.state is None:
+                out[k] = 0
+                continue
+            x = values.state
+            rho = self.obj_terms.task_robustness(x)
+            pending = [i for i in range(len(tasks_e)) if i != k and satisfied[i] is None
+                       and windows[i][1] >= windows[k][1]]
+            nxt = min(pending, key=lambda i: windows[i][1]) if pending else None
+            costs = []
+            for i in rows:
+                cost = max(0.0, -float(rho[i]))
+                if nxt is not None:
+                    point = self._best_point(i, x)
+                    cost += max(0.0, -float(self.ev_terms.task_robustness(point)[nxt]))
+                costs.append(cost)
+            out[k] = int(np.argmin(costs))
+            events.append(f"{task.name} pursues branch {out[k]} (predicted distances "
+                          + ", ".join(f"{c:.2f}" for c in costs) + ")")
+        return tuple(out)
+
+    def _best_point(self, i: int, x: np.ndarray) -> np.ndarray:
+        """x with its positions moved to where objective task i's robustness is largest
+        (a small NLP over the positions; x itself without position states)."""
+        if self._pos is None:
+            return x
+        cache = self.__dict__.setdefault("_points", {})
+        if i not in cache:
+            import casadi as ca
+
+            pos = self._pos
+            p = ca.SX.sym("p", len(pos))
+            base = ca.DM(np.zeros_like(x))
+            xs = ca.vertcat(*[p[pos.index(r)] if r in pos else base[r]
+                              for r in range(x.size)])
+            vals = self.obj_terms.h(xs)
+            rows = [jj for jj, ii in enumerate(self.obj_terms.task_of_term) if ii == i]
+            v = vals[rows]
+            m = ca.mmin(v)
+            r = m - ca.log(ca.sum1(ca.exp(-self.eta * (v - m)))) / self.eta
+            nlp = ca.nlpsol("best_point", "ipopt", {"x": p, "f": -r},
+                            {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})
+            cache[i] = np.asarray(nlp(x0=x[pos])["x"]).ravel()
+        out = np.array(x, float)
+        out[self._pos] = cache[i]
+        return out
 
     def _branch_value(self, k: int, j: int, values: TaskValues) -> float:
         """Composed barrier value (smooth min, gamma = 0) of branch j's stay terms."""
@@ -466,10 +544,13 @@ class Supervisor:
             switched.append(int(i))
         return tuple(out), switched
 
-    def _objective_mask(self, active, t: float) -> np.ndarray:
+    def _objective_mask(self, active, t: float, branch=None) -> np.ndarray:
         flags = []
-        for task, k in zip(self.obj_terms.tasks, self._obj_ev, strict=True):
-            if k >= 0:
+        for i, (task, k) in enumerate(zip(self.obj_terms.tasks, self._obj_ev, strict=True)):
+            if i in self._branch:  # only the chosen branch of a pursued choice pulls
+                kk, j = self._branch[i]
+                flags.append(bool(active[kk]) and branch is not None and branch[kk] == j)
+            elif k >= 0:
                 flags.append(bool(active[k]))
             else:  # an Always task in the objective counts while t is in its window
                 flags.append(task.a - TIME_TOL <= t <= task.b + TIME_TOL)
