@@ -133,3 +133,62 @@ def test_detour_goes_along_the_tangent_towards_the_goal():
     # head-on: the side with more room
     w2 = detour_waypoint(p, normal, np.array([0.0, 1.0]), 1.0, lambda q: -q[0])
     assert w2[0] < 0
+
+
+# -- each construct in a small closed loop, measured with the semantics module ------------
+
+def _closed_loop(text, t_final, x0=(0.0, 0.0), **options):
+    from stlcontrol.control.decomposition import DecompositionController
+    from stlcontrol.control.defaults import default_config
+    from stlcontrol.dynamics.models import single_integrator
+
+    system = single_integrator(2)
+    config = default_config(system, decompose(text), np.asarray(x0, float), 0.1)
+    ctrl = DecompositionController(system, text, 0.1, config, **options)
+    res = sc.simulate(system, ctrl, np.asarray(x0, float), t_final, 0.1)
+    # solver failures are recorded, not asserted away: the single integrator with the
+    # default weights has a few IPOPT iteration-limit steps on arrival (see the report)
+    assert res.metrics.solver_failures <= 0.05 * len(res.steps)
+    events = [(round(float(t), 1), e) for t, s in zip(res.times, res.steps, strict=False)
+              for e in s.events]
+    return res, events
+
+
+def test_reach_and_stay_closed_loop_dwells_the_committed_time():
+    text = "F[0, 8] G[0, 3] (norm([x, y] - [3, 1]) <= 0.5) & F[0, 18] (x <= -1)"
+    res, events = _closed_loop(text, 18.0)
+    assert sc.satisfied(sc.parse(text), res.trace(), 0.1)
+    assert any("committed to branch 0" in e for _, e in events)
+
+
+def test_choice_of_reach_and_stay_closed_loop_reports_the_branch():
+    text = ("F[0, 10] (G[0, 2] (norm([x, y] - [-3, 0]) <= 0.5)"
+            " | G[0, 2] (norm([x, y] - [3, 0]) <= 0.5)) & F[0, 16] (norm([x, y] - [5, 3]) <= 0.5)")
+    res, events = _closed_loop(text, 16.0)
+    assert sc.satisfied(sc.parse(text), res.trace(), 0.1)
+    # the branch on the way to the next goal is picked, and the commitment is recorded
+    assert any("pursues branch 1" in e for _, e in events)
+    assert any("committed to branch 1" in e for _, e in events)
+
+
+def test_recurrence_closed_loop_patrols_two_regions():
+    text = ("G[0, 10] F[0, 5] (norm([x, y] - [1.2, 0]) <= 0.5)"
+            " & G[0, 10] F[0, 5] (norm([x, y] - [-1.2, 0]) <= 0.5)")
+    res, events = _closed_loop(text, 15.0)
+    assert sc.satisfied(sc.parse(text), res.trace(), 0.1)
+    assert sum("visit" in e for _, e in events) >= 2
+
+
+def test_exact_until_closed_loop_crosses_the_door_after_the_key():
+    """The goal lies behind a door that may be crossed once the key was visited: the static
+    rewrite keeps the door shut for the whole window and misses the goal; the exact Until
+    releases it and the whole spec holds (standard semantics)."""
+    door = "(x >= 2 & x <= 3 & y >= -3 & y <= 3)"
+    text = (f"!{door} U[0, 20] (norm([x, y] - [0, 2]) <= 0.5)"
+            " & F[0, 20] (norm([x, y] - [5, 0]) <= 0.5)"
+            " & G[0, 20] (y <= 3 & y >= -3)")
+    res, events = _closed_loop(text, 20.0)
+    assert sc.satisfied(sc.parse(text), res.trace(), 0.1)
+    assert any("released" in e for _, e in events)
+    static, _ = _closed_loop(text, 20.0, exact_until=False)
+    assert not sc.satisfied(sc.parse(text), static.trace(), 0.1)

@@ -31,7 +31,7 @@ Rules beyond the paper's fragment (issue 9; the pure rules are in
   (largest robustness now), kept until met (:func:`~.task_rules.pick_tied`);
 * reach and stay ``F[a,b] G[c,d] p`` (and a choice of such): committed when the branch's
   composed barrier value reaches ``COMMIT_MARGIN`` inside the window; the branch's "stay"
-  barrier terms are then on over ``[t*, t* + d - c]`` with gamma = 0;
+  barrier terms are then on over ``[t*, t* + d - c]`` with gamma = ``STAY_MARGIN``;
 * recurrence ``G[a,b] F[c,d] p``: a chain of windows, moved on at each visit;
 * exact Until (``exact_until``, default): the left operand's barrier terms are switched off
   after the right operand is met (the static rewrite keeps them on to b);
@@ -50,7 +50,7 @@ import numpy as np
 
 from ..errors import ControllerError
 from .gamma import Ramp, design_ramp
-from .task_rules import COMMIT_MARGIN, commit_dwell, next_recurrence_window, pick_tied
+from .task_rules import COMMIT_MARGIN, STAY_MARGIN, commit_dwell, next_recurrence_window, pick_tied
 
 #: Tolerance on times (task windows are compared with sample times built by multiplication).
 TIME_TOL = 1e-9
@@ -350,7 +350,8 @@ class Supervisor:
         visits = state.visits or ((),) * n_ev
         satisfied, windows, commitments, visits, events = self._update_tasks(
             state.satisfied_at, windows, commitments, visits, values, t)
-        active, pursued = self._pursue(satisfied, windows, values, t, state.pursued)
+        active, pursued = self._pursue(satisfied, windows, values, t, state.pursued,
+                                       commitments)
         branch = self._choose_branches(state.branch or (None,) * n_ev, active, satisfied,
                                        windows, values, events)
         ramps, on_a = self._always_ramps(state.ramps, values, t)
@@ -485,11 +486,17 @@ class Supervisor:
         m = v.min()
         return float(m - np.log(np.exp(-self.eta * (v - m)).sum()) / self.eta)
 
-    def _pursue(self, satisfied, windows, values, t, pursued):
-        """Earliest-deadline rule on the current windows; one task among ties."""
+    def _pursue(self, satisfied, windows, values, t, pursued, commitments=()):
+        """Earliest-deadline rule on the current windows; one task among ties. While a
+        dwell is running, only tasks due before it ends are pursued: a later task's pull
+        would press the robot against the stay barrier for nothing."""
         n = len(satisfied)
         live = np.array([satisfied[i] is None and t <= windows[i][1] + TIME_TOL
                          for i in range(n)], dtype=bool)
+        dwell_end = max((c.end for c in commitments if c is not None
+                         and c.start - TIME_TOL <= t <= c.end + TIME_TOL), default=None)
+        if dwell_end is not None:
+            live &= np.array([w[1] <= dwell_end + TIME_TOL for w in windows], dtype=bool)
         active = np.zeros(n, dtype=bool)
         if not live.any():
             return active, None
@@ -524,7 +531,8 @@ class Supervisor:
                 continue
             c = commitments[key[0]]
             if c is not None and c.branch == key[1]:
-                out[j] = Ramp(0.0, 0.0, float(t), float(t))
+                # constant gamma below the value the branch had at t* (COMMIT_MARGIN)
+                out[j] = Ramp(STAY_MARGIN, STAY_MARGIN, float(t), float(t))
         return tuple(out)
 
     def _eventually_ramps(self, ramps, values: TaskValues, t: float, active):
@@ -589,9 +597,13 @@ class Supervisor:
             return None, None
         b_fn, r_fn = self._grads
         x = values.state
-        if not np.any(mask[:, 0]):
+        # obstacles only: a stay barrier holds the robot inside a region, where sliding
+        # along the boundary would only add sampling error
+        m0 = np.array([0.0 if int(i) in self._stay else float(mask[j, 0])
+                       for j, i in enumerate(self.cbf_terms.task_of_term)])
+        if not np.any(m0):
             return None, None
-        b, nb = b_fn(x, gamma[0][:, 0], mask[:, 0])
+        b, nb = b_fn(x, gamma[0][:, 0], m0)
         em = self.ev_terms.term_mask(active)
         r, g = r_fn(x, em)
         b, r = float(b), float(r)
