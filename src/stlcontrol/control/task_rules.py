@@ -28,11 +28,11 @@ import numpy as np
 
 #: Robustness a reach-and-stay task must have at t* before the dwell is committed: the
 #: barrier that keeps p during the dwell starts from this much margin.
-COMMIT_MARGIN = 0.1
+COMMIT_MARGIN = 0.05
 #: gamma of the barrier that keeps p during the dwell (p is kept with this margin, which
 #: absorbs the sampling error of the continuous-time barrier: measured up to 0.011 per 0.1 s
 #: step for a single integrator sliding at 1 m/s along a disc of radius 0.5)
-STAY_MARGIN = 0.05
+STAY_MARGIN = 0.03
 
 
 @dataclass(frozen=True)
