@@ -166,6 +166,18 @@ class StepController:
         G, M = decision.gamma, decision.barrier_mask
         res = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, state.warm,
                                  tangent=decision.tangent)
+        if state.warm is not None and (res["slack"] > 1e-3 or not res["success"]):
+            # The L1 slack penalty makes the program non-convex enough for a warm start to
+            # end in a local solution that uses slack (measured on stlpy-door-puzzle: slack
+            # 4.35 warm, 0 cold, same state); a cold solve is tried, the better one kept.
+            cold = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, None,
+                                      tangent=decision.tangent)
+            cold["solve_time_s"] += res["solve_time_s"]
+            if (cold["success"], -cold["slack"], -cold["objective"]) > (
+                    res["success"], -res["slack"], -res["objective"]):
+                res = cold
+            else:
+                res["solve_time_s"] = cold["solve_time_s"]
         rec = decision.record
         info = StepInfo(
             success=res["success"],
