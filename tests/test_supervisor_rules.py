@@ -192,3 +192,15 @@ def test_exact_until_closed_loop_crosses_the_door_after_the_key():
     assert any("released" in e for _, e in events)
     static, _ = _closed_loop(text, 20.0, exact_until=False)
     assert not sc.satisfied(sc.parse(text), static.trace(), 0.1)
+
+
+def test_methods_without_the_supervisor_split_refuse_run_time_tasks():
+    import pytest
+
+    from stlcontrol.control.controller import StepController
+    from stlcontrol.dynamics.models import single_integrator
+
+    with pytest.raises(sc.ControllerError, match="reach-and-stay and recurrence") as err:
+        StepController(single_integrator(2), "F[0, 5] G[0, 1] (x >= 1)", 0.1,
+                       method="cbf_only")
+    assert "F1" in str(err.value) and "use the decomposition method" in str(err.value)

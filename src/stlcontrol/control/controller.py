@@ -103,6 +103,14 @@ class StepController:
         step_dt = float(config.step_dt or self.dt)
         self.cbf_design = cbf_design or CBFDesign()
         dec = self.decomposition
+        runtime = [t for t in dec.eventually if t.dwell > 0 or t.recur is not None]
+        if runtime and (tuple(self.method.objective_kinds) != ("eventually",)
+                        or tuple(self.method.barrier_kinds) != ("always",)):
+            raise ControllerError(
+                f"method {self.method.name!r} cannot run task {runtime[0].name!r}"
+                f" (`{runtime[0].formula}`): reach-and-stay and recurrence tasks are decided"
+                " by the supervisor with the potential for Eventually tasks and barriers for"
+                " Always tasks; use the decomposition method, or the MILP baseline")
         self.obj_tasks = tuple(t for t in dec.tasks if t.kind in self.method.objective_kinds)
         # a reach-and-stay choice is pulled towards one branch at a time (supervisor's pick)
         self.obj_tasks = sum((branch_tasks(t) or (t,) for t in self.obj_tasks), ())
