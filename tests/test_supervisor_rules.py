@@ -204,3 +204,14 @@ def test_methods_without_the_supervisor_split_refuse_run_time_tasks():
         StepController(single_integrator(2), "F[0, 5] G[0, 1] (x >= 1)", 0.1,
                        method="cbf_only")
     assert "F1" in str(err.value) and "use the decomposition method" in str(err.value)
+
+
+def test_results_report_the_branch_taken_and_when():
+    text = ("F[0, 10] (G[0, 1] (norm([x, y] - [-3, 0]) <= 0.5)"
+            " | G[0, 1] (norm([x, y] - [2, 0]) <= 0.5))")
+    res, events = _closed_loop(text, 10.0)
+    data = res.to_dict()
+    assert any("committed to branch 1" in d["event"] for d in data["decisions"])
+    t = next(d["t"] for d in data["decisions"] if "committed" in d["event"])
+    d = np.linalg.norm(res.states[int(round(t / 0.1)), :2] - np.array([2.0, 0.0]))
+    assert d <= 0.5  # committed where the branch holds

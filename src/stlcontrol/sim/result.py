@@ -92,6 +92,12 @@ class SimulationResult:
             out["uncertainty"] = dict(self.uncertainty)
         if self.settings:
             out["settings"] = dict(self.settings)
+        # the supervisor's decisions (branch taken, commitments, Until releases, ...) and when
+        decisions = [{"t": float(t), "event": e}
+                     for t, s in zip(self.times, self.steps, strict=False)
+                     for e in getattr(s, "events", ())]
+        if decisions:
+            out["decisions"] = decisions
         if include_trajectory:
             out["times"] = self.times.tolist()
             out["states"] = self.states.tolist()
