@@ -95,8 +95,9 @@ def active_eventually(tasks, satisfied_at, t: float, tol: float = TIME_TOL) -> n
 
     Rule (the paper is silent): among the tasks not yet satisfied whose deadline b has not
     passed, those with the earliest deadline. Sequential tasks (R1 by 60 s, then R2 by 100 s,
-    then R3 by 150 s) are pursued one after the other; tasks with equal deadlines are pursued
-    together through the smooth minimum. A task whose deadline passed unsatisfied is dropped
+    then R3 by 150 s) are pursued one after the other; this function returns every task tied
+    for the earliest deadline, and :class:`Supervisor` pursues one of them at a time
+    (:func:`~.task_rules.pick_tied`). A task whose deadline passed unsatisfied is dropped
     (the specification is already violated; chasing it would only delay the others).
     """
     n = len(tasks)
