@@ -82,7 +82,7 @@ CASES = [
     # decomposition
     ("decompose or", lambda: sc.decompose("F[0,1] (x >= 1) | G[0,1] (x <= 0)"), "|"),
     ("decompose until", lambda: sc.decompose(PHI, until="rtamt"), "'rtamt'"),
-    ("decompose nested", lambda: sc.decompose("G[0,5] F[0,1] (x >= 1)"), "F[0, 1]"),
+    ("decompose nested", lambda: sc.decompose("F[0,5] F[0,1] (x >= 1)"), "F[0, 1]"),
     ("decompose non-formula", lambda: sc.decompose(5), "5"),
     # dynamics
     ("single_integrator n", lambda: single_integrator(0), "0"),

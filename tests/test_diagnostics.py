@@ -20,8 +20,11 @@ DEADLOCK = ("F[0, 20] (norm([x, y] - [10, 0]) <= 1) & "
 @pytest.mark.parametrize("system, x0", [(single_integrator(2), np.zeros(2)),
                                         (double_integrator(2), np.zeros(4))])
 def test_deadlock_in_front_of_an_obstacle_is_reported_as_a_stall(system, x0):
+    # With the supervisor's tangential term off (tangent_weight=0) the deadlock is the old
+    # one; with it on, the robot gets round (tests/test_closed_loop.py).
     phi = sc.parse(DEADLOCK)
-    ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(step_dt=0.1, K_v=0.5))
+    ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(step_dt=0.1, K_v=0.5),
+                                   tangent_weight=0.0)
     res = sc.simulate(system, ctrl, x0, 20.0, 0.1)
     assert not sc.satisfied(phi, res.trace(), 0.1)
     assert res.states[-1, 0] < 3.6  # stuck in front of the obstacle (the pinned deadlock)
@@ -88,17 +91,18 @@ def test_bad_rule_parameters_are_refused():
 
 
 def test_unicycle_facing_an_obstacle_with_a_short_lookahead_is_reported():
-    # The case: the shipped unicycle scenario with the default 1 s lookahead (10
-    # steps of dt) stops in front of O1; both Eventually tasks are reported as stalls.
-    from dataclasses import replace
-
-    from stlcontrol.runner import run_scenario
+    # The case: the shipped unicycle scenario with a 1 s lookahead (10 steps of dt),
+    # the library's fixed weights of session 1 (ProgramConfig's own defaults, not the
+    # problem-derived ones of control/defaults.py, which get round) and without the
+    # supervisor's tangential term stops in front of O1; both Eventually tasks are stalls.
     from stlcontrol.scenario import load_scenario
 
     scen = load_scenario("unicycle")
-    scen = replace(scen, controller={k: v for k, v in scen.controller.items()
-                                     if k not in ("horizon", "step_dt")})
-    res = run_scenario(scen)
+    own = {k: v for k, v in scen.controller.items() if k not in ("horizon", "step_dt", "Q")}
+    ctrl = DecompositionController(scen.system(), scen.formula(), scen.dt,
+                                   ProgramConfig(horizon=10, step_dt=scen.dt, **own),
+                                   scen.cbf(), tangent_weight=0.0)
+    res = sc.simulate(ctrl.system, ctrl, np.asarray(scen.x0), scen.t_final, scen.dt)
     assert not res.metrics.satisfied
     assert [s.task for s in res.diagnostics.stalls] == ["at_a", "at_b"]
     assert res.diagnostics.stalls[0].t_end == pytest.approx(25.0)  # at_a's deadline

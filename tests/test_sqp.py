@@ -90,7 +90,8 @@ def test_sqp_matches_ipopt_on_a_nonlinear_system():
 
 
 def test_objective_is_the_least_squares_form_the_sqp_uses():
-    """J = 1/2 |r|^2 + c'w, the identity the Gauss-Newton Hessian rests on."""
+    """J = 1/2 |r|^2 + c'w + J_extra (the tangential term, linear in the predicted motion),
+    the identity the Gauss-Newton Hessian rests on."""
     rng = np.random.default_rng(3)
     for cbf in ("hocbf", "dcbf"):
         ctrl = DecompositionController(double_integrator(2), SPEC, DT,
@@ -98,7 +99,7 @@ def test_objective_is_the_least_squares_form_the_sqp_uses():
         prog = ctrl.program
         f = ca.Function("chk", [prog.w, prog.p],
                         [prog.J, 0.5 * ca.sumsqr(prog.residuals)
-                         + ca.dot(ca.DM(prog.linear_cost), prog.w)])
+                         + ca.dot(ca.DM(prog.linear_cost), prog.w) + prog.J_extra])
         for _ in range(5):
             w = rng.normal(size=prog.w.numel())
             p = rng.uniform(0, 1, size=prog.p.numel())

@@ -170,11 +170,13 @@ class Scenario:
             raise ScenarioError(f"{self.source}: [spec] text: {exc}") from exc
 
     def program_config(self, method: str | None = None, **overrides):
-        """The program settings: [controller], then [methods.<method>], then ``overrides``."""
-        from .control.program import ProgramConfig
+        """The program settings: [controller], then [methods.<method>], then ``overrides``;
+        the values none of them give are chosen from the problem (control/defaults.py)."""
+        from .control.defaults import default_config
+        from .stl.decompose import decompose
 
         own = self.methods.get(method, {}) if method else {}
-        params = {"step_dt": self.dt, **self.controller, **own, **overrides}
+        params = {**self.controller, **own, **overrides}
         if "motion_states" in params and isinstance(params["motion_states"], list):
             params["motion_states"] = tuple(params["motion_states"])
         if "Q" in params and not isinstance(params["Q"], list | tuple):
@@ -182,7 +184,8 @@ class Scenario:
         elif "Q" in params:
             params["Q"] = tuple(float(q) for q in params["Q"])
         try:
-            return ProgramConfig(**params)
+            dec = decompose(self.formula(), until=self.until)
+            return default_config(self.system(), dec, self.x0, self.dt, **params)
         except (TypeError, ValueError) as exc:
             where = f"[controller] with [methods.{method}]" if own else "[controller]"
             raise ScenarioError(f"{self.source}: {where}: {exc}") from exc
@@ -316,10 +319,6 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
                 raise ScenarioError(f"{source}: {where}.motion_states = {names!r} must name"
                                     f" states of system {sys_.name!r}"
                                     f" ({', '.join(sys_.state_names)})")
-    scen.program_config()
-    for name in scen.methods:
-        scen.program_config(method=name)
-    _check_prediction_horizon(scen, "controller.horizon", source)
     scen.cbf()
     _check_milp(scen, sys_, source)
     pos = tuple(getattr(sys_, "position_names", ()) or ())
@@ -339,6 +338,10 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         decompose(scen.spec_text, until=scen.until)
     except STLError as exc:
         raise ScenarioError(f"{source}: [spec] text: {exc}") from exc
+    scen.program_config()  # after the fragment check: the defaults read the tasks
+    for name in scen.methods:
+        scen.program_config(method=name)
+    _check_prediction_horizon(scen, "controller.horizon", source)
     return scen
 
 
@@ -357,6 +360,8 @@ def _check_methods(table: dict, source: str) -> dict:
         _check_keys(sub, "controller", f"methods.{name}.", source)
         out[name] = dict(sub)
     return out
+
+
 def _check_step_count(scen: Scenario, source: str) -> None:
     """The run must have at most :data:`MAX_STEPS` steps (checked before anything is built)."""
     steps = scen.t_final / scen.dt

@@ -281,6 +281,22 @@ class StepProgram:
                 dp = (xs[k + 1][idx] - xs[k][idx]) / config.step_dt
                 J += config.K_v * ca.sumsqr(dp) / N
                 res.append(np.sqrt(2 * config.K_v / N) * dp)
+        # Tangential term (the supervisor's way out of the potential/CBF deadlock in front
+        # of an obstacle, docs/method.md "Deadlock"): a reward, on the scale of the
+        # potential, for predicted motion of the position states along the unit direction
+        # TD (tangent to the blocking barrier), weighted by TK (0: off).
+        pos = [list(system.state_names).index(n)
+               for n in tuple(getattr(system, "position_names", ()) or ())]
+        self.n_pos = len(pos)
+        TD = ca.SX.sym("TD", self.n_pos)
+        TK = ca.SX.sym("TK")
+        # Not a least-squares term: kept apart (J_extra) so that the SQP path adds its
+        # gradient (its curvature is 0 for linear systems, and Gauss-Newton drops it anyway).
+        J_extra: ca.SX = ca.SX(0)
+        for k in range(N):
+            dp = (xs[k + 1][pos] - xs[k][pos]) / config.step_dt
+            J_extra -= config.K_F * TK * ca.dot(TD, dp) / N
+        J += J_extra
         if n_rows:
             J += config.slack_penalty * ca.sum1(S)
 
@@ -300,11 +316,12 @@ class StepProgram:
                 g_rows.append(bk1 - (1 - config.dcbf_rate) * bk + S[k])
 
         w = ca.vertcat(ca.vec(U), S)
-        p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM))
+        p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM), TD, TK)
         g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
         # The symbolic program, kept for the SQP path (control/sqp.py builds its QP data
         # from exactly these pieces).
         self.w, self.p, self.J, self.g = w, p, J, g
+        self.J_extra = J_extra
         self.residuals = ca.vertcat(*res) if res else ca.SX(0, 1)
         self.n_rows = n_rows
         self.linear_cost = np.concatenate([np.zeros(m * N), np.full(n_rows,
@@ -385,8 +402,14 @@ class StepProgram:
         return float(self._b_out[0])
 
     # -- solving ------------------------------------------------------------------------
-    def parameters(self, x0, emask, gam, gam1, gam2, cmask) -> np.ndarray:
-        """The parameter vector p of the program from the stage data."""
+    def parameters(self, x0, emask, gam, gam1, gam2, cmask, tangent=None) -> np.ndarray:
+        """The parameter vector p of the program from the stage data.
+
+        ``tangent``: (direction, weight) of the tangential term (None: off)."""
+        if tangent is None:
+            wp, wk = np.zeros(self.n_pos), 0.0
+        else:
+            wp, wk = np.asarray(tangent[0], float).ravel(), float(tangent[1])
         return np.concatenate([
             np.asarray(x0, float).ravel(),
             np.asarray(emask, float).ravel(),
@@ -394,11 +417,14 @@ class StepProgram:
             np.asarray(gam1, float).ravel(order="F"),
             np.asarray(gam2, float).ravel(order="F"),
             np.asarray(cmask, float).ravel(order="F"),
+            wp, [wk],
         ])
 
-    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None) -> dict:
-        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics."""
-        p = self.parameters(x0, emask, gam, gam1, gam2, cmask)
+    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None, tangent=None) -> dict:
+        """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics.
+
+        ``tangent``: (direction, weight) of the tangential term (None: off)."""
+        p = self.parameters(x0, emask, gam, gam1, gam2, cmask, tangent)
         if self.sqp is not None:
             return self.sqp.solve(p, warm)
         assert self.solver is not None  # built in __init__ when the solver is "ipopt"

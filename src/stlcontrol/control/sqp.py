@@ -106,9 +106,10 @@ def qp_data_function(program, regularization: float) -> ca.Function:
     n = w.numel()
     jr = ca.jacobian(r, w)
     hess = ca.mtimes(jr.T, jr) + regularization * ca.DM.eye(n)
-    grad = ca.mtimes(jr.T, r) + ca.DM(program.linear_cost)
+    extra = getattr(program, "J_extra", ca.SX(0))
+    grad = ca.mtimes(jr.T, r) + ca.DM(program.linear_cost) + ca.gradient(extra, w)
     jg = ca.jacobian(g, w)
-    obj = 0.5 * ca.sumsqr(r) + ca.dot(ca.DM(program.linear_cost), w)
+    obj = 0.5 * ca.sumsqr(r) + ca.dot(ca.DM(program.linear_cost), w) + extra
     data = ca.vertcat(ca.vec(ca.densify(hess)), ca.densify(grad),
                       ca.vec(ca.densify(jg.T)), ca.densify(g), obj)
     assert data.numel() == n * n + n + g.numel() * n + g.numel() + 1

@@ -1,8 +1,23 @@
-"""CasADi building blocks shared by the controllers: predicate terms, smooth minimum, masks.
+"""CasADi building blocks shared by the controllers: predicate terms, smooth min/max, masks.
 
-A *term* is one predicate function h_ij of one task i (a task's conjunction contributes one
-term per predicate). Terms of inactive tasks are switched off by adding a large constant
-(``OFF``) before the smooth minimum, so one NLP built once serves every activity pattern:
+A *term* is one top-level conjunct of one task i: a predicate function h_ij when the conjunct
+is a literal (a task's conjunction contributes one term per predicate, as in the paper), or
+the composed value of a Boolean tree (:func:`compose`) when it has a disjunction in it.
+
+Composition along the tree (docs/method.md, "General STL"): a conjunction of k values is the
+smooth minimum :func:`smooth_min_sx`, a disjunction the *under-approximating* smooth maximum
+:func:`smooth_max_under_sx`, both with the same eta. With ``L = ln(k) / eta``::
+
+    min(v) - L <= smooth_min(v)       <= min(v)
+    max(v) - L <= smooth_max_under(v) <= max(v)
+
+Both are monotone in every argument, so by induction on the tree the composed value is at
+most the true robustness of the tree (and at least the true robustness minus the sum of the
+L of the nodes on the longest root-to-leaf path). ``composed >= 0`` therefore implies that the
+Boolean formula holds, which is what a barrier needs.
+
+Terms of inactive tasks are switched off by adding a large constant (``OFF``) before the
+smooth minimum, so one NLP built once serves every activity pattern:
 exp(-eta * OFF) underflows to exactly 0 after the shift, which is the same as removing the
 term.
 """
@@ -18,6 +33,12 @@ import numpy as np
 from ..errors import ControllerError
 from ..stl.decompose import Task
 from ..stl.expr import SOLVER_NORM_EPS
+
+#: Sharpness of the smooth min/max inside a Boolean tree term. Sharper than the eta of 10 that
+#: composes terms: the tree's ln(k)/eta is paid in full where one branch dominates (outside a
+#: box, away from its corners), and at 10 a box costs 0.14 m of clearance, which closes
+#: stlpy's NarrowPassage (0.5 m wide); at 30 it is 0.046 m, with corners rounded over ~3 cm.
+TREE_ETA = 30.0
 
 #: Offset that switches a term off inside a smooth minimum.
 OFF = 1.0e4
@@ -35,6 +56,43 @@ def smooth_min_sx(values: ca.SX, eta: float) -> ca.SX:
     return m - ca.log(ca.sum1(ca.exp(-eta * (values - m)))) / eta
 
 
+def smooth_max_under_sx(values: ca.SX, eta: float) -> ca.SX:
+    """Log-sum-exp maximum shifted down by ln(k)/eta: an under-approximation of max.
+
+    ``M + (1/eta) ln sum exp(eta (v - M)) - ln(k)/eta`` with ``M = max(v)``; the log-sum-exp
+    lies in ``[max, max + ln(k)/eta]``, so the shifted value lies in ``[max - ln(k)/eta, max]``.
+    """
+    k = values.numel()
+    if k == 1:
+        return values
+    m = ca.mmax(values)
+    return m + ca.log(ca.sum1(ca.exp(eta * (values - m)))) / eta - np.log(k) / eta
+
+
+def compose(node, env: dict, eta: float, exact: bool = False,
+            smooth_norm: float | None = None):
+    """CasADi value of a Boolean tree in NNF: literals evaluated, ``&`` a smooth minimum,
+    ``|`` the under-approximating smooth maximum (``exact``: the true min and max, and exact
+    norms). ``smooth_norm``: the literals' norms smoothed on that length so that the value
+    stays a lower bound (``Expr.evaluate(..., smooth_norm=...)``); ignored when ``exact``."""
+    from ..stl.ast import And, Or
+    from ..stl.decompose import is_literal, literal_h
+
+    if is_literal(node):
+        if exact or smooth_norm is None:
+            val = literal_h(node).evaluate(env, "casadi")
+        else:
+            val = literal_h(node).evaluate(env, "casadi", smooth_norm=smooth_norm)
+        return ca.SX(val) if not isinstance(val, ca.SX) else val
+    if isinstance(node, And | Or):
+        vals = ca.vertcat(*[compose(c, env, eta, exact, smooth_norm) for c in node.operands])
+        if exact:
+            return ca.mmin(vals) if isinstance(node, And) else ca.mmax(vals)
+        return smooth_min_sx(vals, eta) if isinstance(node, And) else (
+            smooth_max_under_sx(vals, eta))
+    raise TypeError(f"cannot compose `{node}`: not a Boolean formula in negation normal form")
+
+
 @dataclass(frozen=True)
 class TermSet:
     """The predicate functions of a list of tasks, flattened into one vector.
@@ -45,12 +103,16 @@ class TermSet:
     task_of_term : numpy int array
         ``task_of_term[j]`` is the index (into ``tasks``) of the task term j belongs to.
     h : casadi.Function
-        ``h(x) -> (n_terms, 1)``: every term's value.
+        ``h(x) -> (n_terms, 1)``: every term's value (a tree composed smoothly, see
+        :func:`compose`: a lower bound of its robustness).
+    rho : casadi.Function
+        The same with the true min and max: every term's robustness.
     """
 
     tasks: tuple[Task, ...]
     task_of_term: np.ndarray
     h: ca.Function
+    rho: ca.Function | None = None
 
     @property
     def n_terms(self) -> int:
@@ -64,6 +126,20 @@ class TermSet:
         call, (x_arg,), out, _ = buffered_function(self.h, compile_=False)
         return call, x_arg, out
 
+    @cached_property
+    def _rho_buffered(self):
+        from .codegen import buffered_function
+
+        call, (x_arg,), out, _ = buffered_function(self.rho or self.h, compile_=False)
+        return call, x_arg, out
+
+    def rho_values(self, x: np.ndarray) -> np.ndarray:
+        """Every term's exact robustness at state x (a new array)."""
+        call, x_arg, out = self._rho_buffered
+        x_arg[:] = x
+        call()
+        return out.copy()
+
     def values(self, x: np.ndarray) -> np.ndarray:
         """Every term's value at state x (a new array; the same as ``h(x)``, faster)."""
         call, x_arg, out = self._h_buffered
@@ -72,8 +148,9 @@ class TermSet:
         return out.copy()
 
     def task_robustness(self, x: np.ndarray) -> np.ndarray:
-        """Robustness of each task's conjunction at state x (min over its terms)."""
-        vals = self.values(x)
+        """Robustness of each task's conjunction at state x (min over its terms; exact, not
+        the smooth lower bound the solver sees)."""
+        vals = self.rho_values(x)
         out = np.full(len(self.tasks), np.inf)
         for j, i in enumerate(self.task_of_term):
             out[i] = min(out[i], vals[j])
@@ -86,22 +163,31 @@ class TermSet:
         )
 
 
-def build_terms(tasks: tuple[Task, ...], system, name: str) -> TermSet:
-    """Compile the predicate functions of ``tasks`` for ``system`` into one CasADi Function."""
+def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = TREE_ETA) -> TermSet:
+    """Compile the terms of ``tasks`` for ``system`` into CasADi Functions.
+
+    ``eta`` is the sharpness of the smooth min/max inside a tree term (literal terms do not
+    use it; the program composes terms with its own eta1/eta2).
+    """
     x = ca.SX.sym("x", system.n)
     env = system.signal_env(x)
     exprs = []
+    exact = []
     owner = []
     for i, task in enumerate(tasks):
-        for h in task.h_exprs:
-            unknown = h.signals() - set(env)
+        for conjunct in task.predicates:
+            unknown = conjunct.signals() - set(env)
             if unknown:
                 raise ControllerError(
                     f"task {task.name!r} reads {sorted(unknown)}, which system "
                     f"{system.name!r} does not have; its signals are {sorted(env)}"
                 )
-            val = h.evaluate(env, "casadi", smooth_norm=SOLVER_NORM_EPS)  # under-approximates h
-            exprs.append(ca.SX(val) if not isinstance(val, ca.SX) else val)
+            # the solver's value: a smooth lower bound (trees composed smoothly, norms
+            # smoothed); the exact robustness is kept apart for deciding when a task is met
+            exprs.append(compose(conjunct, env, eta, smooth_norm=SOLVER_NORM_EPS))
+            exact.append(compose(conjunct, env, eta, exact=True))
             owner.append(i)
     out = ca.vertcat(*exprs) if exprs else ca.SX(0, 1)
-    return TermSet(tuple(tasks), np.asarray(owner, dtype=int), ca.Function(name, [x], [out]))
+    out_exact = ca.vertcat(*exact) if exact else ca.SX(0, 1)
+    return TermSet(tuple(tasks), np.asarray(owner, dtype=int), ca.Function(name, [x], [out]),
+                   ca.Function(name + "_rho", [x], [out_exact]))

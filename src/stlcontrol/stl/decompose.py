@@ -1,13 +1,22 @@
 """The supported fragment (Problem 1) and its decomposition (Lemma 1, Theorem 1).
 
-Fragment, eq. (5)::
+Fragment. The paper's eq. (5) has ``psi ::= true | mu | !mu | psi & psi``; here a ``psi`` may
+be any Boolean combination of predicates (``~``, ``&``, ``|``, ``->``), which the formula's
+negation normal form (:func:`~stlcontrol.stl.nnf.normalise`) brings to a tree of ``&`` and
+``|`` over literals (a predicate, a negated predicate, ``true``)::
 
-    psi ::= true | mu | !mu | psi & psi
+    psi ::= true | mu | !mu | psi & psi | psi | psi
     phi ::= F[a,b] psi | G[a,b] psi | psi U[a,b] psi | phi & phi
 
+A task keeps its ``psi`` as the list of its top-level conjuncts: each is a literal (one term
+of the controller, as in the paper) or a tree with a disjunction in it (one composed term,
+see :mod:`stlcontrol.control.terms`). ``F[a,b] p | F[a,b] q`` is first rewritten to
+``F[a,b] (p | q)`` (exact), and a negation in front of F or G is pushed through by duality.
+
 Membership is a local rule on each node combined up the tree: :func:`check_fragment` walks
-the top-level conjunction, then each temporal operand must be a ``psi``. The first node that
-breaks a rule is reported with its text, its position in the source (when parsed) and why.
+the top-level conjunction of the normal form, then each temporal operand must be a ``psi``.
+The first node that breaks a rule is reported with its text, its position in the source (when
+parsed) and why.
 
 Until rewriting. Under the paper's own Until (phi1 checked on [t+a, t']),
 ``G[a,b] psi1 & F[a,b] psi2`` implies ``psi1 U[a,b] psi2``. Under the standard Until (phi1
@@ -19,7 +28,7 @@ they ask psi1 to hold until b, not only until psi2 first holds.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from ..errors import FragmentError, STLTypeError, caret_excerpt
 from .ast import (
@@ -38,6 +47,7 @@ from .ast import (
     conjuncts,
 )
 from .expr import Const, Expr
+from .nnf import normalise
 
 UntilSemantics = Literal["standard", "paper"]
 #: The accepted ``until`` values (one definition: :data:`stlcontrol.stl.ast.UNTIL_SEMANTICS`).
@@ -54,13 +64,30 @@ class Task:
     a, b : float
         The interval in seconds.
     predicates : tuple of Formula
-        The conjunction: each a :class:`Predicate`, a ``Not(Predicate)`` or :class:`TrueF`.
+        The top-level conjuncts of ``psi``: each a literal (:class:`Predicate`,
+        ``Not(Predicate)``, :class:`TrueF`) or a Boolean tree in negation normal form with a
+        disjunction in it (:func:`is_literal` tells them apart).
     name : str
         The ``let`` label of the source sub-formula, or a generated name (``F1``, ``G2``).
-    origin : "eventually", "always" or "until"
-        ``until`` when the task is one half of a rewritten Until.
+    origin : "eventually", "always", "until", "reach_stay", "recurrence", "stay" or "branch"
+        ``until`` when the task is one half of a rewritten Until; ``reach_stay`` for
+        ``F[a,b] G[c,d] p`` (and ``F[a,b] (G[c,d] p1 | G[c,d] p2 | ...)``), ``recurrence`` for
+        ``G[a,b] F[c,d] p``: both are decided at run time (see below).
     source : Formula
         The top-level conjunct of the original formula this task came from.
+    dwell : float
+        Reach and stay: ``F[a,b] G[c,d] p`` is the task "reach p in ``[a+c, b+c]``" (this
+        task's window) with ``dwell = d - c``; once p first holds at ``t*`` in the window, the
+        supervisor commits to ``G[t*, t*+dwell] p`` (p holds on ``[t+c, t+d]`` for
+        ``t = t* - c`` in ``[a, b]``: the original holds).
+    branches : tuple of tuple of Formula
+        For a reach-and-stay choice ``F[a,b] (G[c,d] p1 | ... )``: the conjuncts of every
+        ``p_j``; the commitment picks one branch (empty: the one branch is ``predicates``).
+    recur : (c, d, b_outer) or None
+        Recurrence ``G[a,b] F[c,d] p``: a chain of Eventually tasks; the first has this task's
+        window ``[a+c, a+d]``; when one is met at ``t_i`` the next has ``[t_i + dt,
+        t_i + d - c]``, until ``t_i - c >= b`` (every ``t`` in ``[a, b]`` then has a ``t_i``
+        in ``[t+c, t+d]``).
     """
 
     kind: Literal["eventually", "always"]
@@ -68,21 +95,32 @@ class Task:
     b: float
     predicates: tuple[Formula, ...]
     name: str
-    origin: Literal["eventually", "always", "until"]
+    origin: Literal["eventually", "always", "until", "reach_stay", "recurrence", "stay",
+                    "branch"]
     source: Formula = field(compare=False, repr=False)
+    dwell: float = 0.0
+    branches: tuple[tuple[Formula, ...], ...] = ()
+    recur: tuple[float, float, float] | None = None
 
     @property
     def h_exprs(self) -> tuple[Expr, ...]:
-        """Predicate functions whose minimum is the robustness of the conjunction."""
+        """Predicate functions whose minimum is the robustness of the conjunction.
+
+        Only for tasks whose conjuncts are all literals; a tree conjunct has no single
+        expression (its value is composed by :mod:`stlcontrol.control.terms`).
+        """
         out = []
         for p in self.predicates:
-            if isinstance(p, Predicate):
-                out.append(p.h)
-            elif isinstance(p, Not) and isinstance(p.operand, Predicate):
-                out.append(-p.operand.h)
-            else:  # TrueF: robustness 1
-                out.append(Const(1.0))
+            if not is_literal(p):
+                raise STLTypeError(f"task {self.name!r}: conjunct `{p}` is a Boolean tree, not a"
+                                " literal; compose it with stlcontrol.control.terms.compose")
+            out.append(literal_h(p))
         return tuple(out)
+
+    @property
+    def is_conjunction(self) -> bool:
+        """True when every conjunct is a literal (the paper's fragment)."""
+        return all(is_literal(p) for p in self.predicates)
 
     @property
     def psi(self) -> Formula:
@@ -90,13 +128,46 @@ class Task:
         return self.predicates[0] if len(self.predicates) == 1 else And(self.predicates)
 
     @property
+    def branch_psis(self) -> tuple[Formula, ...]:
+        """Each branch of a reach-and-stay choice as one formula (one branch: ``psi``)."""
+        if not self.branches:
+            return (self.psi,)
+        return tuple(b[0] if len(b) == 1 else And(b) for b in self.branches)
+
+    @property
     def formula(self) -> Formula:
-        """``F[a,b] psi`` or ``G[a,b] psi``."""
+        """``F[a,b] psi`` or ``G[a,b] psi``; the nested forms for reach-and-stay and
+        recurrence tasks (equivalent to the source conjunct)."""
+        if self.dwell > 0:
+            stays = [Always(p, 0.0, self.dwell) for p in self.branch_psis]
+            body = stays[0] if len(stays) == 1 else Or(tuple(stays))
+            return Eventually(body, self.a, self.b)
+        if self.recur is not None:
+            c, d, b_outer = self.recur
+            return Always(Eventually(self.psi, c, d), self.a - c, b_outer)
         cls = Eventually if self.kind == "eventually" else Always
         return cls(self.psi, self.a, self.b)
 
     def __str__(self) -> str:
         return f"{self.name}: {self.formula}"
+
+
+def is_literal(node: Formula) -> bool:
+    """A predicate, a negated predicate, or ``true``."""
+    return isinstance(node, Predicate | TrueF) or (
+        isinstance(node, Not) and isinstance(node.operand, Predicate))
+
+
+def literal_h(node: Formula) -> Expr:
+    """The predicate function of a literal: ``h``, ``-h`` for a negation, 1 for ``true``
+    (the paper's rho(True) = 1)."""
+    if isinstance(node, Predicate):
+        return node.h
+    if isinstance(node, Not) and isinstance(node.operand, Predicate):
+        return -node.operand.h
+    if isinstance(node, TrueF):
+        return Const(1.0)
+    raise TypeError(f"`{node}` is not a literal")
 
 
 @dataclass(frozen=True)
@@ -147,7 +218,8 @@ def _fail(node: Formula, why: str, hint: str, text: str | None) -> FragmentError
 
 
 def _psi_parts(node: Formula, text: str | None) -> tuple[Formula, ...]:
-    """Flatten a ``psi`` (conjunction of literals) or raise naming the bad node."""
+    """Top-level conjuncts of a ``psi`` in NNF (literals or Boolean trees), or raise naming
+    the bad node."""
     if isinstance(node, Predicate | TrueF):
         return (node,)
     if isinstance(node, Not):
@@ -155,34 +227,33 @@ def _psi_parts(node: Formula, text: str | None) -> tuple[Formula, ...]:
             return (node,)
         if isinstance(node.operand, TrueF):
             raise _fail(node, "'false' (not true) can never be satisfied", "remove it", text)
-        raise _fail(
-            node,
-            "negation is allowed only directly on a predicate",
-            "push the negation into the predicate (e.g. write `x < 1` for `!(x >= 1)`)",
-            text,
-        )
+        _check_boolean(node.operand, text)  # names a nested temporal operator if any
+        raise _fail(node, f"unsupported negation of {type(node.operand).__name__}",
+                    "push the negation into the predicates", text)
     if isinstance(node, And):
         out: list[Formula] = []
         for c in node.operands:
             out.extend(_psi_parts(c, text))
         return tuple(out)
-    if isinstance(node, Eventually | Always | Until):
-        raise _fail(
-            node,
-            "nested temporal operators are not in the fragment (temporal operators apply"
-            " only to conjunctions of predicates)",
-            "flatten the nesting by hand, e.g. G[a,b] F[c,d] mu is not supported",
-            text,
-        )
-    if isinstance(node, Or | Implies):
-        raise _fail(
-            node,
-            "disjunction and implication are not in the fragment (a conjunction of"
-            " predicates is)",
-            "split the specification into cases and run each, or use the MILP baseline",
-            text,
-        )
+    if isinstance(node, Or):
+        _check_boolean(node, text)
+        return (node,)
+    _check_boolean(node, text)
     raise _fail(node, f"unsupported node {type(node).__name__}", "rewrite the formula", text)
+
+
+def _check_boolean(node: Formula, text: str | None) -> None:
+    """Raise naming the first temporal operator inside a Boolean operand."""
+    for sub in node.walk():
+        if isinstance(sub, Eventually | Always | Until):
+            raise _fail(
+                sub,
+                "nested temporal operators are not in the fragment (temporal operators apply"
+                " only to Boolean combinations of predicates)",
+                "flatten the nesting by hand where you can (F[a,b] G[0,0] p is F[a,b] p), or"
+                " use the MILP baseline",
+                text,
+            )
 
 
 def check_fragment(phi: Formula, text: str | None = None) -> None:
@@ -196,8 +267,13 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
     check_until(until, "until")
     ev: list[tuple] = []
     al: list[tuple] = []
+    phi = normalise(phi)
     for idx, node in enumerate(conjuncts(phi), 1):
-        if isinstance(node, Eventually):
+        if isinstance(node, Eventually) and _has_temporal(node.operand):
+            ev.append(_reach_stay(node, idx, text))
+        elif isinstance(node, Always) and isinstance(node.operand, Eventually):
+            ev.append(_recurrence(node, idx, text))
+        elif isinstance(node, Eventually):
             ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually", idx))
         elif isinstance(node, Always):
             al.append((node, node.a, node.b, _psi_parts(node.operand, text), "always", idx))
@@ -207,12 +283,12 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
             g_start = 0.0 if until == "standard" else node.a
             al.append((node, g_start, node.b, left, "until", idx))
             ev.append((node, node.a, node.b, right, "until", idx))
-        elif isinstance(node, Not) and not isinstance(node.operand, Predicate | TrueF):
+        elif isinstance(node, Not) and isinstance(node.operand, Until):
             raise _fail(
                 node,
-                "negation of a temporal or compound formula is not in the fragment",
-                "push the negation inwards: !F[a,b] mu is G[a,b] !mu, !G[a,b] mu is"
-                " F[a,b] !mu, and negate a predicate by flipping its comparison",
+                "a negated Until has no dual in this grammar (there is no Release operator)",
+                "write the property it stands for with F and G, e.g. !(p U[a,b] q) holds"
+                " when G[0,b] !q does",
                 text,
             )
         elif isinstance(node, Predicate | TrueF | Not):
@@ -225,13 +301,56 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
         elif isinstance(node, Or | Implies):
             raise _fail(
                 node,
-                "disjunction and implication of temporal formulas are not in the fragment",
-                "split the specification into cases, or use the MILP baseline",
+                "a disjunction (or implication) of temporal formulas is a choice between"
+                " tasks, and only choices between Eventually tasks with one interval are"
+                " rewritten (F[a,b] p | F[a,b] q is F[a,b] (p | q))",
+                "give the Eventually branches the same interval, split the specification"
+                " into cases and run each, or use the MILP baseline",
                 text,
             )
         else:
             raise _fail(node, f"unsupported node {type(node).__name__}", "rewrite it", text)
     return ev, al
+
+
+def _has_temporal(node: Formula) -> bool:
+    return any(isinstance(n, Eventually | Always | Until) for n in node.walk())
+
+
+def _reach_stay(node: Eventually, idx: int, text: str | None) -> tuple:
+    """``F[a,b] G[c,d] p`` or ``F[a,b] (G[c,d] p1 | ... | G[c,d] pk)`` (one [c, d])."""
+    body = node.operand
+    stays: tuple[Any, ...] = body.operands if isinstance(body, Or) else (body,)
+    if not all(isinstance(g, Always) for g in stays):
+        bad = next(g for g in stays if not isinstance(g, Always))
+        raise _fail(bad if _has_temporal(bad) else node,
+                    "inside F, only G[c,d] p (reach and stay) or a disjunction of such with"
+                    " one interval is decided at run time",
+                    "write F[a,b] G[c,d] p, or F[a,b] (G[c,d] p | G[c,d] q), or use the MILP"
+                    " baseline", text)
+    c, d = stays[0].a, stays[0].b
+    if any((g.a, g.b) != (c, d) for g in stays):
+        raise _fail(node, "the branches of a reach-and-stay choice have different dwell"
+                    " intervals", "give every G[c,d] branch the same interval", text)
+    branches = tuple(_psi_parts(g.operand, text) for g in stays)
+    if len(branches) == 1:
+        preds = branches[0]
+        branches = ()
+    else:
+        preds = (Or(tuple(b[0] if len(b) == 1 else And(b) for b in branches)),)
+    return (node, node.a + c, node.b + c, preds, "reach_stay", idx,
+            {"dwell": d - c, "branches": branches})
+
+
+def _recurrence(node: Always, idx: int, text: str | None) -> tuple:
+    """``G[a,b] F[c,d] p``: a chain of Eventually tasks (needs d > c)."""
+    inner: Any = node.operand
+    if inner.b <= inner.a:
+        raise _fail(node, "G[a,b] F[c,c] p asks p at every time (the recurrence has no slack)",
+                    "write G[a+c, b+c] p instead", text)
+    preds = _psi_parts(inner.operand, text)
+    return (node, node.a + inner.a, node.a + inner.b, preds, "recurrence", idx,
+            {"recur": (inner.a, inner.b, node.b)})
 
 
 def _name(node: Formula, operand: Formula, prefix: str, index: int) -> str:
@@ -279,10 +398,11 @@ def decompose(phi: Formula | str, until: str = "standard") -> Decomposition:
     ev, al = _decompose_conjuncts(phi, until, text)
     eventually = []
     # Generated names carry the position of the top-level conjunct (F1, G2, U3_F, U3_G).
-    for node, a, b, preds, origin, i in ev:
+    for node, a, b, preds, origin, i, *extra in ev:
         operand = node.right if isinstance(node, Until) else node.operand
         name = _name(node, operand, "F", i)
-        eventually.append(Task("eventually", a, b, preds, name, origin, node))
+        eventually.append(Task("eventually", a, b, preds, name, origin, node,
+                               **(extra[0] if extra else {})))
     always = []
     for node, a, b, preds, origin, i in al:
         operand = node.left if isinstance(node, Until) else node.operand

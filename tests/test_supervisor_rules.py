@@ -1,0 +1,217 @@
+"""The run-time task rules on hand-made traces: each is sound (what it commits to implies the
+original formula), checked with the semantics module."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import stlcontrol as sc
+from stlcontrol.control.task_rules import (
+    StallState,
+    commit_dwell,
+    detour_waypoint,
+    next_recurrence_window,
+    pick_tied,
+    until_released,
+    update_stall,
+)
+from stlcontrol.stl.decompose import decompose
+
+DT = 0.5
+TRACES = st.lists(st.integers(-3, 3), min_size=30, max_size=40).map(
+    lambda v: np.asarray(v, float) / 2 + 0.25)
+
+
+def _g(start, end, text):
+    """G[start, end] text, evaluated at 0 (the committed task)."""
+    return sc.parse(f"G[{start:g}, {end:g}] ({text})")
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, st.integers(0, 4), st.integers(0, 4), st.integers(0, 3), st.integers(0, 4))
+def test_reach_and_stay_commitment_implies_the_original(xs, a, w, c, dw):
+    b, d = a + w, c + dw
+    text = f"F[{a}, {b}] G[{c}, {d}] (x >= 0)"
+    task = decompose(text).eventually[0]
+    trace = {"x": xs}
+    times = np.arange(xs.size) * DT
+    commit = None
+    for k, t in enumerate(times):
+        commit = commit_dwell(task, t, [xs[k]], margin=0.0)
+        if commit is not None:
+            break
+    if commit is None:
+        return
+    kept = sc.satisfied(_g(commit.start, commit.end, "x >= 0"), trace, DT)
+    if kept:
+        assert sc.satisfied(sc.parse(text), trace, DT)
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, TRACES, st.integers(0, 3))
+def test_reach_and_stay_choice_commits_to_a_branch_that_implies_the_original(xs, ys, a):
+    text = f"F[{a}, {a + 4}] (G[0, 2] (x >= 0) | G[0, 2] (y >= 0))"
+    task = decompose(text).eventually[0]
+    n = min(xs.size, ys.size)
+    trace = {"x": xs[:n], "y": ys[:n]}
+    for k in range(n):
+        commit = commit_dwell(task, k * DT, [xs[k], ys[k]], margin=0.0)
+        if commit is not None:
+            branch = ("x >= 0", "y >= 0")[commit.branch]
+            if sc.satisfied(_g(commit.start, commit.end, branch), trace, DT):
+                assert sc.satisfied(sc.parse(text), trace, DT)
+            return
+
+
+@settings(max_examples=300, deadline=None)
+@given(TRACES, st.integers(0, 3), st.integers(2, 6), st.integers(1, 3), st.integers(1, 4))
+def test_recurrence_chain_met_throughout_implies_the_original(xs, a, w, c, dw):
+    b, d = a + w, c + dw
+    text = f"G[{a}, {b}] F[{c}, {d}] (x >= 0)"
+    task = decompose(text).eventually[0]
+    trace = {"x": xs}
+    times = np.arange(xs.size) * DT
+    window = (task.a, task.b)
+    done = False
+    for k, t in enumerate(times):
+        if t > window[1] + 1e-9:
+            return  # a visit missed: the chain (and the run) failed; nothing to check
+        if window[0] - 1e-9 <= t and xs[k] >= 0:
+            window = next_recurrence_window(task, t, DT)
+            if window is None:
+                done = True
+                break
+    if done:
+        assert sc.satisfied(sc.parse(text), trace, DT)
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, TRACES, st.integers(0, 3), st.integers(0, 4))
+def test_exact_until_release_implies_the_standard_until(ls, rs, a, w):
+    """Left kept until the right side is first met inside [a, b], then released: whatever the
+    left does afterwards, the standard Until holds."""
+    b = a + w
+    n = min(ls.size, rs.size)
+    ls, rs = ls[:n].copy(), rs[:n]
+    met = None
+    for k in range(n):
+        t = k * DT
+        if met is None and a - 1e-9 <= t <= b + 1e-9 and rs[k] >= 0:
+            met = t
+        if until_released(met, t):
+            ls[k] = -5.0  # released: the left operand may fail from now on
+    text = f"(l >= 0) U[{a}, {b}] (r >= 0)"
+    trace = {"l": ls, "r": rs}
+    kept = met is not None and bool(np.all(ls[: int(round(met / DT)) + 1] >= 0))
+    if kept:
+        assert sc.satisfied(sc.parse(text), trace, DT, until="standard")
+
+
+def test_pick_tied_keeps_the_current_task_and_else_takes_the_closest():
+    deadlines = [25, 25, 25, 40]
+    assert pick_tied(deadlines, [-3, -1, -2, 0], [True] * 4, None) == 1
+    assert pick_tied(deadlines, [-3, -1, -2, 0], [True] * 4, 2) == 2  # hysteresis
+    assert pick_tied(deadlines, [-3, -1, -2, 0], [True, False, True, True], 1) == 2
+    assert pick_tied(deadlines, [0, 0, 0, -9], [False, False, False, True], None) == 3
+    assert pick_tied(deadlines, [0, 0, 0, 0], [False] * 4, None) is None
+
+
+def test_stall_is_no_progress_over_the_window():
+    s = StallState()
+    stalled = []
+    for k, rho in enumerate([-3.0, -2.8, -2.6, -2.58, -2.57, -2.57, -2.57, -2.57]):
+        s, flag = update_stall(s, 0.5 * k, rho, window=1.5, min_gain=0.05)
+        stalled.append(flag)
+    assert stalled == [False, False, False, False, False, True, True, True]
+
+
+def test_detour_goes_along_the_tangent_towards_the_goal():
+    p = np.array([0.0, 0.0])
+    normal = np.array([0.0, -1.0])  # obstacle above
+    w = detour_waypoint(p, normal, np.array([0.3, 1.0]), 1.0, lambda q: 0.0)
+    assert w[0] > 0.9 and w[1] < 0  # to the right (the pull's side), pushed off downwards
+    # head-on: the side with more room
+    w2 = detour_waypoint(p, normal, np.array([0.0, 1.0]), 1.0, lambda q: -q[0])
+    assert w2[0] < 0
+
+
+# -- each construct in a small closed loop, measured with the semantics module ------------
+
+def _closed_loop(text, t_final, x0=(0.0, 0.0), **options):
+    from stlcontrol.control.decomposition import DecompositionController
+    from stlcontrol.control.defaults import default_config
+    from stlcontrol.dynamics.models import single_integrator
+
+    system = single_integrator(2)
+    config = default_config(system, decompose(text), np.asarray(x0, float), 0.1)
+    ctrl = DecompositionController(system, text, 0.1, config, **options)
+    res = sc.simulate(system, ctrl, np.asarray(x0, float), t_final, 0.1)
+    # solver failures are recorded, not asserted away: the single integrator with the
+    # default weights has a few IPOPT iteration-limit steps on arrival (see the report)
+    assert res.metrics.solver_failures <= 0.05 * len(res.steps)
+    events = [(round(float(t), 1), e) for t, s in zip(res.times, res.steps, strict=False)
+              for e in s.events]
+    return res, events
+
+
+def test_reach_and_stay_closed_loop_dwells_the_committed_time():
+    text = "F[0, 8] G[0, 3] (norm([x, y] - [3, 1]) <= 0.5) & F[0, 18] (x <= -1)"
+    res, events = _closed_loop(text, 18.0)
+    assert sc.satisfied(sc.parse(text), res.trace(), 0.1)
+    assert any("committed to branch 0" in e for _, e in events)
+
+
+def test_choice_of_reach_and_stay_closed_loop_reports_the_branch():
+    text = ("F[0, 10] (G[0, 2] (norm([x, y] - [-3, 0]) <= 0.5)"
+            " | G[0, 2] (norm([x, y] - [3, 0]) <= 0.5)) & F[0, 16] (norm([x, y] - [5, 3]) <= 0.5)")
+    res, events = _closed_loop(text, 16.0)
+    assert sc.satisfied(sc.parse(text), res.trace(), 0.1)
+    # the branch on the way to the next goal is picked, and the commitment is recorded
+    assert any("pursues branch 1" in e for _, e in events)
+    assert any("committed to branch 1" in e for _, e in events)
+
+
+def test_recurrence_closed_loop_patrols_two_regions():
+    text = ("G[0, 10] F[0, 5] (norm([x, y] - [1.2, 0]) <= 0.5)"
+            " & G[0, 10] F[0, 5] (norm([x, y] - [-1.2, 0]) <= 0.5)")
+    res, events = _closed_loop(text, 15.0)
+    assert sc.satisfied(sc.parse(text), res.trace(), 0.1)
+    assert sum("visit" in e for _, e in events) >= 2
+
+
+def test_exact_until_closed_loop_crosses_the_door_after_the_key():
+    """The goal lies behind a door that may be crossed once the key was visited: the static
+    rewrite keeps the door shut for the whole window and misses the goal; the exact Until
+    releases it and the whole spec holds (standard semantics)."""
+    door = "(x >= 2 & x <= 3 & y >= -3 & y <= 3)"
+    text = (f"!{door} U[0, 20] (norm([x, y] - [0, 2]) <= 0.5)"
+            " & F[0, 20] (norm([x, y] - [5, 0]) <= 0.5)"
+            " & G[0, 20] (y <= 3 & y >= -3)")
+    res, events = _closed_loop(text, 20.0)
+    assert sc.satisfied(sc.parse(text), res.trace(), 0.1)
+    assert any("released" in e for _, e in events)
+    static, _ = _closed_loop(text, 20.0, exact_until=False)
+    assert not sc.satisfied(sc.parse(text), static.trace(), 0.1)
+
+
+def test_methods_without_the_supervisor_split_refuse_run_time_tasks():
+    import pytest
+
+    from stlcontrol.control.controller import StepController
+    from stlcontrol.dynamics.models import single_integrator
+
+    with pytest.raises(sc.ControllerError, match="reach-and-stay and recurrence") as err:
+        StepController(single_integrator(2), "F[0, 5] G[0, 1] (x >= 1)", 0.1,
+                       method="cbf_only")
+    assert "F1" in str(err.value) and "use the decomposition method" in str(err.value)
+
+
+def test_results_report_the_branch_taken_and_when():
+    text = ("F[0, 10] (G[0, 1] (norm([x, y] - [-3, 0]) <= 0.5)"
+            " | G[0, 1] (norm([x, y] - [2, 0]) <= 0.5))")
+    res, events = _closed_loop(text, 10.0)
+    data = res.to_dict()
+    assert any("committed to branch 1" in d["event"] for d in data["decisions"])
+    t = next(d["t"] for d in data["decisions"] if "committed" in d["event"])
+    d = np.linalg.norm(res.states[int(round(t / 0.1)), :2] - np.array([2.0, 0.0]))
+    assert d <= 0.5  # committed where the branch holds
