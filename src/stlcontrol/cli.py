@@ -167,7 +167,14 @@ def check(formula: str, trace: str | None, dt: float | None, until: str) -> None
     _doing("checking the formula")
     _positive_flag(dt, "--dt")
     text = _formula_text(formula)
-    phi = parse(text)
+    try:
+        phi = parse(text)
+    except STLError as exc:
+        if text is formula:  # the formula text itself: the caret already shows where
+            raise
+        # A file: name it, as scenario errors name theirs ("bad.stl line 1, column 18: ...").
+        sep = " " if str(exc).startswith("line ") else ": "
+        raise STLError(f"{formula}{sep}{exc}") from exc
     console.print(f"[bold]formula:[/] {escape(str(phi))}", highlight=False)
     console.print(f"horizon: {phi.horizon:g} s; signals: {', '.join(sorted(phi.signals()))}")
     try:

@@ -33,9 +33,10 @@ def build_controller(scenario: Scenario, method: str = "decomposition",
     ``preset``) or any named NLP method value (``cbf_only_pure``, ...).
 
     The NLP methods' program settings are, in order: the scenario's shared [controller]
-    table, the scenario's ``[methods.<name>]`` table for this method (if any), then
-    ``overrides``, then the method's own definition (the ``paper-pure`` forms set K_v = 0,
-    whatever the tables say). All of them read [cbf_design]. ``milp`` reads [milp] (then
+    table, the scenario's ``[methods.<family>]`` table (``cbf_only`` for
+    ``cbf_only_pure``) and ``[methods.<name>]`` table (if any), then ``overrides``, then the
+    method's own definition (the ``paper-pure`` forms set K_v = 0, whatever the tables
+    say). The same tables' ``deadline_fraction`` sets the method's Eventually ramp. All of them read [cbf_design]. ``milp`` reads [milp] (then
     ``overrides``).
     """
     if method not in METHODS and method not in NLP_METHODS:
@@ -53,8 +54,13 @@ def build_controller(scenario: Scenario, method: str = "decomposition",
     from .control.controller import StepController
 
     value = method_value(method, preset)
-    # StepController applies the method's own overrides (its definition) over this.
-    config = scenario.program_config(method=value.name, **overrides)
+    # A pure form reads its family's table too ([methods.cbf_only] for cbf_only_pure), so a
+    # preset never drops a scenario's per-method setting; StepController then applies the
+    # method's own overrides (its definition: K_v = 0 for a pure form) over this.
+    rules = scenario.method_rules(value.name, value.family)
+    if rules:
+        value = value.with_rules(**rules)
+    config = scenario.program_config(method=value.name, family=value.family, **overrides)
     return StepController(scenario.system(), scenario.formula(), scenario.dt, method=value,
                           config=config, cbf_design=scenario.cbf(), until=scenario.until)
 

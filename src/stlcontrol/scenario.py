@@ -169,11 +169,31 @@ class Scenario:
         except STLError as exc:
             raise ScenarioError(f"{self.source}: [spec] text: {exc}") from exc
 
-    def program_config(self, method: str | None = None, **overrides):
-        """The program settings: [controller], then [methods.<method>], then ``overrides``."""
+    def method_table(self, method: str | None, family: str | None = None) -> dict:
+        """The ``[methods.*]`` keys for ``method``: its family's table (``cbf_only`` for
+        ``cbf_only_pure``), then its own table over it."""
+        if not method:
+            return {}
+        own = dict(self.methods.get(family, {})) if family and family != method else {}
+        own.update(self.methods.get(method, {}))
+        return own
+
+    def method_rules(self, method: str | None, family: str | None = None) -> dict:
+        """The method's own rules set by its ``[methods.*]`` tables (``deadline_fraction``)."""
+        from .control.methods import RULE_KEYS
+
+        return {k: v for k, v in self.method_table(method, family).items() if k in RULE_KEYS}
+
+    def program_config(self, method: str | None = None, family: str | None = None,
+                       **overrides):
+        """The program settings: [controller], then [methods.<family>] and
+        [methods.<method>] (program settings only; rules such as ``deadline_fraction`` are
+        :meth:`method_rules`), then ``overrides``."""
+        from .control.methods import RULE_KEYS
         from .control.program import ProgramConfig
 
-        own = self.methods.get(method, {}) if method else {}
+        own = {k: v for k, v in self.method_table(method, family).items()
+               if k not in RULE_KEYS}
         params = {"step_dt": self.dt, **self.controller, **own, **overrides}
         if "motion_states" in params and isinstance(params["motion_states"], list):
             params["motion_states"] = tuple(params["motion_states"])
@@ -318,7 +338,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
                                     f" ({', '.join(sys_.state_names)})")
     scen.program_config()
     for name in scen.methods:
-        scen.program_config(method=name)
+        scen.program_config(method=name, family=_family(name))
     _check_prediction_horizon(scen, "controller.horizon", source)
     scen.cbf()
     _check_milp(scen, sys_, source)
@@ -342,9 +362,17 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
     return scen
 
 
-def _check_methods(table: dict, source: str) -> dict:
-    """``[methods.<name>]`` tables: NLP method names, each with [controller] keys."""
+def _family(name: str) -> str:
     from .control.methods import NLP_METHODS
+
+    return NLP_METHODS[name].family
+
+
+def _check_methods(table: dict, source: str) -> dict:
+    """``[methods.<name>]`` tables: NLP method names, each with [controller] keys and the
+    method's own rules (``deadline_fraction``, for methods with Eventually tasks in barrier
+    rows: a number in [0, 1])."""
+    from .control.methods import NLP_METHODS, RULE_KEYS
 
     out = {}
     for name, sub in table.items():
@@ -354,7 +382,20 @@ def _check_methods(table: dict, source: str) -> dict:
         if not isinstance(sub, dict):
             raise ScenarioError(f"{source}: methods.{name} must be a table of [controller]"
                                 " keys")
-        _check_keys(sub, "controller", f"methods.{name}.", source)
+        rules = {k: v for k, v in sub.items() if k in RULE_KEYS}
+        has = NLP_METHODS[name].rule_keys()
+        for key, value in rules.items():
+            if key not in has:
+                raise ScenarioError(
+                    f"{source}: methods.{name}.{key}: method {name!r} puts no Eventually task"
+                    " in barrier rows, so it has no Eventually ramp to set"
+                    " (deadline_fraction is a setting of cbf_only and cbf_only_pure)")
+            if (isinstance(value, bool) or not isinstance(value, _NUM)
+                    or not 0.0 <= value <= 1.0):
+                raise ScenarioError(f"{source}: methods.{name}.{key} = {value!r} is not a"
+                                    " number in [0, 1]")
+        _check_keys({k: v for k, v in sub.items() if k not in RULE_KEYS}, "controller",
+                    f"methods.{name}.", source)
         out[name] = dict(sub)
     return out
 def _check_step_count(scen: Scenario, source: str) -> None:

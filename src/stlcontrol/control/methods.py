@@ -32,6 +32,10 @@ from .program import ProgramConfig
 
 TASK_KINDS = ("eventually", "always")
 
+#: Keys of a scenario's ``[methods.<name>]`` table that set one of the method's own rules
+#: (not a program setting); only for methods that put Eventually tasks in barrier rows.
+RULE_KEYS = ("deadline_fraction",)
+
 
 @dataclass(frozen=True)
 class EventuallyRamp:
@@ -42,12 +46,20 @@ class EventuallyRamp:
     ``t* = a + deadline_fraction (b - a)``, at least ``min_ramp`` after t_on and at most b.
     Reaching ``margin`` by t* forces the region to be entered inside the window; the term
     leaves once the task is met or no longer pursued.
+
+    The default 0 asks for the region by the window's opening (or ``min_ramp`` after t_on
+    if that is later): as early as the window allows, which is what a CBF designer wanting
+    the task met would ask for, and the setting that gave CBF-only its best task times on
+    every scenario measured (docs/method.md, "The comparison on `paper`"). A scenario sets
+    it per method: ``[methods.cbf_only] deadline_fraction = 0.5``.
     """
 
-    deadline_fraction: float = 0.5
+    deadline_fraction: float = 0.0
 
     def __post_init__(self):
-        if not 0.0 <= self.deadline_fraction <= 1.0:
+        if (isinstance(self.deadline_fraction, bool)
+                or not isinstance(self.deadline_fraction, int | float)
+                or not 0.0 <= self.deadline_fraction <= 1.0):
             raise ControllerError("EventuallyRamp.deadline_fraction must lie in [0, 1], got"
                                   f" {self.deadline_fraction!r}")
 
@@ -78,8 +90,9 @@ class Method:
         Program settings (:class:`~stlcontrol.control.program.ProgramConfig` field names)
         that are part of the method's definition; applied over the shared settings.
     family : str
-        The method this one is a form of (``cbf_only`` for ``cbf_only_pure``); scenario
-        overrides ``[methods.<name>]`` are looked up by ``name``.
+        The method this one is a form of (``cbf_only`` for ``cbf_only_pure``). A scenario's
+        ``[methods.<family>]`` table applies to every form, then ``[methods.<name>]`` over
+        it, then the method's own ``overrides``.
     summary : str
         One line for tables and docs.
     """
@@ -132,6 +145,27 @@ class Method:
             out["deadline_fraction"] = self.eventually_ramp.deadline_fraction
         return out
 
+    def rule_keys(self) -> tuple[str, ...]:
+        """The :data:`RULE_KEYS` this method has (``deadline_fraction`` needs an Eventually
+        ramp)."""
+        return RULE_KEYS if "eventually" in self.barrier_kinds else ()
+
+    def with_rules(self, **rules) -> Method:
+        """This method with its own rules set (``deadline_fraction=0.5``); same name.
+
+        Raises
+        ------
+        ControllerError
+            For a rule the method does not have (the message lists the ones it has).
+        """
+        bad = sorted(set(rules) - set(self.rule_keys()))
+        if bad:
+            have = ", ".join(self.rule_keys()) or "none"
+            raise ControllerError(f"method {self.name!r} has no rule {bad}; its rules: {have}")
+        if "deadline_fraction" in rules:
+            return replace(self, eventually_ramp=EventuallyRamp(rules["deadline_fraction"]))
+        return self
+
     def pure(self) -> Method:
         """The paper's form of this method: no motion cost (K_v = 0)."""
         return replace(self, name=f"{self.name}_pure", overrides={**self.overrides, "K_v": 0.0},
@@ -145,7 +179,7 @@ DECOMPOSITION = Method(
 
 CBF_ONLY = Method(
     "cbf_only", objective_kinds=(), barrier_kinds=("eventually", "always"),
-    eventually_ramp=EventuallyRamp(0.5),
+    eventually_ramp=EventuallyRamp(),
     summary="every task as a time-varying CBF row, no potential (Approach 1)")
 
 ROBUSTNESS = Method(

@@ -96,6 +96,12 @@ def table_rows(results: dict) -> list[TableRow]:
     return rows
 
 
+#: Settings that only shape CBF rows (the program's row form and slack, the gamma-ramp
+#: design): a method without barrier rows runs the same whatever they are.
+CBF_ROW_SETTINGS = frozenset({"cbf", "k1", "k2", "dcbf_rate", "slack_penalty", "margin",
+                              "relax", "min_ramp", "lead"})
+
+
 def _is_nlp(settings: dict) -> bool:
     return "objective" in settings and "barrier" in settings
 
@@ -117,8 +123,9 @@ def settings_differences(results: dict, reference: str | None = None) -> list[st
     the decomposition (its settings put Eventually tasks in the objective and Always tasks
     in barrier rows), else the first NLP result. Keys are the scenario's (``Q``, ``K_v``,
     ``horizon``, ``step_dt``, ``k1``, ``k2``, ``margin``, ..., and the task assignment
-    ``objective`` / ``barrier``). A method with no barrier rows is said so: its CBF settings
-    then do nothing. The MILP has its own [milp] settings, listed as such.
+    ``objective`` / ``barrier``, and ``deadline_fraction`` for a method with Eventually ramps).
+    A method with no barrier rows is said so, and a difference in one of its
+    :data:`CBF_ROW_SETTINGS` is marked "(no effect: no CBF rows)". The MILP has its own [milp] settings, listed as such.
     """
     nlp = {n: r.settings for n, r in results.items() if _is_nlp(r.settings)}
     if reference is None:
@@ -137,9 +144,11 @@ def settings_differences(results: dict, reference: str | None = None) -> list[st
         if ref is None or name == reference:
             continue
         keys = list(dict.fromkeys([*ref, *s]))
-        diff = [f"{k} = {_show(s.get(k))} ({reference}: {_show(ref.get(k))})" for k in keys
-                if s.get(k) != ref.get(k)]
-        note = "; no CBF rows, by its definition" if not s["barrier"] else ""
+        inert = not s["barrier"]
+        diff = [f"{k} = {_show(s.get(k))} ({reference}: {_show(ref.get(k))})"
+                + (" (no effect: no CBF rows)" if inert and k in CBF_ROW_SETTINGS else "")
+                for k in keys if s.get(k) != ref.get(k)]
+        note = "; no CBF rows, by its definition" if inert else ""
         lines.append(f"{name}: " + ("; ".join(diff) if diff else "no difference") + note)
     if ref is not None:
         lines.insert(0, f"settings of {reference} (the reference): "
