@@ -181,6 +181,14 @@ def test_missing_formula_file_is_a_missing_file(tmp_path):
     assert _invoke("check", "G[0, 1] (x / 2 >= 1)").exit_code == 0
 
 
+def test_parse_error_in_a_formula_file_names_the_file(tmp_path):
+    spec = tmp_path / "bad.stl"
+    spec.write_text("F[0,1] (x >= 1) &&\n")
+    _assert_error(_invoke("check", spec), f"{spec} line 1, column 18: unexpected '&'")
+    res = _invoke("check", "F[0,1] (x >= 1) &&")  # text, not a file: no name to give
+    _assert_error(res, "error: line 1, column 18")
+
+
 @pytest.mark.parametrize("encoding, text", [
     ("utf-16", "UTF-16 encoded"),
     ("latin-1", "line 2, column 24: byte 0xe9 is not UTF-8"),

@@ -6,6 +6,7 @@ semantics module's robustness and task times), never taken from what a controlle
 """
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -92,22 +93,50 @@ def _task_times(res, table) -> dict:
 
 # -- the claims (shared settings) ----------------------------------------------------------
 
-def test_decomposition_meets_each_deadline_no_later_than_cbf_only():
-    """Measured on TWO_REACH with shared settings: the decomposition meets F1 at 5.0 s and F2
-    at 14.0 s (the opening of each window: its potential brings the robot into the region
-    early and it waits there), CBF-only at 6.3 s and 15.8 s (its gamma only reaches the
-    margin at t* = a + 0.5 (b - a), so it enters the region while the ramp closes in). Both
-    satisfy the whole spec. The comparison claims the order, not the size of the gap, which
-    is set by CBF-only's ramp rule."""
+def test_decomposition_and_cbf_only_both_meet_each_task_at_its_window_opening():
+    """Measured on TWO_REACH with shared settings and CBF-only's default ramp
+    (deadline_fraction = 0: the region by the window's opening): both methods meet F1 at
+    5.0 s and F2 at 14.0 s, the first sample of each window, and both satisfy the whole
+    spec with every sample outside the obstacle. Neither meets a task earlier: under fair
+    settings task times are no advantage of the decomposition here (on `paper` CBF-only
+    meets R3 4.2 s earlier, docs/method.md)."""
     dec, cbf = _run("two_reach", "decomposition"), _run("two_reach", "cbf_only")
     t_dec, t_cbf = _task_times(dec, TWO_REACH), _task_times(cbf, TWO_REACH)
     assert set(t_dec) == {"F1", "F2"}
-    for name in t_dec:
-        assert t_dec[name] is not None and t_cbf[name] is not None, name
-        assert t_dec[name] <= t_cbf[name], name
+    assert t_dec == t_cbf == {"F1": 5.0, "F2": 14.0}
     phi = parse_scenario(TWO_REACH, "<test>").formula()
-    assert sc.satisfied(phi, dec.trace(), dec.dt)
-    assert sc.satisfied(phi, cbf.trace(), cbf.dt)
+    for res in (dec, cbf):
+        assert sc.satisfied(phi, res.trace(), res.dt)
+        assert _clearance(res, OBSTACLE) >= 0
+
+
+def test_decomposition_keeps_a_larger_robustness_margin_on_two_reach():
+    """The one measurable advantage of the decomposition on TWO_REACH under fair settings:
+    rho(phi) at t = 0 (semantics module, on the states) is 0.184 against 0.079 for CBF-only,
+    whose rows pull each region in only as far as the margin. This is this scenario's
+    measurement, not a property of the method: on `paper` CBF-only's rho is the larger
+    (docs/method.md)."""
+    phi = parse_scenario(TWO_REACH, "<test>").formula()
+    rho = {m: float(sc.robustness(phi, _run("two_reach", m).trace(), 0.1)[0])
+           for m in ("decomposition", "cbf_only")}
+    assert rho["decomposition"] > 2 * rho["cbf_only"] > 0, rho
+
+
+def test_cbf_only_default_ramp_is_its_best_showing():
+    """The default deadline_fraction 0 is CBF-only's strongest setting: with 0.5 (the value
+    before) it meets each task later (6.3/15.8 s against 5.0/14.0 s) with a smaller
+    robustness; the scenario key sets it and the settings list shows it."""
+    late = run_scenario(parse_scenario(
+        {**TWO_REACH, "methods": {"cbf_only": {"deadline_fraction": 0.5}}}, "<test>"),
+        "cbf_only")
+    best = _run("two_reach", "cbf_only")
+    assert late.settings["deadline_fraction"] == 0.5 and best.settings["deadline_fraction"] == 0
+    t_late, t_best = _task_times(late, TWO_REACH), _task_times(best, TWO_REACH)
+    for name in t_best:
+        assert t_best[name] < t_late[name], name
+    phi = parse_scenario(TWO_REACH, "<test>").formula()
+    assert sc.satisfied(phi, late.trace(), late.dt)
+    assert (sc.robustness(phi, best.trace(), 0.1)[0] > sc.robustness(phi, late.trace(), 0.1)[0])
 
 
 def test_robustness_objective_violates_the_always_task_the_others_keep():
@@ -263,6 +292,56 @@ def test_scenario_overrides_a_setting_for_one_method(tmp_path):
         assert text in str(err.value) and "<bad>" in str(err.value)
 
 
+def test_deadline_fraction_is_a_checked_per_method_rule():
+    scen = parse_scenario({**TWO_REACH, "methods": {"cbf_only": {"deadline_fraction": 0.25,
+                                                                 "horizon": 4}}}, "<test>")
+    ctrl = build_controller(scen, "cbf_only")
+    assert ctrl.method.eventually_ramp.deadline_fraction == 0.25
+    assert ctrl.config.horizon == 4 and ctrl.settings["deadline_fraction"] == 0.25
+    assert build_controller(scen, "decomposition").method.eventually_ramp is None
+    assert "deadline_fraction" not in build_controller(scen, "decomposition").settings
+    for bad, text in (({"decomposition": {"deadline_fraction": 0.0}},
+                       "methods.decomposition.deadline_fraction: method 'decomposition' puts"
+                       " no Eventually task in barrier rows"),
+                      ({"cbf_only": {"deadline_fraction": 1.5}},
+                       "methods.cbf_only.deadline_fraction = 1.5 is not a number in [0, 1]"),
+                      ({"cbf_only": {"deadline_fraction": True}}, "is not a number in [0, 1]"),
+                      ({"cbf_only": {"deadline_fraction": "0"}}, "is not a number in [0, 1]")):
+        with pytest.raises(ScenarioError) as err:
+            parse_scenario({**TWO_REACH, "methods": bad}, "<bad>")
+        assert text in str(err.value) and "<bad>" in str(err.value)
+    with pytest.raises(ControllerError, match="has no rule"):
+        DECOMPOSITION.with_rules(deadline_fraction=0.0)
+    with pytest.raises(ControllerError, match=r"\[0, 1\]"):
+        CBF_ONLY.with_rules(deadline_fraction=-0.1)
+
+
+def test_pure_form_inherits_its_family_table_then_sets_k_v_to_zero():
+    """[methods.cbf_only] applies to cbf_only_pure too (a preset must not drop it), then
+    [methods.cbf_only_pure] over it, then the pure form's own K_v = 0."""
+    table = {**TWO_REACH, "methods": {"cbf_only": {"horizon": 8, "K_v": 3.0,
+                                                   "deadline_fraction": 0.5},
+                                      "cbf_only_pure": {"k1": 2.0}}}
+    scen = parse_scenario(table, "<test>")
+    pure = build_controller(scen, "cbf_only", preset="paper-pure")
+    assert pure.name == "cbf_only_pure"
+    assert pure.config.horizon == 8 and pure.config.k1 == 2.0 and pure.config.K_v == 0.0
+    assert pure.method.eventually_ramp.deadline_fraction == 0.5
+    shared = build_controller(scen, "cbf_only")
+    assert shared.config.k1 == 1.0 and shared.config.K_v == 3.0
+    assert build_controller(scen, "decomposition", preset="paper-pure").config.horizon == 5
+
+
+def test_cbf_settings_of_a_method_without_rows_are_marked_as_without_effect():
+    scen = parse_scenario({**TWO_REACH, "methods": {"robustness": {"k1": 3.0, "K_F": 2.0}}},
+                          "<test>")
+    runs = {m: SimpleNamespace(settings=build_controller(scen, m).settings)
+            for m in ("decomposition", "robustness")}
+    line = next(x for x in settings_differences(runs) if x.startswith("robustness:"))
+    assert "k1 = 3 (decomposition: 1) (no effect: no CBF rows)" in line
+    assert "K_F = 2 (decomposition: 1);" in line  # the objective's setting does matter
+
+
 def test_motion_states_are_a_program_setting():
     system = double_integrator(2)
     phi = sc.parse("F[0, 10] (x >= 1)")
@@ -276,7 +355,7 @@ def test_motion_states_are_a_program_setting():
 def test_table_rows_and_cli_compare_report_settings(tmp_path):
     runs = {m: _run("two_reach", m) for m in ("decomposition", "cbf_only")}
     rows = {r.key: r for r in table_rows(runs)}
-    assert rows["F1.satisfied_at"].exact == ("5", "6.3")
+    assert rows["F1.satisfied_at"].exact == ("5", "5")
     assert rows["violating_samples"].shown == ("0", "0")
     assert "time_to_first_plan_s" not in rows
     p = tmp_path / "s.toml"
