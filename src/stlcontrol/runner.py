@@ -36,7 +36,8 @@ def build_controller(scenario: Scenario, method: str = "decomposition",
     table, the scenario's ``[methods.<family>]`` table (``cbf_only`` for
     ``cbf_only_pure``) and ``[methods.<name>]`` table (if any), then ``overrides``, then the
     method's own definition (the ``paper-pure`` forms set K_v = 0, whatever the tables
-    say). The same tables' ``deadline_fraction`` sets the method's Eventually ramp. All of them read [cbf_design]. ``milp`` reads [milp] (then
+    say). The same tables' ``deadline_fraction`` sets the method's Eventually ramp. All of
+    them read [cbf_design]. ``milp`` reads [milp] (then
     ``overrides``).
     """
     if method not in METHODS and method not in NLP_METHODS:

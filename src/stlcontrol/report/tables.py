@@ -125,7 +125,8 @@ def settings_differences(results: dict, reference: str | None = None) -> list[st
     ``horizon``, ``step_dt``, ``k1``, ``k2``, ``margin``, ..., and the task assignment
     ``objective`` / ``barrier``, and ``deadline_fraction`` for a method with Eventually ramps).
     A method with no barrier rows is said so, and a difference in one of its
-    :data:`CBF_ROW_SETTINGS` is marked "(no effect: no CBF rows)". The MILP has its own [milp] settings, listed as such.
+    :data:`CBF_ROW_SETTINGS` is marked "(no effect: no CBF rows)". The MILP has its own
+    [milp] settings, listed as such.
     """
     nlp = {n: r.settings for n, r in results.items() if _is_nlp(r.settings)}
     if reference is None:
