@@ -124,7 +124,7 @@ def test_supervisor_decisions_are_a_pure_function_of_state_and_values():
     d, s = sup.step(sup.init(vals, 0.0), vals, 0.0)
     assert d.record.switched_on == (f1,) and d.objective_mask.size == 0
     assert s.ramps[0] is not None and s.ramps[1] is None  # F2 not active yet
-    assert s.ramps[0].t1 == 5.0  # a + 0.5 (b - a)
+    assert s.ramps[0].t1 == 5.0  # max(a + 0 (b - a), t_on + min_ramp): default rule
     assert d.barrier_mask[:, 0].tolist() == [1.0, 0.0, 0.0]
 
 
