@@ -204,7 +204,8 @@ class Scenario:
         try:
             return ProgramConfig(**params)
         except (TypeError, ValueError) as exc:
-            where = f"[controller] with [methods.{method}]" if own else "[controller]"
+            used = [n for n in dict.fromkeys([family, method]) if n and n in self.methods]
+            where = " and ".join(["[controller]", *(f"[methods.{n}]" for n in used)])
             raise ScenarioError(f"{self.source}: {where}: {exc}") from exc
 
     def cbf(self):
