@@ -18,7 +18,7 @@ from stlcontrol.control.milp import (  # noqa: E402
     solve_milp,
     solve_model,
 )
-from stlcontrol.control.milp_encoding import MILPEncodingError, linear_form  # noqa: E402
+from stlcontrol.control.milp import MILPEncodingError, linear_form  # noqa: E402
 from stlcontrol.dynamics import double_integrator, single_integrator, unicycle  # noqa: E402
 from stlcontrol.errors import SolverError  # noqa: E402
 from stlcontrol.sim.simulate import simulate  # noqa: E402

@@ -81,3 +81,7 @@ class ControllerError(STLError):
 
 class SolverError(STLError):
     """A solver could not be set up (not raised for failed solves: those are recorded)."""
+
+
+class MILPEncodingError(STLError):
+    """A formula or problem cannot be encoded as a MILP (non-linear predicate, bad interval)."""

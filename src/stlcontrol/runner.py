@@ -25,7 +25,8 @@ def build_controller(scenario: Scenario, method: str = "decomposition", **overri
     if method == "milp":
         from .control.milp import MILPController
 
-        params = {**scenario.milp, **overrides}
+        # Predicates are imposed between grid points at the simulation step by default.
+        params = {"sample_dt": scenario.dt, **scenario.milp, **overrides}
         return MILPController(scenario.system(), scenario.formula(), scenario.t_final,
                               **params)
     from .control.baselines import CBFOnlyController, RobustnessController
@@ -48,10 +49,6 @@ def run_scenario(scenario: Scenario, method: str = "decomposition", progress=Non
                       until=scenario.until, progress=progress)
     info = {}
     milp = getattr(result.final_state, "result", None)
-    if milp is not None and hasattr(milp, "n_binaries"):
-        info = {"status": milp.status, "has_solution": bool(milp.has_solution),
-                "gap": float(milp.gap), "objective": float(milp.objective),
-                "solve_time_s": float(milp.solve_time_s), "n_binaries": int(milp.n_binaries),
-                "n_continuous": int(milp.n_continuous),
-                "n_constraints": int(milp.n_constraints)}
+    if milp is not None and hasattr(milp, "solver_info"):
+        info = milp.solver_info()
     return replace(result, setup_time_s=setup, solver_info=info)

@@ -78,6 +78,10 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "mode": (str, "'open_loop' or 'mpc'"),
         "mpc_horizon": (_NUM, "a positive number of seconds"),
         "highs_options": (dict, "a table of HiGHS options (name = value)"),
+        "objective": (str, "'robustness', 'input' or 'none'"),
+        "sample_dt": (_NUM, "a positive number (predicates imposed between grid points)"),
+        "rho_max": (_NUM, "a number >= rho_min (bound of the robustness margin)"),
+        "input_weight": (_NUM, "a number >= 0 (weight of sum |u| with objective robustness)"),
     },
 }
 

@@ -1,0 +1,378 @@
+"""The HiGHS glue: pass an encoded model in one call, solve it, record its incumbents.
+
+:func:`solve_model` hands the constraint matrix to HiGHS (``highspy``) in one ``passModel``
+call and registers one callback for three events:
+
+- ``kCallbackMipImprovingSolution``: every new incumbent is recorded with its time since the
+  solve started and its objective (:class:`Incumbent`); an optional ``replay`` hook maps the
+  incumbent's grid plan to whether its replay satisfies the specification, so the result
+  knows the time of the first *satisfying* plan, not only of the first incumbent;
+- ``kCallbackMipInterrupt`` and ``kCallbackSimplexInterrupt``: poll
+  :func:`stlcontrol.interrupt.requested` and ask HiGHS to stop when it is set. After the solve
+  a requested interrupt raises :class:`KeyboardInterrupt` (a Ctrl-C stops a MILP within a
+  callback interval, well under a second, instead of at its time limit).
+
+The result is never invented: if HiGHS reports no feasible point, ``has_solution`` is False,
+``states`` and ``inputs`` are None.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ... import interrupt
+from ...errors import SolverError
+from ...stl.ast import Formula
+from .encode import MILPModel
+
+__all__ = ["Incumbent", "MILPResult", "solve_model"]
+
+#: ``replay(states, inputs) -> (satisfied, robustness)`` for an incumbent's grid plan.
+ReplayFn = Callable[[np.ndarray, np.ndarray], tuple[bool, float]]
+
+
+@dataclass(frozen=True)
+class Incumbent:
+    """One improving solution found by HiGHS.
+
+    Attributes
+    ----------
+    time_s : float
+        Seconds since the solve started (``Highs.run``).
+    objective : float
+        Its objective value (for ``objective="robustness"``: ``-r`` plus any input cost).
+    satisfied : bool or None
+        Whether its replay satisfies the specification (None: not replayed).
+    robustness : float
+        Robustness of the replay (nan if not replayed).
+    """
+
+    time_s: float
+    objective: float
+    satisfied: bool | None = None
+    robustness: float = float("nan")
+
+
+@dataclass(frozen=True, eq=False)
+class MILPResult:
+    """Outcome of one MILP solve.
+
+    Attributes
+    ----------
+    status : str
+        HiGHS model status string (``"Optimal"``, ``"Time limit reached"``, ``"Infeasible"``..).
+    has_solution : bool
+        HiGHS holds a feasible point (possibly not proven optimal).
+    gap : float
+        Relative MIP gap of that point (``inf`` without a solution, 0 for a pure LP optimum).
+    objective : float
+        ``sum_k sum_i |u_k,i|`` of the solution (nan without one).
+    dual_bound : float
+        HiGHS's lower bound on the objective.
+    solve_time_s, setup_time_s : float
+        Wall time of ``Highs.run`` and of encoding plus ``passModel``.
+    n_binaries, n_continuous, n_constraints : int
+        Model size (constraints are rows, not counting variable bounds).
+    times : numpy.ndarray, shape (K + 1,)
+        Grid times.
+    states : numpy.ndarray, shape (K + 1, n), or None
+    inputs : numpy.ndarray, shape (K, m), or None
+        ``inputs[k]`` is held on ``[t_k, t_k+1)``; rows before a fixed past (MPC) are nan.
+    max_violation : float
+        Largest violation of a row, bound or integrality by the returned point (nan if none).
+    spec, polygon_spec : Formula
+        The original formula and the polygon formula that was encoded.
+    grid_dt : float
+    node_count : int
+        Branch-and-bound nodes.
+    incumbents : tuple of Incumbent
+        Every improving solution, in the order HiGHS found them.
+    objective_kind : str
+        The model's objective (``"robustness"``, ``"input"`` or ``"none"``).
+    margin : float
+        The robustness margin ``r`` of the solution (``objective="robustness"``; else nan).
+    sample_dt : float or None
+        Step of the samples between grid points at which the predicates were imposed.
+    """
+
+    status: str
+    has_solution: bool
+    gap: float
+    objective: float
+    solve_time_s: float
+    setup_time_s: float
+    n_binaries: int
+    n_continuous: int
+    n_constraints: int
+    times: np.ndarray
+    states: np.ndarray | None
+    inputs: np.ndarray | None
+    dual_bound: float = float("nan")
+    max_violation: float = float("nan")
+    spec: Formula | None = field(default=None, repr=False)
+    polygon_spec: Formula | None = field(default=None, repr=False)
+    grid_dt: float = 1.0
+    node_count: int = 0
+    incumbents: tuple[Incumbent, ...] = ()
+    objective_kind: str = "input"
+    margin: float = float("nan")
+    sample_dt: float | None = None
+
+    @property
+    def time_to_first_incumbent_s(self) -> float:
+        """Seconds from the start of the solve to HiGHS's first incumbent (nan if none)."""
+        return self.incumbents[0].time_s if self.incumbents else math.nan
+
+    @property
+    def time_to_first_plan_s(self) -> float:
+        """Seconds to the first incumbent whose replay satisfies the spec (nan if none).
+
+        Counted from the start of the HiGHS solve (add ``setup_time_s`` for the build).
+        Incumbents not replayed (no replay hook) do not count.
+        """
+        for inc in self.incumbents:
+            if inc.satisfied:
+                return inc.time_s
+        return math.nan
+
+    def solver_info(self) -> dict[str, Any]:
+        """The solver facts a comparison reports (plain Python values, JSON-ready)."""
+        return {
+            "status": self.status, "has_solution": bool(self.has_solution),
+            "gap": float(self.gap), "objective": float(self.objective),
+            "objective_kind": self.objective_kind, "margin": float(self.margin),
+            "solve_time_s": float(self.solve_time_s), "setup_time_s": float(self.setup_time_s),
+            "n_binaries": int(self.n_binaries), "n_continuous": int(self.n_continuous),
+            "n_constraints": int(self.n_constraints), "grid_dt": float(self.grid_dt),
+            "sample_dt": self.sample_dt,
+            "time_to_first_incumbent_s": float(self.time_to_first_incumbent_s),
+            "time_to_first_plan_s": float(self.time_to_first_plan_s),
+            "incumbents": [
+                {"time_s": float(i.time_s), "objective": float(i.objective),
+                 "satisfied": i.satisfied, "robustness": float(i.robustness)}
+                for i in self.incumbents
+            ],
+        }
+
+    def trace(self, state_names) -> dict[str, np.ndarray]:
+        """The grid state trajectory as a trace (name -> samples) for the semantics module.
+
+        Raises
+        ------
+        SolverError
+            If there is no solution.
+        """
+        if self.states is None:
+            raise SolverError(f"the MILP has no solution (status {self.status!r}): no trace")
+        return {name: self.states[:, i] for i, name in enumerate(state_names)}
+
+
+
+def _import_highspy():
+    try:
+        import highspy
+    except ImportError:  # pragma: no cover - highspy is a dev dependency
+        raise SolverError(
+            "the MILP baseline needs highspy: pip install 'stlcontrol[milp]'"
+        ) from None
+    return highspy
+
+
+def _violation(model: MILPModel, x: np.ndarray) -> float:
+    act = model.A @ x
+    worst = 0.0
+    with np.errstate(invalid="ignore"):
+        worst = max(worst, float(np.max(model.row_lower - act, initial=0.0)))
+        worst = max(worst, float(np.max(act - model.row_upper, initial=0.0)))
+        worst = max(worst, float(np.max(model.col_lower - x, initial=0.0)))
+        worst = max(worst, float(np.max(x - model.col_upper, initial=0.0)))
+    xi = x[model.integer]
+    if xi.size:
+        worst = max(worst, float(np.max(np.abs(xi - np.round(xi)))))
+    return worst
+
+
+def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 1e-3,
+                threads: int | None = None, verbose: bool = False, seed: int = 0,
+                highs_options: dict | None = None,
+                replay: ReplayFn | None = None) -> MILPResult:
+    """Solve an encoded model with HiGHS, recording every incumbent.
+
+    Parameters
+    ----------
+    model : MILPModel
+        From :func:`~.encode.encode_milp` (its bounds may be edited).
+    time_limit : float, optional
+        HiGHS ``time_limit`` in seconds.
+    mip_gap : float, optional
+        HiGHS ``mip_rel_gap``: stop when the relative gap is below it.
+    threads : int, optional
+        HiGHS ``threads`` (None: HiGHS's default). HiGHS sizes its global thread pool on the
+        first solve of the process, so later changes may only take effect after
+        ``Highs.resetGlobalScheduler``.
+    verbose : bool, optional
+        Print the HiGHS log.
+    seed : int, optional
+        HiGHS ``random_seed``.
+    highs_options : dict, optional
+        Further HiGHS options by name (e.g. ``{"mip_heuristic_effort": 0.3}``), set last.
+    replay : callable, optional
+        ``replay(states, inputs) -> (satisfied, robustness)``, called in the callback on each
+        incumbent's grid plan.
+
+    Returns
+    -------
+    MILPResult
+
+    Raises
+    ------
+    SolverError
+        If highspy is missing or HiGHS rejects the model or an option.
+    KeyboardInterrupt
+        If :func:`stlcontrol.interrupt.requested` is set when the solve returns (HiGHS was
+        asked to stop at its next callback).
+    """
+    highspy = _import_highspy()
+    t0 = time.perf_counter()
+    h = highspy.Highs()
+    opts: dict[str, Any] = {
+        "output_flag": bool(verbose),
+        "time_limit": float(time_limit),
+        "mip_rel_gap": float(mip_gap),
+        "random_seed": int(seed),
+    }
+    if threads is not None:
+        opts["threads"] = int(threads)
+    opts.update(highs_options or {})
+    for key, value in opts.items():
+        if h.setOptionValue(key, value) == highspy.HighsStatus.kError:
+            raise SolverError(f"HiGHS rejected option {key}={value!r}")
+    inf = highspy.kHighsInf
+    lp = highspy.HighsLp()
+    A = model.A.tocsc()
+    lp.num_col_ = int(A.shape[1])
+    lp.num_row_ = int(A.shape[0])
+    lp.col_cost_ = np.asarray(model.cost, dtype=float)
+    lp.col_lower_ = np.nan_to_num(model.col_lower, neginf=-inf, posinf=inf)
+    lp.col_upper_ = np.nan_to_num(model.col_upper, neginf=-inf, posinf=inf)
+    lp.row_lower_ = np.nan_to_num(model.row_lower, neginf=-inf, posinf=inf)
+    lp.row_upper_ = np.nan_to_num(model.row_upper, neginf=-inf, posinf=inf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.num_col_ = int(A.shape[1])
+    lp.a_matrix_.num_row_ = int(A.shape[0])
+    lp.a_matrix_.start_ = A.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = A.indices.astype(np.int32)
+    lp.a_matrix_.value_ = A.data.astype(float)
+    is_mip = bool(np.any(model.integer))
+    if is_mip:
+        cont, integ = highspy.HighsVarType.kContinuous, highspy.HighsVarType.kInteger
+        lp.integrality_ = [integ if v else cont for v in model.integer]
+    if h.passModel(lp) == highspy.HighsStatus.kError:
+        raise SolverError(
+            f"HiGHS rejected the model ({lp.num_col_} columns, {lp.num_row_} rows)"
+        )
+    recorder = _Recorder(model, replay)
+    cbt = highspy.cb.HighsCallbackType
+    h.setCallback(recorder, None)
+    for kind in (cbt.kCallbackMipImprovingSolution, cbt.kCallbackMipInterrupt,
+                 cbt.kCallbackSimplexInterrupt, cbt.kCallbackIpmInterrupt):
+        h.startCallback(kind)
+    recorder.improving = int(cbt.kCallbackMipImprovingSolution)
+    setup = model.setup_time_s + (time.perf_counter() - t0)
+
+    t1 = time.perf_counter()
+    recorder.start = t1
+    h.run()
+    solve_time = time.perf_counter() - t1
+    if recorder.error is not None:  # an exception in the callback is not swallowed
+        raise recorder.error
+    if interrupt.requested():
+        raise KeyboardInterrupt
+    ms = h.getModelStatus()
+    status = h.modelStatusToString(ms)
+    info = h.getInfo()
+    feasible = int(info.primal_solution_status) == 2  # kSolutionStatusFeasible
+    states = inputs = None
+    objective = margin = math.nan
+    gap = math.inf
+    viol = math.nan
+    if feasible:
+        x = np.asarray(h.getSolution().col_value, dtype=float)
+        viol = _violation(model, x)
+        states, inputs = _plan(model, x)
+        objective = float(info.objective_function_value)
+        if model.r_col >= 0:
+            margin = float(x[model.r_col])
+        if is_mip:
+            gap = float(info.mip_gap)
+        else:
+            gap = 0.0 if ms == highspy.HighsModelStatus.kOptimal else math.nan
+    dual = float(info.mip_dual_bound) if is_mip else objective
+    return MILPResult(
+        status=status, has_solution=feasible, gap=gap, objective=objective,
+        solve_time_s=solve_time, setup_time_s=setup, n_binaries=model.n_binaries,
+        n_continuous=model.n_continuous, n_constraints=model.n_constraints,
+        times=model.times.copy(), states=states, inputs=inputs, dual_bound=dual,
+        max_violation=viol, spec=model.spec, polygon_spec=model.polygon_spec,
+        grid_dt=model.grid_dt, node_count=int(info.mip_node_count) if is_mip else 0,
+        incumbents=tuple(recorder.incumbents),
+        objective_kind=model.objective, margin=margin, sample_dt=model.sample_dt,
+    )
+
+
+def _plan(model: MILPModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Grid states and inputs of a solution vector (inputs of the fixed past are nan)."""
+    states = x[model.x_cols]
+    inputs = np.full(model.u_cols.shape, np.nan)
+    mask = model.u_cols >= 0
+    inputs[mask] = x[model.u_cols[mask]]
+    return states, inputs
+
+
+class _Recorder:
+    """The HiGHS callback: records incumbents, polls the interrupt flag.
+
+    HiGHS calls it from C++; an exception raised here would be lost, so it is kept and
+    raised after the solve.
+    """
+
+    def __init__(self, model: MILPModel, replay: ReplayFn | None):
+        self.model = model
+        self.replay = replay
+        self.incumbents: list[Incumbent] = []
+        self.start = time.perf_counter()
+        self.improving = -1
+        self.error: BaseException | None = None
+
+    def __call__(self, callback_type, message, data_out, data_in, user_data) -> None:
+        try:
+            if int(callback_type) == self.improving:
+                self._record(data_out)
+            elif data_in is not None and interrupt.requested():
+                data_in.user_interrupt = True
+        except BaseException as exc:  # noqa: BLE001 - re-raised after the solve
+            self.error = exc
+            if data_in is not None:
+                data_in.user_interrupt = True
+
+    def _record(self, data_out) -> None:
+        # Wall time since the start, including the replays of earlier incumbents (a few ms
+        # each): what a user checking each plan would wait.
+        t = time.perf_counter() - self.start
+        objective = float(data_out.objective_function_value)
+        satisfied, rho = None, math.nan
+        if self.replay is not None:
+            x = np.asarray(data_out.mip_solution, dtype=float)
+            if x.size == self.model.cost.size:
+                states, inputs = _plan(self.model, x)
+                satisfied, rho = self.replay(states, inputs)
+                satisfied, rho = bool(satisfied), float(rho)
+        self.incumbents.append(Incumbent(t, objective, satisfied, rho))
+
+
