@@ -207,39 +207,71 @@ def test_reach_avoid_plan_satisfies_polygon_and_original_spec():
     phi = _reach_avoid()
     poly = polygon_formula(phi, 8, dt=1.0)
     x0 = np.zeros(4)
-    ctrl = MILPController(system, phi, 12.0, 1.0, rho_min=0.1, time_limit=20.0)
+    ctrl = MILPController(system, phi, 12.0, 1.0, rho_min=0.1, sample_dt=0.1,
+                          time_limit=20.0)
     sim = simulate(system, ctrl, x0, 12.0, 0.1, spec=phi)
     res = ctrl.milp_result
     assert res.has_solution and res.status == "Optimal", res.status
+    assert res.objective_kind == "robustness" and 0.1 <= res.margin <= 1.1 + 1e-6
     assert res.n_binaries > 0 and res.max_violation < 1e-6
     assert np.all(np.abs(res.inputs) <= 1.0 + 1e-9)
     trace = res.trace(system.state_names)
-    # The polygon formula holds at the grid times with the requested margin.
-    assert robustness(poly, trace, 1.0)[0] >= 0.1
+    # The polygon formula holds at the grid times with the margin the solver reports.
+    assert robustness(poly, trace, 1.0)[0] >= res.margin - 1e-5
     assert satisfied(phi, trace, 1.0)
-    # The controller holds the grid inputs: the 0.1 s simulation passes through the plan.
+    # The controller holds the grid inputs: the 0.1 s simulation passes through the plan ...
     assert np.allclose(sim.states[::10], res.states, atol=1e-7)
     assert sim.steps[0].success and sim.steps[0].solve_time_s > 0
     assert sim.steps[0].iterations == -1 and sim.steps[1].solve_time_s == 0.0
-    # Between grid points only the margin protects the obstacle; 0.1 is enough here (the
-    # fine-grid robustness of the original spec is about +0.09).
-    assert robustness(phi, sim.trace(), 0.1)[0] > 0
+    # ... and between grid points it keeps the margin too (rows at every 0.1 s sample).
+    assert robustness(phi, sim.trace(), 0.1)[0] >= 0.1 - 1e-6
 
 
-def test_reach_avoid_without_margin_only_holds_at_the_grid():
-    system = double_integrator(2)
-    phi = _reach_avoid()
-    res = solve_milp(system, phi, np.zeros(4), 12.0, 1.0, time_limit=20.0)
-    assert res.has_solution
-    trace = res.trace(system.state_names)
-    assert satisfied(polygon_formula(phi, 8, dt=1.0), trace, 1.0)
-    # The minimum-effort plan grazes the octagon at the grid; between grid points it may cut
-    # the disc (robustness about -0.02 on a 0.1 s grid with HiGHS 1.16), which is why rho_min
-    # exists. The cut is bounded by the motion within one grid step.
-    ctrl = MILPController(system, phi, 12.0, 1.0, time_limit=20.0)
-    sim = simulate(system, ctrl, np.zeros(4), 12.0, 0.1, spec=phi)
-    assert np.allclose(sim.states[::10], res.states, atol=1e-7)
-    assert -0.1 < robustness(phi, sim.trace(), 0.1)[0] <= robustness(phi, trace, 1.0)[0]
+def _corner_case():
+    """A single integrator that can jump an obstacle between two grid points."""
+    system = single_integrator(2, u_max=2.0)
+    phi = (Eventually(inside_ball(XY, (4.0, 0.0), 0.5), 2.0, 2.0)
+           & Always(outside_ball(XY, (2.0, 0.0), 0.4), 0.0, 3.0))
+    return system, phi
+
+
+def test_grid_only_plan_cuts_the_obstacle_and_the_sampled_plan_does_not():
+    system, phi = _corner_case()
+    sims = {}
+    for sample_dt in (None, 0.1):
+        ctrl = MILPController(system, phi, 3.0, 1.0, objective="input", sample_dt=sample_dt,
+                              time_limit=20.0)
+        sim = simulate(system, ctrl, np.zeros(2), 3.0, 0.1, spec=phi)
+        res = ctrl.milp_result
+        assert res.has_solution, res.status
+        # Both satisfy the polygon formula at the grid times ...
+        assert satisfied(polygon_formula(phi, 8, dt=1.0), res.trace(system.state_names), 1.0)
+        assert np.allclose(sim.states[::10], res.states, atol=1e-7)
+        sims[sample_dt] = sim
+    # ... but the grid-only plan goes straight through the disc between t = 1 and t = 2
+    # (measured on the replay, by distance and by the semantics of the round regions),
+    d = np.hypot(sims[None].states[:, 0] - 2.0, sims[None].states[:, 1])
+    assert np.sum(d < 0.4) >= 1
+    assert not satisfied(phi, sims[None].trace(), 0.1)
+    # while the plan with rows at the 0.1 s samples goes around it.
+    d = np.hypot(sims[0.1].states[:, 0] - 2.0, sims[0.1].states[:, 1])
+    assert np.all(d >= 0.4)
+    assert robustness(phi, sims[0.1].trace(), 0.1)[0] >= 0.0
+
+
+def test_sample_rows_add_no_binaries_and_are_counted():
+    system, phi = _corner_case()
+    grid = encode_milp(system, phi, np.zeros(2), 3.0, 1.0)
+    fine = encode_milp(system, phi, np.zeros(2), 3.0, 1.0, sample_dt=0.1)
+    # The sample rows reuse the binary of their grid step; the only new binaries are for the
+    # first step, whose start x_0 is known (a constant) but whose samples are not (<= 8 edges).
+    assert 0 < fine.n_binaries - grid.n_binaries <= 8 and grid.n_sample_rows == 0
+    assert fine.n_sample_rows > 0 and fine.sample_dt == 0.1
+    assert fine.n_constraints >= grid.n_constraints + fine.n_sample_rows
+    with pytest.raises(MILPEncodingError, match="sample_dt=0.3 must divide grid_dt=1"):
+        encode_milp(system, phi, np.zeros(2), 3.0, 1.0, sample_dt=0.3)
+    with pytest.raises(MILPEncodingError, match="objective must be one of"):
+        encode_milp(system, phi, np.zeros(2), 3.0, 1.0, objective="fast")
 
 
 def test_mpc_mode_replans_with_the_past_fixed():
@@ -253,11 +285,11 @@ def test_mpc_mode_replans_with_the_past_fixed():
     last = ctrl.milp_result.inputs  # the last re-solve, at t = 5
     assert np.all(np.isnan(last[:5])) and np.isfinite(last[5, 0])  # the past is fixed
     assert robustness(phi, sim.trace(), 0.5)[0] > 0
-    # A 2 s receding horizon is myopic: it waits until t = 2, then must reach x = 1.5 at t = 4
+    # A 2 s receding horizon with the minimum-effort objective is myopic: it waits until t = 2, then must reach x = 1.5 at t = 4
     # with speed 1, too fast to stop before 1.8; the re-solve at t = 3 (which sees t = 5) is
     # infeasible and says so instead of inventing an input.
     ctrl2 = MILPController(system, phi, 6.0, 1.0, mode="mpc", mpc_horizon=2.0,
-                           time_limit=10.0)
+                           objective="input", time_limit=10.0)
     state = ctrl2.init(np.zeros(2))
     assert ctrl2.milp_result.times[-1] == pytest.approx(2.0)
     sim2 = simulate(system, ctrl2, np.zeros(2), 6.0, 1.0, spec=phi)
