@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import random
 
@@ -13,12 +14,14 @@ pytest.importorskip("highspy")
 from stlcontrol.control.milp import (  # noqa: E402
     NO_SOLUTION,
     MILPController,
+    MILPEncodingError,
     encode_milp,
+    linear_form,
+    make_replay,
     polygon_formula,
     solve_milp,
     solve_model,
 )
-from stlcontrol.control.milp import MILPEncodingError, linear_form  # noqa: E402
 from stlcontrol.dynamics import double_integrator, single_integrator, unicycle  # noqa: E402
 from stlcontrol.errors import SolverError  # noqa: E402
 from stlcontrol.sim.simulate import simulate  # noqa: E402
@@ -207,12 +210,12 @@ def test_reach_avoid_plan_satisfies_polygon_and_original_spec():
     phi = _reach_avoid()
     poly = polygon_formula(phi, 8, dt=1.0)
     x0 = np.zeros(4)
-    ctrl = MILPController(system, phi, 12.0, 1.0, rho_min=0.1, sample_dt=0.1,
-                          time_limit=20.0)
+    ctrl = MILPController(system, phi, 12.0, 1.0, rho_min=0.1, rho_max=0.4, sample_dt=0.1,
+                          between="samples", time_limit=20.0)
     sim = simulate(system, ctrl, x0, 12.0, 0.1, spec=phi)
     res = ctrl.milp_result
     assert res.has_solution and res.status == "Optimal", res.status
-    assert res.objective_kind == "robustness" and 0.1 <= res.margin <= 1.1 + 1e-6
+    assert res.objective_kind == "robustness" and 0.1 <= res.margin <= 0.4 + 1e-6
     assert res.n_binaries > 0 and res.max_violation < 1e-6
     assert np.all(np.abs(res.inputs) <= 1.0 + 1e-9)
     trace = res.trace(system.state_names)
@@ -238,9 +241,9 @@ def _corner_case():
 def test_grid_only_plan_cuts_the_obstacle_and_the_sampled_plan_does_not():
     system, phi = _corner_case()
     sims = {}
-    for sample_dt in (None, 0.1):
+    for between, sample_dt in (("grid", None), ("samples", 0.1)):
         ctrl = MILPController(system, phi, 3.0, 1.0, objective="input", sample_dt=sample_dt,
-                              time_limit=20.0)
+                              between=between, time_limit=20.0)
         sim = simulate(system, ctrl, np.zeros(2), 3.0, 0.1, spec=phi)
         res = ctrl.milp_result
         assert res.has_solution, res.status
@@ -262,14 +265,14 @@ def test_grid_only_plan_cuts_the_obstacle_and_the_sampled_plan_does_not():
 def test_sample_rows_add_no_binaries_and_are_counted():
     system, phi = _corner_case()
     grid = encode_milp(system, phi, np.zeros(2), 3.0, 1.0)
-    fine = encode_milp(system, phi, np.zeros(2), 3.0, 1.0, sample_dt=0.1)
+    fine = encode_milp(system, phi, np.zeros(2), 3.0, 1.0, sample_dt=0.1, between="samples")
     # The sample rows reuse the binary of their grid step; the only new binaries are for the
     # first step, whose start x_0 is known (a constant) but whose samples are not (<= 8 edges).
-    assert 0 < fine.n_binaries - grid.n_binaries <= 8 and grid.n_sample_rows == 0
-    assert fine.n_sample_rows > 0 and fine.sample_dt == 0.1
-    assert fine.n_constraints >= grid.n_constraints + fine.n_sample_rows
+    assert 0 < fine.n_binaries - grid.n_binaries <= 8 and grid.n_between_rows == 0
+    assert fine.n_between_rows > 0 and fine.sample_dt == 0.1
+    assert fine.n_constraints >= grid.n_constraints + fine.n_between_rows
     with pytest.raises(MILPEncodingError, match="sample_dt=0.3 must divide grid_dt=1"):
-        encode_milp(system, phi, np.zeros(2), 3.0, 1.0, sample_dt=0.3)
+        encode_milp(system, phi, np.zeros(2), 3.0, 1.0, sample_dt=0.3, between="samples")
     with pytest.raises(MILPEncodingError, match="objective must be one of"):
         encode_milp(system, phi, np.zeros(2), 3.0, 1.0, objective="fast")
 
@@ -285,9 +288,9 @@ def test_mpc_mode_replans_with_the_past_fixed():
     last = ctrl.milp_result.inputs  # the last re-solve, at t = 5
     assert np.all(np.isnan(last[:5])) and np.isfinite(last[5, 0])  # the past is fixed
     assert robustness(phi, sim.trace(), 0.5)[0] > 0
-    # A 2 s receding horizon with the minimum-effort objective is myopic: it waits until t = 2, then must reach x = 1.5 at t = 4
-    # with speed 1, too fast to stop before 1.8; the re-solve at t = 3 (which sees t = 5) is
-    # infeasible and says so instead of inventing an input.
+    # A 2 s receding horizon with the minimum-effort objective is myopic: it waits until t = 2,
+    # then must reach x = 1.5 at t = 4 with speed 1, too fast to stop before 1.8; the re-solve
+    # at t = 3 (which sees t = 5) is infeasible and says so instead of inventing an input.
     ctrl2 = MILPController(system, phi, 6.0, 1.0, mode="mpc", mpc_horizon=2.0,
                            objective="input", time_limit=10.0)
     state = ctrl2.init(np.zeros(2))
@@ -373,3 +376,129 @@ def test_state_box_and_reachability_bound_the_states_and_big_m():
     # 1 - 4 / sqrt(2) at t = 6 (x <= 18, y >= -18): M = 36 / sqrt(2) - 4 / sqrt(2) + 1 (+ 1e-6),
     # far below the ~145 that the |p| <= 100 box alone would give.
     assert model.big_m.max() == pytest.approx(32 / math.sqrt(2) + 1 + 1e-6, rel=1e-6)
+
+
+# --------------------------------------------------------------------------------------------
+# (e) Between grid points on the Bernstein hull, incumbents, interrupts, package layout
+
+
+def test_bezier_control_points_bound_the_continuous_step():
+    from stlcontrol.control.milp.encode import bezier_matrices, nilpotency_index
+    from stlcontrol.dynamics import exact_zoh
+
+    system = double_integrator(2)
+    A, B = system.linear
+    assert nilpotency_index(A) == 2 and nilpotency_index(np.eye(2)) is None
+    P, G = bezier_matrices(A, B, 2.0)
+    rng = np.random.default_rng(7)
+    x, u = rng.normal(size=4), rng.uniform(-1, 1, size=2)
+    # The last control point is the next grid state; the middle one p + v h / 2.
+    Ad, Bd = exact_zoh(A, B, 2.0)
+    assert np.allclose(P[-1] @ x + G[-1] @ u, Ad @ x + Bd @ u)
+    assert np.allclose((P[0] @ x + G[0] @ u)[:2], x[:2] + x[2:] * 1.0)
+    # Every intermediate state of the step is a convex combination of b_0, b_1, b_2.
+    pts = np.stack([x, P[0] @ x + G[0] @ u, P[1] @ x + G[1] @ u])
+    for s in np.linspace(0.0, 2.0, 21):
+        As, Bs = exact_zoh(A, B, s) if s > 0 else (np.eye(4), np.zeros((4, 2)))
+        tau = s / 2.0
+        w = np.array([(1 - tau) ** 2, 2 * tau * (1 - tau), tau**2])
+        assert np.allclose(As @ x + Bs @ u, w @ pts)
+    with pytest.raises(MILPEncodingError, match="nilpotent"):
+        bezier_matrices(-np.eye(2), np.eye(2), 1.0)
+
+
+def test_hull_plan_is_safe_at_every_instant():
+    system = double_integrator(2)
+    # A 2 s grid: long enough for a grid-only plan to swing through the disc.
+    phi = (Eventually(inside_ball(XY, (6.0, 0.0), 1.0), 8.0, 10.0)
+           & Always(outside_ball(XY, (3.0, 0.0), 1.0), 0.0, 12.0))
+    results = {}
+    for between in ("grid", "hull"):
+        res = solve_milp(system, phi, np.zeros(4), 12.0, 2.0, between=between,
+                         objective="input", sample_dt=0.05, time_limit=20.0)
+        assert res.has_solution and res.between == between, res.status
+        results[between] = res
+    assert results["hull"].max_violation < 1e-6
+    # Replayed at 0.01 s (finer than anything the MILP saw) through the exact dynamics.
+    fine = make_replay(system, phi, 2.0, 0.01)
+    ok_grid, rho_grid = fine(results["grid"].states, results["grid"].inputs)
+    ok_hull, rho_hull = fine(results["hull"].states, results["hull"].inputs)
+    assert not ok_grid and rho_grid < 0  # the grid-only plan enters the disc between points
+    assert ok_hull and rho_hull >= 0
+
+
+def test_incumbents_are_recorded_with_times_and_replays():
+    system = double_integrator(2)
+    phi = _reach_avoid()
+    res = solve_milp(system, phi, np.zeros(4), 12.0, 1.0, objective="robustness",
+                     between="hull", sample_dt=0.1, time_limit=20.0)
+    assert res.has_solution and res.incumbents
+    times = [i.time_s for i in res.incumbents]
+    assert times == sorted(times) and 0 <= times[0] <= res.solve_time_s
+    objs = [i.objective for i in res.incumbents]
+    assert all(b <= a + 1e-9 for a, b in zip(objs, objs[1:], strict=False))  # improving
+    assert objs[-1] == pytest.approx(res.objective, abs=1e-6)
+    assert res.objective == pytest.approx(-res.margin, abs=1e-6)
+    # Every incumbent was replayed at 0.1 s; the hull makes each one satisfy the round spec.
+    assert all(i.satisfied for i in res.incumbents)
+    ctrl_replay = make_replay(system, phi, 1.0, 0.1)
+    ok, rho = ctrl_replay(res.states, res.inputs)
+    assert ok and rho == pytest.approx(res.incumbents[-1].robustness, abs=1e-9)
+    info = res.solver_info()
+    assert 0 <= info["time_to_first_plan_s"] <= info["solve_time_s"]
+    assert info["time_to_first_plan_s"] == times[0]
+    assert [d["time_s"] for d in info["incumbents"]] == times
+    json.dumps(info)  # plain values only
+
+
+def _hard_model():
+    """A model HiGHS needs tens of seconds to close (its margin bound 5 is unreachable)."""
+    from stlcontrol.stl.parser import parse
+
+    system = double_integrator(2)
+    phi = parse("let p = [x, y];\n"
+                "F[20, 30] (norm(p - [10, 5]) <= 1.5) & F[40, 50] (norm(p - [10, 15]) <= 1.5)"
+                " & G[0, 60] (norm(p - [5, 3]) >= 2.5) & G[0, 60] (norm(p - [5, 15]) >= 2.5)",
+                aliases=system.aliases)
+    return encode_milp(system, phi, np.zeros(4), 60.0, 2.0, objective="robustness",
+                       rho_max=5.0)
+
+
+def test_interrupt_request_stops_a_solve_within_about_a_second():
+    import threading
+    import time
+
+    from stlcontrol import interrupt
+
+    model = _hard_model()
+    interrupt.clear()
+    timer = threading.Timer(0.5, interrupt.request)
+    t0 = time.perf_counter()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            solve_model(model, time_limit=60.0, mip_gap=0.0)
+        elapsed = time.perf_counter() - t0
+    finally:
+        timer.cancel()
+        interrupt.clear()
+    # Uninterrupted the solve runs for ~30 s (measured); stopped, it returns at once.
+    assert elapsed < 3.0
+    # With the flag clear the same call returns normally (the time limit ends it).
+    res = solve_model(model, time_limit=0.5, mip_gap=0.0)
+    assert res.status == "Time limit reached"
+
+
+def test_package_layout_and_error_class():
+    import importlib
+
+    import stlcontrol.control.milp as pkg
+    from stlcontrol import errors
+
+    for mod in ("rewrite", "affine", "encode", "reach", "highs", "controller"):
+        importlib.import_module(f"stlcontrol.control.milp.{mod}")
+    assert pkg.MILPController.__module__ == "stlcontrol.control.milp.controller"
+    assert pkg.MILPEncodingError is errors.MILPEncodingError
+    assert issubclass(errors.MILPEncodingError, errors.STLError)
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("stlcontrol.control.milp_encoding")

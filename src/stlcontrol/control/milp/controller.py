@@ -77,7 +77,7 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
                verbose: bool = False, highs_options: dict | None = None,
                sample_dt: float | None = None, objective: str = "input",
                rho_max: float | None = None, input_weight: float | None = None,
-               replay: bool = True) -> MILPResult:
+               between: str = "grid", replay: bool = True) -> MILPResult:
     """Plan the whole horizon ``[0, T]`` with the big-M MILP and HiGHS.
 
     Subject to the exact ZOH dynamics on the grid ``t_k = k grid_dt``, the input bounds, the
@@ -114,7 +114,7 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
         Print the HiGHS log.
     highs_options : dict, optional
         Further HiGHS options by name.
-    sample_dt, objective, rho_max, input_weight
+    sample_dt, objective, rho_max, input_weight, between
         See :func:`~.encode.encode_milp`.
     replay : bool, optional
         Replay every incumbent at ``sample_dt`` (or ``grid_dt``) and score ``phi`` on it
@@ -140,7 +140,8 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
         phi = parse(phi, aliases=system.aliases)
     model = encode_milp(system, phi, x0, T, grid_dt, sides=sides, rho_min=rho_min,
                         state_bounds=state_bounds, big_m=big_m, sample_dt=sample_dt,
-                        objective=objective, rho_max=rho_max, input_weight=input_weight)
+                        objective=objective, rho_max=rho_max, input_weight=input_weight,
+                        between=between)
     hook = None
     if replay:
         hook = make_replay(system, phi, grid_dt, grid_dt if sample_dt is None else sample_dt)
@@ -191,8 +192,12 @@ class MILPController:
     sides, time_limit, mip_gap, rho_min, state_bounds, threads, big_m, highs_options
         As for :func:`solve_milp` (``time_limit`` applies to every solve).
     sample_dt : float, optional
-        Impose the predicates between grid points at this step (normally the simulation's
-        ``dt``; see :func:`~.encode.encode_milp`). None: at the grid times only.
+        The simulation's step: incumbents are replayed at it, and ``between="samples"``
+        imposes the predicates at its samples between grid points. None: ``grid_dt``.
+    between : {"auto", "hull", "samples", "grid"}, optional
+        How predicates are imposed between grid points (:func:`~.encode.encode_milp`);
+        ``"auto"`` (default): on the Bernstein hull of each step for integrator-like systems
+        (safe at every instant), else at the samples of ``sample_dt``.
     objective : {"robustness", "input", "none"}, optional
         See :func:`~.encode.encode_milp`.
     rho_max, input_weight : float, optional
@@ -227,7 +232,8 @@ class MILPController:
                  big_m: float = 1e4, mode: str = "open_loop",
                  mpc_horizon: float | None = None, highs_options: dict | None = None,
                  sample_dt: float | None = None, objective: str = "robustness",
-                 rho_max: float | None = None, input_weight: float | None = None):
+                 rho_max: float | None = None, input_weight: float | None = None,
+                 between: str = "auto"):
         _require_linear(system)
         if isinstance(spec, str):
             from ...stl.parser import parse
@@ -254,6 +260,7 @@ class MILPController:
         self.rho_max = rho_max
         self.input_weight = input_weight
         self.objective = objective
+        self.between = between
         self.state_bounds = state_bounds
         self.threads = threads
         self.big_m = float(big_m)
@@ -274,7 +281,8 @@ class MILPController:
                             sides=self.sides, rho_min=self.rho_min,
                             state_bounds=self.state_bounds, big_m=self.big_m, plan_steps=plan,
                             sample_dt=self.sample_dt, objective=self.objective,
-                            rho_max=self.rho_max, input_weight=self.input_weight)
+                            rho_max=self.rho_max, input_weight=self.input_weight,
+                            between=self.between)
         # Incumbents are replayed only for a whole-horizon plan from x_0 (an MPC re-solve's
         # past between grid points is not in the model).
         whole = model.k_known == 0 and model.u_cols.shape[0] == self.K

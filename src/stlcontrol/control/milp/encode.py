@@ -17,12 +17,23 @@ optimization perspective". :func:`encode_milp` compiles the polygon formula
   (complete at the grid). Only predicate variables are integer, and a conjunction of linear
   predicates at one time (an inscribed polygon) shares a single binary.
 
-Between grid points (``sample_dt``). For a linear system the state at ``t_k + s`` is
+Between grid points (``between``). For a linear system the state at ``t_k + s`` is
 ``Phi(s) x_k + Gamma(s) u_k`` (exact ZOH, the input held), an affine function of the grid
-variables. Wherever the semantics at the ``sample_dt`` samples needs a predicate on a whole
-stretch of time (the operand of ``G``, the left side of ``U``), the predicate's binary at grid
-time ``k`` also gets big-M rows at the samples ``t_k + i sample_dt``, ``0 < i < r``: one
-binary covers ``[t_k, t_{k+1})``, so the rows add no binaries. ``F`` and the right side of
+variables. Wherever the semantics needs a predicate on a whole stretch of time (the operand
+of ``G``, the left side of ``U``), the predicate's binary at grid time ``k`` also gets big-M
+rows at points between ``t_k`` and ``t_{k+1}``, so that one binary covers the whole step
+(the rows add no binaries):
+
+- ``"samples"``: the samples ``t_k + i sample_dt``, ``0 < i < r`` (``r = grid_dt /
+  sample_dt``): exact at the simulation's samples, ``r - 1`` rows per predicate and step;
+- ``"hull"`` (systems with nilpotent ``A``, e.g. integrator chains): on a step the state is a
+  polynomial of degree ``d`` in time (``A^d = 0``), and a polynomial curve lies in the convex
+  hull of its Bernstein (Bezier) control points ``b_0 = x_k, b_1, .., b_d = x_{k+1}``, each
+  affine in ``(x_k, u_k)``. A half-plane that holds at every control point holds on the whole
+  continuous step, so ``d`` rows per predicate and step (2 for the double integrator:
+  ``p_k + v_k h / 2`` and ``x_{k+1}``) make the plan safe at every instant, not only at the
+  samples. It is conservative (the hull is larger than the curve);
+- ``"grid"``: none (the predicates hold at the grid times only). ``F`` and the right side of
 ``U`` need the predicate at one instant only, and the MILP chooses a grid time for it (sound;
 complete only for plans whose witnesses lie on the grid). Nested operators in such a stretch
 are handled conservatively (``F[a,b]`` then uses the grid times ``k+1+a .. k+b``, so that one
@@ -66,7 +77,8 @@ from .affine import describe, state_row
 from .reach import reachable_boxes, sample_boxes, state_box
 from .rewrite import MULTIPLE_RTOL, grid_steps, polygon_formula
 
-__all__ = ["MILPModel", "OBJECTIVES", "check_grid", "encode_milp", "sample_count"]
+__all__ = ["BETWEEN", "MILPModel", "OBJECTIVES", "bezier_matrices", "check_grid", "encode_milp",
+           "nilpotency_index", "sample_count"]
 
 #: Literal codes for constant truth values (column indices are >= 0).
 _TRUE = -1
@@ -79,6 +91,9 @@ KNOWN_TOL = 1e-6
 #: Added to ``rho`` in the big-M rows of free states, so that a solution within HiGHS's
 #: feasibility tolerances (1e-7 primal) still has ``h(x_k) >= rho`` exactly.
 NUMERIC_MARGIN = 1e-6
+
+#: How predicates may be imposed between grid points (``"auto"``: hull if possible).
+BETWEEN = ("auto", "hull", "samples", "grid")
 
 #: The objectives :func:`encode_milp` offers.
 OBJECTIVES = ("robustness", "input", "none")
@@ -121,9 +136,12 @@ class MILPModel:
         ``"robustness"``, ``"input"`` or ``"none"`` (see :func:`encode_milp`).
     r_col : int
         Column of the robustness margin ``r`` (-1 unless ``objective == "robustness"``).
+    between : str
+        How predicates are imposed between grid points: ``"grid"`` (not), ``"samples"`` or
+        ``"hull"`` (see the module docstring).
     sample_dt : float or None
-        Step of the samples between grid points at which predicates are imposed too.
-    n_sample_rows : int
+        Step of the samples between grid points (``between == "samples"``).
+    n_between_rows : int
         Big-M rows at those samples.
     """
 
@@ -147,7 +165,8 @@ class MILPModel:
     objective: str = "input"
     r_col: int = -1
     sample_dt: float | None = None
-    n_sample_rows: int = 0
+    n_between_rows: int = 0
+    between: str = "grid"
 
     @property
     def n_binaries(self) -> int:
@@ -254,7 +273,7 @@ class _Encoder:
         self.memo: dict[tuple[int, int, bool], int] = {}
         self.lin: dict[int, tuple[np.ndarray, float]] = {}
         self.big_ms: list[float] = []
-        self.n_sample_rows = 0
+        self.n_between_rows = 0
         self.has_samples = grid.phis.shape[0] > 0
 
     # ---------------------------------------------------------------- Boolean combinations
@@ -397,7 +416,7 @@ class _Encoder:
                 cs.append(self.r_col)
                 vs.append(-1.0)
             self.b.row(cs, vs, rho_const + NUMERIC_MARGIN - c0 - big_m, np.inf)
-            self.n_sample_rows += int(is_sample)
+            self.n_between_rows += int(is_sample)
 
     # ---------------------------------------------------------------- formulas
     def __call__(self, node: Formula, k: int, span: bool = False) -> int:
@@ -511,11 +530,65 @@ def sample_count(grid_dt: float, sample_dt: float | None) -> int:
     return int(r)
 
 
+def nilpotency_index(A: np.ndarray) -> int | None:
+    """The smallest ``d >= 1`` with ``A^d = 0``, or None if ``A`` is not nilpotent."""
+    A = np.asarray(A, dtype=float)
+    scale = max(1.0, float(np.max(np.abs(A), initial=0.0)))
+    P = np.eye(A.shape[0])
+    for d in range(1, A.shape[0] + 1):
+        P = P @ A
+        if float(np.max(np.abs(P), initial=0.0)) <= 1e-12 * scale**d:
+            return d
+    return None
+
+
+def bezier_matrices(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bernstein control points ``b_i = P_i x_k + G_i u_k``, ``i = 1 .. d``, of one ZOH step.
+
+    For ``A^d = 0`` the state on ``[t_k, t_k + h]`` with the input held is the polynomial
+    ``x(t_k + tau h) = sum_j a_j tau^j``, ``a_j = h^j (A^j x_k + A^(j-1) B u_k) / j!``; its
+    Bernstein coefficients are ``b_i = sum_{j <= i} C(i, j) / C(d, j) a_j``, and the curve lies
+    in their convex hull. ``b_0 = x_k`` is left out, ``b_d = x_{k+1}``.
+
+    Returns
+    -------
+    P, G : numpy.ndarray, shapes (d, n, n) and (d, n, m)
+
+    Raises
+    ------
+    MILPEncodingError
+        If ``A`` is not nilpotent.
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    d = nilpotency_index(A)
+    if d is None:
+        raise MILPEncodingError(
+            "between='hull' needs a nilpotent A (e.g. integrator chains); use"
+            " between='samples' with sample_dt for this system"
+        )
+    n, m = B.shape
+    X = [np.eye(n)]
+    U = [np.zeros((n, m))]
+    Apow = np.eye(n)  # A^(j-1)
+    for j in range(1, d + 1):
+        U.append(h**j * Apow @ B / math.factorial(j))
+        Apow = Apow @ A
+        X.append(h**j * Apow / math.factorial(j))
+    P = np.zeros((d, n, n))
+    G = np.zeros((d, n, m))
+    for i in range(1, d + 1):
+        for j in range(i + 1):
+            w = math.comb(i, j) / math.comb(d, j)
+            P[i - 1] += w * X[j]
+            G[i - 1] += w * U[j]
+    return P, G
+
+
 def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sides: int = 8,
                 rho_min: float = 0.0, state_bounds=None, big_m: float = 1e4,
                 plan_steps: int | None = None, sample_dt: float | None = None,
                 objective: str = "input", rho_max: float | None = None,
-                input_weight: float | None = None) -> MILPModel:
+                input_weight: float | None = None, between: str = "grid") -> MILPModel:
     """Build the big-M MILP of ``phi`` for a linear system (see the module docstring).
 
     Parameters
@@ -548,9 +621,14 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
         Plan only ``plan_steps`` grid steps past ``k0`` (receding horizon); predicates later
         than that are treated as satisfiable (optimistic). None: up to ``K``.
     sample_dt : float, optional
-        Impose the predicates of every ``G`` operand and ``U`` left side also at the samples
-        ``t_k + i sample_dt`` between grid points (exact ZOH; see the module docstring).
-        Must divide ``grid_dt``. None: at the grid times only.
+        Step of the samples between grid points for ``between="samples"`` (must divide
+        ``grid_dt``).
+    between : {"grid", "samples", "hull", "auto"}, optional
+        Impose the predicates of every ``G`` operand and ``U`` left side also between grid
+        points: at the samples ``t_k + i sample_dt`` (``"samples"``), on the Bernstein
+        control points of each step (``"hull"``, continuous-time safe, needs a nilpotent
+        ``A``), or not (``"grid"``). ``"auto"``: hull if ``A`` is nilpotent, else samples
+        (grid if ``sample_dt`` is None). See the module docstring.
     objective : {"input", "robustness", "none"}, optional
         ``"input"``: minimise ``sum_k sum_i |u_k,i|``. ``"robustness"``: maximise the margin
         ``r`` with which every predicate row holds, ``rho_min <= r <= rho_max`` (as stlpy's
@@ -589,9 +667,21 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
         raise MILPEncodingError(
             f"objective must be one of {', '.join(map(repr, OBJECTIVES))}, got {objective!r}"
         )
+    if between not in BETWEEN:
+        raise MILPEncodingError(
+            f"between must be one of {', '.join(map(repr, BETWEEN))}, got {between!r}"
+        )
     K = check_grid(T, grid_dt)
     grid_dt = float(grid_dt)
     n_sub = sample_count(grid_dt, sample_dt)
+    A_c, B_c = system.linear
+    if between == "auto":
+        if nilpotency_index(A_c) is not None:
+            between = "hull"
+        else:
+            between = "grid" if sample_dt is None else "samples"
+    if between == "samples" and sample_dt is None:
+        raise MILPEncodingError("between='samples' needs sample_dt (the simulation step)")
     rho_min = float(rho_min)
     rho_max = rho_min + DEFAULT_RHO_SPAN if rho_max is None else float(rho_max)
     if objective == "robustness" and not rho_max >= rho_min:
@@ -625,12 +715,16 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
             steps[id(node)] = (grid_steps(node.a, grid_dt, node),
                                grid_steps(node.b, grid_dt, node))
 
-    A_c, B_c = system.linear
     Ad, Bd = exact_zoh(A_c, B_c, grid_dt)
     boxes = reachable_boxes(Ad, Bd, system.u_min, system.u_max, x_known, box, K_plan)
-    subs = [exact_zoh(A_c, B_c, i * float(sample_dt)) for i in range(1, n_sub)]
-    phis = np.array([s[0] for s in subs]).reshape(n_sub - 1, n, n)
-    gammas = np.array([s[1] for s in subs]).reshape(n_sub - 1, n, m)
+    if between == "hull":
+        phis, gammas = bezier_matrices(A_c, B_c, grid_dt)
+    elif between == "samples":
+        subs = [exact_zoh(A_c, B_c, i * float(sample_dt)) for i in range(1, n_sub)]
+        phis = np.array([s[0] for s in subs]).reshape(n_sub - 1, n, n)
+        gammas = np.array([s[1] for s in subs]).reshape(n_sub - 1, n, m)
+    else:
+        phis, gammas = np.zeros((0, n, n)), np.zeros((0, n, m))
     sboxes = sample_boxes(phis, gammas, system.u_min, system.u_max, boxes)
 
     b = _Builder()
@@ -692,5 +786,6 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
         times=np.arange(K_plan + 1) * grid_dt, grid_dt=grid_dt, K=K, k_known=k_known,
         spec=phi, polygon_spec=poly, big_m=np.asarray(enc.big_ms),
         setup_time_s=time.perf_counter() - t_start, objective=objective, r_col=r_col,
-        sample_dt=None if n_sub == 1 else float(sample_dt), n_sample_rows=enc.n_sample_rows,
+        sample_dt=float(sample_dt) if between == "samples" else None,
+        n_between_rows=enc.n_between_rows, between=between,
     )

@@ -99,6 +99,9 @@ class MILPResult:
         The robustness margin ``r`` of the solution (``objective="robustness"``; else nan).
     sample_dt : float or None
         Step of the samples between grid points at which the predicates were imposed.
+    between : str
+        How the predicates were imposed between grid points (``"grid"``, ``"samples"``,
+        ``"hull"``; see :mod:`.encode`).
     """
 
     status: str
@@ -123,6 +126,7 @@ class MILPResult:
     objective_kind: str = "input"
     margin: float = float("nan")
     sample_dt: float | None = None
+    between: str = "grid"
 
     @property
     def time_to_first_incumbent_s(self) -> float:
@@ -150,7 +154,7 @@ class MILPResult:
             "solve_time_s": float(self.solve_time_s), "setup_time_s": float(self.setup_time_s),
             "n_binaries": int(self.n_binaries), "n_continuous": int(self.n_continuous),
             "n_constraints": int(self.n_constraints), "grid_dt": float(self.grid_dt),
-            "sample_dt": self.sample_dt,
+            "sample_dt": self.sample_dt, "between": self.between,
             "time_to_first_incumbent_s": float(self.time_to_first_incumbent_s),
             "time_to_first_plan_s": float(self.time_to_first_plan_s),
             "incumbents": [
@@ -323,6 +327,7 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         grid_dt=model.grid_dt, node_count=int(info.mip_node_count) if is_mip else 0,
         incumbents=tuple(recorder.incumbents),
         objective_kind=model.objective, margin=margin, sample_dt=model.sample_dt,
+        between=model.between,
     )
 
 
