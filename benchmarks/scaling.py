@@ -108,7 +108,8 @@ def chain_scenario(k: int, T: float | None = None, milp_time_limit: float | None
     tasks.append(f"G[0, {T:g}] clear")
     lines.append(" & ".join(tasks))
     paper = load_scenario("paper")
-    milp = dict(paper.milp)
+    # The chain's windows are whole seconds: a 1 s MILP grid (paper.toml uses 2 s).
+    milp = {**paper.milp, "grid_dt": 1.0}
     if milp_time_limit is not None:
         milp["time_limit"] = float(milp_time_limit)
     regions = ([{"name": f"R{i}", "center": list(c), "radius": TARGET_R, "kind": "target"}

@@ -445,8 +445,10 @@ def test_incumbents_are_recorded_with_times_and_replays():
     ok, rho = ctrl_replay(res.states, res.inputs)
     assert ok and rho == pytest.approx(res.incumbents[-1].robustness, abs=1e-9)
     info = res.solver_info()
-    assert 0 <= info["time_to_first_plan_s"] <= info["solve_time_s"]
-    assert info["time_to_first_plan_s"] == times[0]
+    # Counted from the start of the encoding: set-up plus the first incumbent's solve time.
+    total = info["setup_time_s"] + info["solve_time_s"]
+    assert info["setup_time_s"] < info["time_to_first_plan_s"] <= total
+    assert info["time_to_first_plan_s"] == pytest.approx(res.setup_time_s + times[0])
     assert [d["time_s"] for d in info["incumbents"]] == times
     json.dumps(info)  # plain values only
 

@@ -82,6 +82,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "sample_dt": (_NUM, "a positive number (predicates imposed between grid points)"),
         "rho_max": (_NUM, "a number >= rho_min (bound of the robustness margin)"),
         "input_weight": (_NUM, "a number >= 0 (weight of sum |u| with objective robustness)"),
+        "between": (str, "'auto', 'hull', 'samples' or 'grid'"),
     },
 }
 

@@ -130,19 +130,21 @@ class MILPResult:
 
     @property
     def time_to_first_incumbent_s(self) -> float:
-        """Seconds from the start of the solve to HiGHS's first incumbent (nan if none)."""
-        return self.incumbents[0].time_s if self.incumbents else math.nan
+        """Seconds from the start of the encoding to HiGHS's first incumbent (nan if none).
+
+        ``setup_time_s`` (encoding and ``passModel``) plus the incumbent's ``time_s``.
+        """
+        if not self.incumbents:
+            return math.nan
+        return self.setup_time_s + self.incumbents[0].time_s
 
     @property
     def time_to_first_plan_s(self) -> float:
-        """Seconds to the first incumbent whose replay satisfies the spec (nan if none).
-
-        Counted from the start of the HiGHS solve (add ``setup_time_s`` for the build).
-        Incumbents not replayed (no replay hook) do not count.
-        """
+        """Seconds from the start of the encoding to the first incumbent whose replay
+        satisfies the spec (nan if none; incumbents not replayed do not count)."""
         for inc in self.incumbents:
             if inc.satisfied:
-                return inc.time_s
+                return self.setup_time_s + inc.time_s
         return math.nan
 
     def solver_info(self) -> dict[str, Any]:
