@@ -19,7 +19,7 @@ import numpy as np
 from ...errors import MILPEncodingError, SolverError
 from ...stl.ast import Formula
 from ..base import StepInfo, StepOutput
-from .encode import OBJECTIVES, check_grid, encode_milp, sample_count
+from .encode import BETWEEN, OBJECTIVES, check_grid, encode_milp, sample_count
 from .highs import MILPResult, ReplayFn, solve_model
 from .rewrite import polygon_formula
 
@@ -245,6 +245,10 @@ class MILPController:
             raise MILPEncodingError(
                 f"objective must be one of {', '.join(map(repr, OBJECTIVES))}, got"
                 f" {objective!r}"
+            )
+        if between not in BETWEEN:
+            raise MILPEncodingError(
+                f"between must be one of {', '.join(map(repr, BETWEEN))}, got {between!r}"
             )
         self.system = system
         self.spec = spec
