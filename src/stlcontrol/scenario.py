@@ -83,6 +83,8 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "rho_max": (_NUM, "a number >= rho_min (bound of the robustness margin)"),
         "input_weight": (_NUM, "a number >= 0 (weight of sum |u| with objective robustness)"),
         "between": (str, "'auto', 'hull', 'samples' or 'grid'"),
+        "state_bounds": (dict, "a table state name = bound r or [lower, upper]"),
+        "then": (str, "'input' (minimise sum |u| after the first satisfying plan)"),
     },
 }
 

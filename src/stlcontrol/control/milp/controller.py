@@ -77,7 +77,8 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
                verbose: bool = False, highs_options: dict | None = None,
                sample_dt: float | None = None, objective: str = "input",
                rho_max: float | None = None, input_weight: float | None = None,
-               between: str = "grid", replay: bool = True) -> MILPResult:
+               between: str = "grid", replay: bool = True,
+               then: str | None = None) -> MILPResult:
     """Plan the whole horizon ``[0, T]`` with the big-M MILP and HiGHS.
 
     Subject to the exact ZOH dynamics on the grid ``t_k = k grid_dt``, the input bounds, the
@@ -116,6 +117,8 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
         Further HiGHS options by name.
     sample_dt, objective, rho_max, input_weight, between
         See :func:`~.encode.encode_milp`.
+    then : {None, "input"}, optional
+        A second phase after the first satisfying plan (see :func:`~.highs.solve_model`).
     replay : bool, optional
         Replay every incumbent at ``sample_dt`` (or ``grid_dt``) and score ``phi`` on it
         (gives ``MILPResult.time_to_first_plan_s``).
@@ -146,7 +149,7 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
     if replay:
         hook = make_replay(system, phi, grid_dt, grid_dt if sample_dt is None else sample_dt)
     return solve_model(model, time_limit=time_limit, mip_gap=mip_gap, threads=threads,
-                       verbose=verbose, highs_options=highs_options, replay=hook)
+                       verbose=verbose, highs_options=highs_options, replay=hook, then=then)
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,6 +205,9 @@ class MILPController:
         See :func:`~.encode.encode_milp`.
     rho_max, input_weight : float, optional
         See :func:`~.encode.encode_milp`.
+    then : {None, "input"}, optional
+        ``"input"``: after the first satisfying plan, minimise ``sum |u|`` for the rest of the
+        time limit (needs ``objective="robustness"``; see :func:`~.highs.solve_model`).
     mode : {"open_loop", "mpc"}, optional
         ``"open_loop"``: one whole-horizon solve on ``init``; ``step`` ignores the measured
         state. ``"mpc"``: at every grid time after the first, re-solve with the measured
@@ -233,7 +239,7 @@ class MILPController:
                  mpc_horizon: float | None = None, highs_options: dict | None = None,
                  sample_dt: float | None = None, objective: str = "robustness",
                  rho_max: float | None = None, input_weight: float | None = None,
-                 between: str = "auto"):
+                 between: str = "auto", then: str | None = None):
         _require_linear(system)
         if isinstance(spec, str):
             from ...stl.parser import parse
@@ -250,6 +256,12 @@ class MILPController:
             raise MILPEncodingError(
                 f"between must be one of {', '.join(map(repr, BETWEEN))}, got {between!r}"
             )
+        if then not in (None, "input") or (then == "input" and objective != "robustness"):
+            raise MILPEncodingError(
+                f"then must be None or 'input' (with objective 'robustness'), got {then!r}"
+                f" with objective {objective!r}"
+            )
+        self.then = then
         self.system = system
         self.spec = spec
         self.T = float(T)
@@ -292,7 +304,7 @@ class MILPController:
         whole = model.k_known == 0 and model.u_cols.shape[0] == self.K
         res = solve_model(model, time_limit=self.time_limit, mip_gap=self.mip_gap,
                           threads=self.threads, highs_options=self.highs_options,
-                          replay=self._replay if whole else None)
+                          replay=self._replay if whole else None, then=self.then)
         self.milp_result = res
         return res
 

@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -139,6 +139,8 @@ class MILPModel:
     between : str
         How predicates are imposed between grid points: ``"grid"`` (not), ``"samples"`` or
         ``"hull"`` (see the module docstring).
+    s_cols : numpy.ndarray of int
+        Columns ``s >= |u|`` of the L1 input effort (empty for ``objective="none"``).
     sample_dt : float or None
         Step of the samples between grid points (``between == "samples"``).
     n_between_rows : int
@@ -167,6 +169,7 @@ class MILPModel:
     sample_dt: float | None = None
     n_between_rows: int = 0
     between: str = "grid"
+    s_cols: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def n_binaries(self) -> int:
@@ -740,11 +743,15 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
     # Inputs on the steps still to plan, and s >= |u| for the L1 objective.
     n_u = K_plan - k_known
     u_cols = np.full((K_plan, m), -1, dtype=np.int64)
+    s_cols = np.zeros(0, dtype=np.int64)
     if n_u > 0:
         u_new = b.cols(n_u * m, np.tile(system.u_min, n_u), np.tile(system.u_max, n_u))
         u_cols[k_known:] = u_new.reshape(n_u, m)
-        if objective != "none" and weight > 0:
+        # The robustness objective always gets them (cost input_weight, maybe 0): a second
+        # phase (``then="input"``) minimises sum |u| on the same model.
+        if objective == "robustness" or (objective == "input" and weight > 0):
             s_new = b.cols(n_u * m, 0.0, np.inf, cost=weight)
+            s_cols = s_new
             cnt = n_u * m
             rl = np.repeat(np.arange(2 * cnt), 2)
             cols = np.column_stack([np.repeat(s_new, 2), np.repeat(u_new, 2)]).reshape(-1, 2)
@@ -787,5 +794,5 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
         spec=phi, polygon_spec=poly, big_m=np.asarray(enc.big_ms),
         setup_time_s=time.perf_counter() - t_start, objective=objective, r_col=r_col,
         sample_dt=float(sample_dt) if between == "samples" else None,
-        n_between_rows=enc.n_between_rows, between=between,
+        n_between_rows=enc.n_between_rows, between=between, s_cols=s_cols,
     )

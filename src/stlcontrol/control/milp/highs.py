@@ -51,12 +51,15 @@ class Incumbent:
         Whether its replay satisfies the specification (None: not replayed).
     robustness : float
         Robustness of the replay (nan if not replayed).
+    phase : int
+        1, or 2 for the input-cost phase of ``then="input"``.
     """
 
     time_s: float
     objective: float
     satisfied: bool | None = None
     robustness: float = float("nan")
+    phase: int = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,6 +105,8 @@ class MILPResult:
     between : str
         How the predicates were imposed between grid points (``"grid"``, ``"samples"``,
         ``"hull"``; see :mod:`.encode`).
+    phase2_start_s : float
+        Seconds into the solve at which the input-cost phase started (nan: none).
     """
 
     status: str
@@ -127,6 +132,7 @@ class MILPResult:
     margin: float = float("nan")
     sample_dt: float | None = None
     between: str = "grid"
+    phase2_start_s: float = float("nan")
 
     @property
     def time_to_first_incumbent_s(self) -> float:
@@ -157,11 +163,13 @@ class MILPResult:
             "n_binaries": int(self.n_binaries), "n_continuous": int(self.n_continuous),
             "n_constraints": int(self.n_constraints), "grid_dt": float(self.grid_dt),
             "sample_dt": self.sample_dt, "between": self.between,
+            "phase2_start_s": float(self.phase2_start_s),
             "time_to_first_incumbent_s": float(self.time_to_first_incumbent_s),
             "time_to_first_plan_s": float(self.time_to_first_plan_s),
             "incumbents": [
                 {"time_s": float(i.time_s), "objective": float(i.objective),
-                 "satisfied": i.satisfied, "robustness": float(i.robustness)}
+                 "satisfied": i.satisfied, "robustness": float(i.robustness),
+                 "phase": i.phase}
                 for i in self.incumbents
             ],
         }
@@ -207,7 +215,7 @@ def _violation(model: MILPModel, x: np.ndarray) -> float:
 def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 1e-3,
                 threads: int | None = None, verbose: bool = False, seed: int = 0,
                 highs_options: dict | None = None,
-                replay: ReplayFn | None = None) -> MILPResult:
+                replay: ReplayFn | None = None, then: str | None = None) -> MILPResult:
     """Solve an encoded model with HiGHS, recording every incumbent.
 
     Parameters
@@ -231,6 +239,11 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
     replay : callable, optional
         ``replay(states, inputs) -> (satisfied, robustness)``, called in the callback on each
         incumbent's grid plan.
+    then : {None, "input"}, optional
+        ``"input"``: stop the first phase at its first satisfying incumbent (the first one if
+        there is no replay hook), then minimise ``sum |u|`` (the model's ``s_cols``; the
+        margin ``r`` keeps only its bound ``r >= rho_min``) from that plan for the rest of
+        the time limit (HiGHS ``setSolution``: the plan is the second phase's incumbent).
 
     Returns
     -------
@@ -292,14 +305,37 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
     recorder.improving = int(cbt.kCallbackMipImprovingSolution)
     setup = model.setup_time_s + (time.perf_counter() - t0)
 
+    if then not in (None, "input"):
+        raise SolverError(f"then must be None or 'input', got {then!r}")
+    if then == "input" and model.s_cols.size == 0:
+        raise SolverError("then='input' needs the L1 columns of objective='robustness'")
+    recorder.stop_at_plan = then is not None
+
     t1 = time.perf_counter()
     recorder.start = t1
     h.run()
-    solve_time = time.perf_counter() - t1
     if recorder.error is not None:  # an exception in the callback is not swallowed
         raise recorder.error
     if interrupt.requested():
         raise KeyboardInterrupt
+    phase2_start = math.nan
+    remaining = float(time_limit) - (time.perf_counter() - t1)
+    if (then == "input" and int(h.getInfo().primal_solution_status) == 2
+            and remaining > 0):
+        # Phase 2: same model, objective sum |u|, warm-started at the phase-1 plan.
+        x1 = np.asarray(h.getSolution().col_value, dtype=float)
+        cost = np.zeros(model.cost.size)
+        cost[model.s_cols] = 1.0
+        h.changeColsCost(cost.size, np.arange(cost.size, dtype=np.int32), cost)
+        start = highspy.HighsSolution()
+        start.col_value = x1.tolist()
+        start.value_valid = True
+        h.setSolution(start)
+        h.setOptionValue("time_limit", remaining)
+        recorder.phase, recorder.stop_at_plan, recorder.stop = 2, False, False
+        phase2_start = time.perf_counter() - t1
+        h.run()
+    solve_time = time.perf_counter() - t1
     ms = h.getModelStatus()
     status = h.modelStatusToString(ms)
     info = h.getInfo()
@@ -328,8 +364,9 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         max_violation=viol, spec=model.spec, polygon_spec=model.polygon_spec,
         grid_dt=model.grid_dt, node_count=int(info.mip_node_count) if is_mip else 0,
         incumbents=tuple(recorder.incumbents),
-        objective_kind=model.objective, margin=margin, sample_dt=model.sample_dt,
-        between=model.between,
+        objective_kind=model.objective if then is None else f"{model.objective}, then {then}",
+        margin=margin, sample_dt=model.sample_dt, between=model.between,
+        phase2_start_s=phase2_start,
     )
 
 
@@ -355,13 +392,16 @@ class _Recorder:
         self.incumbents: list[Incumbent] = []
         self.start = time.perf_counter()
         self.improving = -1
+        self.phase = 1
+        self.stop_at_plan = False  # end phase 1 at its first satisfying incumbent
+        self.stop = False
         self.error: BaseException | None = None
 
     def __call__(self, callback_type, message, data_out, data_in, user_data) -> None:
         try:
             if int(callback_type) == self.improving:
                 self._record(data_out)
-            elif data_in is not None and interrupt.requested():
+            elif data_in is not None and (self.stop or interrupt.requested()):
                 data_in.user_interrupt = True
         except BaseException as exc:  # noqa: BLE001 - re-raised after the solve
             self.error = exc
@@ -380,6 +420,8 @@ class _Recorder:
                 states, inputs = _plan(self.model, x)
                 satisfied, rho = self.replay(states, inputs)
                 satisfied, rho = bool(satisfied), float(rho)
-        self.incumbents.append(Incumbent(t, objective, satisfied, rho))
+        self.incumbents.append(Incumbent(t, objective, satisfied, rho, self.phase))
+        if self.stop_at_plan and satisfied is not False:
+            self.stop = True
 
 
