@@ -514,6 +514,7 @@ def test_then_input_improves_effort_from_the_first_satisfying_plan():
     res = solve_milp(system, phi, np.zeros(4), 12.0, 1.0, objective="robustness",
                      between="hull", sample_dt=0.1, time_limit=20.0, then="input")
     assert res.has_solution and res.objective_kind == "robustness, then input"
+    assert res.status == "Optimal", res.status  # phase 2 is not stopped by phase 1's stop
     phases = [i.phase for i in res.incumbents]
     assert phases[0] == 1 and phases.count(1) == 1  # phase 1 stops at its first plan
     assert 2 in phases and res.phase2_start_s <= res.solve_time_s

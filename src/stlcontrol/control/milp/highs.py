@@ -401,8 +401,9 @@ class _Recorder:
         try:
             if int(callback_type) == self.improving:
                 self._record(data_out)
-            elif data_in is not None and (self.stop or interrupt.requested()):
-                data_in.user_interrupt = True
+            elif data_in is not None:
+                # Assigned both ways: HiGHS keeps the flag between runs of one Highs object.
+                data_in.user_interrupt = bool(self.stop or interrupt.requested())
         except BaseException as exc:  # noqa: BLE001 - re-raised after the solve
             self.error = exc
             if data_in is not None:
