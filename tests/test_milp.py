@@ -527,3 +527,29 @@ def test_then_input_improves_effort_from_the_first_satisfying_plan():
     assert res.margin >= -1e-9
     ok, rho = make_replay(system, phi, 1.0, 0.1)(res.states, res.inputs)
     assert ok and rho >= 0
+
+
+def test_sigint_during_a_solve_raises_keyboard_interrupt():
+    import os
+    import signal
+    import threading
+    import time
+
+    from stlcontrol import interrupt
+
+    model = _hard_model()
+    interrupt.clear()
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    timer.start()
+    try:
+        # Without the deferred handler the KeyboardInterrupt was lost inside HiGHS's callback
+        # machinery and the solve returned "Solve error" (measured).
+        with pytest.raises(KeyboardInterrupt):
+            solve_model(model, time_limit=60.0, mip_gap=0.0)
+        elapsed = time.perf_counter() - t0
+    finally:
+        timer.cancel()
+        interrupt.clear()
+    assert elapsed < 3.0
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored

@@ -311,31 +311,19 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         raise SolverError("then='input' needs the L1 columns of objective='robustness'")
     recorder.stop_at_plan = then is not None
 
-    t1 = time.perf_counter()
-    recorder.start = t1
-    h.run()
-    if recorder.error is not None:  # an exception in the callback is not swallowed
+    if interrupt.requested():
+        raise KeyboardInterrupt
+    # A Ctrl-C during the solve only sets the flag, which the callback polls: a
+    # KeyboardInterrupt raised inside HiGHS's callback machinery would turn into a "Solve
+    # error" and be lost (measured with highspy 1.16).
+    with interrupt.deferred_sigint():
+        t1 = time.perf_counter()
+        phase2_start = _run(h, highspy, model, recorder, then, float(time_limit), t1)
+    solve_time = time.perf_counter() - t1
+    if recorder.error is not None:
         raise recorder.error
     if interrupt.requested():
         raise KeyboardInterrupt
-    phase2_start = math.nan
-    remaining = float(time_limit) - (time.perf_counter() - t1)
-    if (then == "input" and int(h.getInfo().primal_solution_status) == 2
-            and remaining > 0):
-        # Phase 2: same model, objective sum |u|, warm-started at the phase-1 plan.
-        x1 = np.asarray(h.getSolution().col_value, dtype=float)
-        cost = np.zeros(model.cost.size)
-        cost[model.s_cols] = 1.0
-        h.changeColsCost(cost.size, np.arange(cost.size, dtype=np.int32), cost)
-        start = highspy.HighsSolution()
-        start.col_value = x1.tolist()
-        start.value_valid = True
-        h.setSolution(start)
-        h.setOptionValue("time_limit", remaining)
-        recorder.phase, recorder.stop_at_plan, recorder.stop = 2, False, False
-        phase2_start = time.perf_counter() - t1
-        h.run()
-    solve_time = time.perf_counter() - t1
     ms = h.getModelStatus()
     status = h.modelStatusToString(ms)
     info = h.getInfo()
@@ -368,6 +356,35 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         margin=margin, sample_dt=model.sample_dt, between=model.between,
         phase2_start_s=phase2_start,
     )
+
+
+def _run(h, highspy, model: MILPModel, recorder: _Recorder, then: str | None,
+         time_limit: float, t1: float) -> float:
+    """Phase 1 (and phase 2 for ``then="input"``); returns phase 2's start (nan: none)."""
+    recorder.start = t1
+    h.run()
+    if recorder.error is not None:  # an exception in the callback is not swallowed
+        raise recorder.error
+    if interrupt.requested():
+        raise KeyboardInterrupt
+    phase2_start = math.nan
+    remaining = time_limit - (time.perf_counter() - t1)
+    if (then == "input" and int(h.getInfo().primal_solution_status) == 2
+            and remaining > 0):
+        # Phase 2: same model, objective sum |u|, warm-started at the phase-1 plan.
+        x1 = np.asarray(h.getSolution().col_value, dtype=float)
+        cost = np.zeros(model.cost.size)
+        cost[model.s_cols] = 1.0
+        h.changeColsCost(cost.size, np.arange(cost.size, dtype=np.int32), cost)
+        start = highspy.HighsSolution()
+        start.col_value = x1.tolist()
+        start.value_valid = True
+        h.setSolution(start)
+        h.setOptionValue("time_limit", remaining)
+        recorder.phase, recorder.stop_at_plan, recorder.stop = 2, False, False
+        phase2_start = time.perf_counter() - t1
+        h.run()
+    return phase2_start
 
 
 def _plan(model: MILPModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
