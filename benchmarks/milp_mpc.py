@@ -4,6 +4,9 @@
     python benchmarks/milp_mpc.py --mpc-horizon 30 --solve-time-limit 20 --json out/mpc.json
     python benchmarks/milp_mpc.py --also-open-loop                 # plus the open-loop plan
 
+The re-solves use the scenario's [milp] table except ``then`` (``--then``, default none: the
+first phase only, which stops when HiGHS proves the margin optimal or at the time limit).
+
 Every grid step (the scenario's [milp] grid_dt) re-solves the MILP with the measured states at
 the past grid times fixed and ``--mpc-horizon`` seconds planned ahead (predicates later than
 that are treated as satisfiable, so recursive feasibility is not guaranteed). The trajectory
@@ -60,6 +63,9 @@ def main(argv=None) -> int:
                     help="seconds planned ahead at each re-solve (a multiple of grid_dt)")
     ap.add_argument("--solve-time-limit", type=float, default=10.0,
                     help="HiGHS time limit of each MPC re-solve (s)")
+    ap.add_argument("--then", choices=("none", "input"), default="none",
+                    help="second phase of each re-solve (default none: with 'input' every"
+                         " re-solve runs to its time limit)")
     ap.add_argument("--also-open-loop", action="store_true",
                     help="also run the open-loop plan (one whole-horizon solve)")
     ap.add_argument("--json", type=Path, default=None)
@@ -70,7 +76,8 @@ def main(argv=None) -> int:
     print(f"date: {datetime.datetime.now().isoformat(timespec='seconds')} | scenario "
           f"{scen.name} | T {scen.t_final:g} s, dt {scen.dt:g} s | [milp] {scen.milp}")
     rows = []
-    mpc = {"mpc_horizon": args.mpc_horizon, "time_limit": args.solve_time_limit}
+    then = None if args.then == "none" else args.then
+    mpc = {"mpc_horizon": args.mpc_horizon, "time_limit": args.solve_time_limit, "then": then}
     print(f"running mpc (horizon {args.mpc_horizon:g} s, {args.solve_time_limit:g} s per"
           " solve) ...", file=sys.stderr, flush=True)
     rows.append(run(scen, "mpc", mpc))
