@@ -288,7 +288,7 @@ class MILPController:
         # Validates the predicates and intervals now rather than at init.
         self.polygon_spec = polygon_formula(spec, sides, aliases=system.aliases, dt=grid_dt)
         self._replay = make_replay(system, spec, self.grid_dt,
-                                   self.grid_dt if sample_dt is None else self.sample_dt)
+                                   self.grid_dt if self.sample_dt is None else self.sample_dt)
         self.milp_result: MILPResult | None = None
 
     def _solve(self, known: np.ndarray) -> MILPResult:
@@ -372,7 +372,8 @@ class MILPController:
                             iterations=-1, slack=0.0, solve_time_s=solve_time,
                             objective=res.objective)
             return StepOutput(u=zero, info=info, state=new_state)
-        u = np.asarray(res.inputs[k], dtype=float).copy()
+        assert res.inputs is not None  # has_solution
+        u = np.array(res.inputs[k], dtype=float)
         info = StepInfo(success=True, status=res.status, iterations=-1, slack=0.0,
                         solve_time_s=solve_time, objective=res.objective)
         return StepOutput(u=u, info=info, state=new_state)

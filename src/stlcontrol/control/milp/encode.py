@@ -231,7 +231,7 @@ class _Builder:
         self.rhi.extend(hi.tolist())
 
     def matrix(self):
-        import scipy.sparse as sp
+        import scipy.sparse as sp  # type: ignore[import-untyped]
 
         n_rows, n_cols = len(self.rlo), len(self.lb)
         if self.ri:
@@ -363,7 +363,7 @@ class _Encoder:
         if k > self.g.K_plan:
             return _TRUE  # beyond a receding planning window: optimistic (free)
         a, b0 = self._linear(node)
-        out = _TRUE
+        out: int | None = _TRUE
         for cols, _, _, hmin, hmax, _ in self._points(a, b0, k, span):
             if cols is None:  # known state
                 if hmin < self.rho_min - KNOWN_TOL:
@@ -722,7 +722,7 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
     boxes = reachable_boxes(Ad, Bd, system.u_min, system.u_max, x_known, box, K_plan)
     if between == "hull":
         phis, gammas = bezier_matrices(A_c, B_c, grid_dt)
-    elif between == "samples":
+    elif between == "samples" and sample_dt is not None:
         subs = [exact_zoh(A_c, B_c, i * float(sample_dt)) for i in range(1, n_sub)]
         phis = np.array([s[0] for s in subs]).reshape(n_sub - 1, n, n)
         gammas = np.array([s[1] for s in subs]).reshape(n_sub - 1, n, m)
@@ -793,6 +793,6 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
         times=np.arange(K_plan + 1) * grid_dt, grid_dt=grid_dt, K=K, k_known=k_known,
         spec=phi, polygon_spec=poly, big_m=np.asarray(enc.big_ms),
         setup_time_s=time.perf_counter() - t_start, objective=objective, r_col=r_col,
-        sample_dt=float(sample_dt) if between == "samples" else None,
+        sample_dt=float(sample_dt) if between == "samples" and sample_dt is not None else None,
         n_between_rows=enc.n_between_rows, between=between, s_cols=s_cols,
     )

@@ -17,8 +17,9 @@ grid offsets ``j`` of ``[a, b]`` (exact under the truncation convention of the s
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -56,7 +57,7 @@ class _Ball:
 
 def _vector_names(e: Expr, aliases, pred) -> tuple[str, ...] | None:
     if isinstance(e, Vector) and all(isinstance(i, Var) for i in e.items):
-        return tuple(i.name for i in e.items)
+        return tuple(i.name for i in e.items if isinstance(i, Var))
     if isinstance(e, Var):
         if e.name in aliases:
             return tuple(aliases[e.name])
@@ -71,7 +72,7 @@ def _const_vector(e: Expr) -> tuple[float, ...] | None:
     if isinstance(e, Const):
         return (float(e.value),)
     if isinstance(e, Vector) and all(isinstance(i, Const) for i in e.items):
-        return tuple(float(i.value) for i in e.items)
+        return tuple(float(i.value) for i in e.items if isinstance(i, Const))
     return None
 
 
@@ -145,13 +146,13 @@ def _false() -> Formula:
     return Not(TrueF())
 
 
-def _join(cls, parts: list[Formula]) -> Formula:
+def _join(cls, parts: Sequence[Formula]) -> Formula:
     if len(parts) == 1:
         return parts[0]
     return cls(tuple(parts))
 
 
-def grid_steps(value: float, dt: float, node: Formula) -> int:
+def grid_steps(value: float, dt: float, node: Any) -> int:
     """``value / dt`` as an int, for an interval bound of ``node`` on a grid of step ``dt``.
 
     Raises
@@ -213,12 +214,10 @@ class _Polygoniser:
             if neg:
                 return And((self(node.left, False), self(node.right, True)))
             return Or((self(node.left, True), self(node.right, False)))
-        if isinstance(node, Eventually):
-            cls = Always if neg else Eventually
-            return cls(self(node.operand, neg), node.a, node.b)
-        if isinstance(node, Always):
-            cls = Eventually if neg else Always
-            return cls(self(node.operand, neg), node.a, node.b)
+        if isinstance(node, Eventually | Always):
+            dual = isinstance(node, Eventually) == neg  # G if (F and neg) or (G and not neg)
+            op = self(node.operand, neg)
+            return Always(op, node.a, node.b) if dual else Eventually(op, node.a, node.b)
         if isinstance(node, Until):
             if not neg:
                 return Until(self(node.left, False), self(node.right, False), node.a, node.b)
@@ -229,7 +228,7 @@ class _Polygoniser:
                 )
             ja, jb = grid_steps(node.a, self.dt, node), grid_steps(node.b, self.dt, node)
             nl, nr = self(node.left, True), self(node.right, True)
-            parts = []
+            parts: list[Formula] = []
             for j in range(ja, jb + 1):
                 tj = j * self.dt
                 parts.append(Or((Always(nr, tj, tj), Eventually(nl, 0.0, tj))))
