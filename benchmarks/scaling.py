@@ -108,8 +108,10 @@ def chain_scenario(k: int, T: float | None = None, milp_time_limit: float | None
     tasks.append(f"G[0, {T:g}] clear")
     lines.append(" & ".join(tasks))
     paper = load_scenario("paper")
-    # The chain's windows are whole seconds: a 1 s MILP grid (paper.toml uses 2 s).
-    milp = {**paper.milp, "grid_dt": 1.0}
+    # The chain's windows are whole seconds: a 1 s MILP grid (paper.toml uses 2 s). Its layout
+    # leaves paper's workspace box, so the default box; and one phase (time to a plan).
+    milp = {k: v for k, v in paper.milp.items() if k not in ("state_bounds", "then")}
+    milp["grid_dt"] = 1.0
     if milp_time_limit is not None:
         milp["time_limit"] = float(milp_time_limit)
     regions = ([{"name": f"R{i}", "center": list(c), "radius": TARGET_R, "kind": "target"}
@@ -278,7 +280,7 @@ def main(argv=None) -> int:
     print(f"date: {datetime.datetime.now().astimezone().isoformat(timespec='seconds')} | python "
           f"{platform.python_version()} | controller from paper.toml: horizon {c['horizon']}, "
           f"step_dt {c['step_dt']:g}, K_v {c['K_v']:g}, cbf {c['cbf']} | MILP grid "
-          f"{paper.milp['grid_dt']:g} s, {paper.milp['sides']} sides, time limit "
+          f"1 s, {paper.milp['sides']} sides, default box, time limit "
           f"{args.milp_time_limit:g} s, mip_gap {paper.milp['mip_gap']:g}")
     print(f"chain: {SPACING:g} m segments (serpentine, {PER_ROW} per row), targets r "
           f"{TARGET_R:g}, obstacles r {OBSTACLE_R:g} offset {OBSTACLE_OFFSET:g} m; sweep 1 "
