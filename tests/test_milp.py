@@ -450,6 +450,7 @@ def test_incumbents_are_recorded_with_times_and_replays():
     assert info["setup_time_s"] < info["time_to_first_plan_s"] <= total
     assert info["time_to_first_plan_s"] == pytest.approx(res.setup_time_s + times[0])
     assert [d["time_s"] for d in info["incumbents"]] == times
+    assert info["replay_dt"] == 0.1 and info["between"] == "hull"
     json.dumps(info)  # plain values only
 
 

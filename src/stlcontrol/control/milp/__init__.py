@@ -16,6 +16,7 @@ from .controller import (
     NO_SOLUTION,
     MILPController,
     MILPControllerState,
+    Replay,
     make_replay,
     solve_milp,
 )
@@ -33,6 +34,7 @@ __all__ = [
     "MILPEncodingError",
     "MILPModel",
     "MILPResult",
+    "Replay",
     "default_state_bounds",
     "encode_milp",
     "linear_form",

@@ -20,10 +20,10 @@ from ...errors import MILPEncodingError, SolverError
 from ...stl.ast import Formula
 from ..base import StepInfo, StepOutput
 from .encode import BETWEEN, OBJECTIVES, check_grid, encode_milp, sample_count
-from .highs import MILPResult, ReplayFn, solve_model
+from .highs import MILPResult, solve_model
 from .rewrite import polygon_formula
 
-__all__ = ["NO_SOLUTION", "MILPController", "MILPControllerState", "make_replay",
+__all__ = ["NO_SOLUTION", "MILPController", "MILPControllerState", "Replay", "make_replay",
            "solve_milp"]
 
 #: Text appended to the status when no MILP solution exists and zeros are applied.
@@ -38,37 +38,58 @@ def _require_linear(system) -> None:
         )
 
 
-def make_replay(system, spec: Formula, grid_dt: float, sample_dt: float) -> ReplayFn:
+@dataclass(frozen=True, eq=False)
+class Replay:
     """``replay(states, inputs) -> (satisfied, robustness)`` of a grid plan from its ``x_0``.
 
-    The grid inputs are held over each grid step and the state is propagated at
-    ``sample_dt`` with the exact ZOH of the linear system (what the simulation does), and the
-    original specification is scored on that trace by :mod:`stlcontrol.stl.semantics`.
+    The grid inputs are held over each grid step and the state is propagated at ``dt`` with
+    the exact ZOH of the linear system (what the simulation does); the specification (its
+    round regions, aliases expanded) is scored on that trace by :mod:`stlcontrol.stl.semantics`.
+
+    Attributes
+    ----------
+    Ad, Bd : numpy.ndarray
+        The ZOH matrices of one step ``dt``.
+    per_grid : int
+        Steps ``dt`` per grid step.
+    phi : Formula
+    state_names : tuple of str
+    dt : float
     """
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    per_grid: int
+    phi: Formula
+    state_names: tuple[str, ...]
+    dt: float
+
+    def __call__(self, states: np.ndarray, inputs: np.ndarray) -> tuple[bool, float]:
+        from ...stl.semantics import robustness
+
+        K, r = inputs.shape[0], self.per_grid
+        traj = np.empty((K * r + 1, states.shape[1]))
+        x = traj[0] = states[0]
+        for k in range(K):
+            bu = self.Bd @ inputs[k]
+            for i in range(r):
+                x = self.Ad @ x + bu
+                traj[k * r + i + 1] = x
+        trace = {name: traj[:, i] for i, name in enumerate(self.state_names)}
+        rho = float(robustness(self.phi, trace, self.dt)[0])
+        return rho >= 0.0, rho
+
+
+def make_replay(system, spec: Formula, grid_dt: float, sample_dt: float) -> Replay:
+    """The :class:`Replay` of ``spec`` for plans on a ``grid_dt`` grid, at ``sample_dt``."""
     from ...dynamics import exact_zoh
     from ...stl.rewrite import expand_aliases
-    from ...stl.semantics import robustness
 
     A_c, B_c = system.linear
     Ad, Bd = exact_zoh(A_c, B_c, float(sample_dt))
-    r = sample_count(grid_dt, sample_dt)
-    phi = expand_aliases(spec, system.aliases)
-    names = system.state_names
-
-    def replay(states: np.ndarray, inputs: np.ndarray) -> tuple[bool, float]:
-        K = inputs.shape[0]
-        traj = np.empty((K * r + 1, system.n))
-        x = traj[0] = states[0]
-        for k in range(K):
-            bu = Bd @ inputs[k]
-            for i in range(r):
-                x = Ad @ x + bu
-                traj[k * r + i + 1] = x
-        trace = {name: traj[:, i] for i, name in enumerate(names)}
-        rho = float(robustness(phi, trace, float(sample_dt))[0])
-        return rho >= 0.0, rho
-
-    return replay
+    return Replay(Ad=Ad, Bd=Bd, per_grid=sample_count(grid_dt, sample_dt),
+                  phi=expand_aliases(spec, system.aliases),
+                  state_names=tuple(system.state_names), dt=float(sample_dt))
 
 
 def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: int = 8,

@@ -107,6 +107,8 @@ class MILPResult:
         ``"hull"``; see :mod:`.encode`).
     phase2_start_s : float
         Seconds into the solve at which the input-cost phase started (nan: none).
+    replay_dt : float or None
+        Step at which the incumbents were replayed (the replay hook's ``dt``; None: none).
     """
 
     status: str
@@ -133,6 +135,7 @@ class MILPResult:
     sample_dt: float | None = None
     between: str = "grid"
     phase2_start_s: float = float("nan")
+    replay_dt: float | None = None
 
     @property
     def time_to_first_incumbent_s(self) -> float:
@@ -163,7 +166,7 @@ class MILPResult:
             "n_binaries": int(self.n_binaries), "n_continuous": int(self.n_continuous),
             "n_constraints": int(self.n_constraints), "grid_dt": float(self.grid_dt),
             "sample_dt": self.sample_dt, "between": self.between,
-            "phase2_start_s": float(self.phase2_start_s),
+            "phase2_start_s": float(self.phase2_start_s), "replay_dt": self.replay_dt,
             "time_to_first_incumbent_s": float(self.time_to_first_incumbent_s),
             "time_to_first_plan_s": float(self.time_to_first_plan_s),
             "incumbents": [
@@ -354,7 +357,7 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         incumbents=tuple(recorder.incumbents),
         objective_kind=model.objective if then is None else f"{model.objective}, then {then}",
         margin=margin, sample_dt=model.sample_dt, between=model.between,
-        phase2_start_s=phase2_start,
+        phase2_start_s=phase2_start, replay_dt=getattr(replay, "dt", None),
     )
 
 
