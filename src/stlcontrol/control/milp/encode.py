@@ -231,7 +231,7 @@ class _Builder:
         self.rhi.extend(hi.tolist())
 
     def matrix(self):
-        import scipy.sparse as sp  # type: ignore[import-untyped]
+        import scipy.sparse as sp
 
         n_rows, n_cols = len(self.rlo), len(self.lb)
         if self.ri:
