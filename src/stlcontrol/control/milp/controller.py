@@ -96,9 +96,9 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
                time_limit: float = 60.0, mip_gap: float = 1e-3, rho_min: float = 0.0,
                state_bounds=None, threads: int | None = None, *, big_m: float = 1e4,
                verbose: bool = False, highs_options: dict | None = None,
-               sample_dt: float | None = None, objective: str = "input",
+               sample_dt: float | None = None, objective: str = "robustness",
                rho_max: float | None = None, input_weight: float | None = None,
-               between: str = "grid", replay: bool = True,
+               between: str = "auto", replay: bool = True,
                then: str | None = None) -> MILPResult:
     """Plan the whole horizon ``[0, T]`` with the big-M MILP and HiGHS.
 
@@ -137,7 +137,8 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
     highs_options : dict, optional
         Further HiGHS options by name.
     sample_dt, objective, rho_max, input_weight, between
-        See :func:`~.encode.encode_milp`.
+        See :func:`~.encode.encode_milp` (defaults as for :class:`MILPController`:
+        the robustness objective, and ``between="auto"``).
     then : {None, "input"}, optional
         A second phase after the first satisfying plan (see :func:`~.highs.solve_model`).
     replay : bool, optional
