@@ -219,3 +219,7 @@ def whole_steps(value: float, dt: float, what: str | Callable[[], str],
         raise error(f"{what} is not a whole multiple of {dt_name}={dt:g}"
                     f" ({value:g} / {dt:g} = {q:.12g}){context}")
     return int(k)
+
+
+class MILPEncodingError(STLError):
+    """A formula or problem cannot be encoded as a MILP (non-linear predicate, bad interval)."""

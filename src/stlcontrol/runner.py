@@ -49,7 +49,8 @@ def build_controller(scenario: Scenario, method: str = "decomposition",
     if method == "milp":
         from .control.milp import MILPController
 
-        params = {**scenario.milp, **overrides}
+        # Predicates are imposed between grid points at the simulation step by default.
+        params = {"sample_dt": scenario.dt, **scenario.milp, **overrides}
         return MILPController(scenario.system(), scenario.formula(), scenario.t_final,
                               **params)
     from .control.controller import StepController
@@ -78,16 +79,9 @@ def run_scenario(scenario: Scenario, method: str = "decomposition", progress=Non
                       until=scenario.until, progress=progress)
     info = {}
     milp = getattr(result.final_state, "result", None)
-    if milp is not None and hasattr(milp, "n_binaries"):
-        info = {"status": milp.status, "has_solution": bool(milp.has_solution),
-                "gap": float(milp.gap), "objective": float(milp.objective),
-                "solve_time_s": float(milp.solve_time_s), "n_binaries": int(milp.n_binaries),
-                "n_continuous": int(milp.n_continuous),
-                "n_constraints": int(milp.n_constraints)}
-        first = getattr(milp, "time_to_first_plan_s", None)
-        if first is not None:
-            info["time_to_first_plan_s"] = float(first)
+    if milp is not None and hasattr(milp, "solver_info"):
+        info = milp.solver_info()
     settings = getattr(controller, "settings", None)
-    if settings is None:  # the MILP: its [milp] parameters
-        settings = {**scenario.milp, **overrides}
+    if settings is None:  # the MILP: its [milp] parameters, as build_controller passes them
+        settings = {"sample_dt": scenario.dt, **scenario.milp, **overrides}
     return replace(result, setup_time_s=setup, solver_info=info, settings=dict(settings))
