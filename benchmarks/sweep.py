@@ -31,9 +31,14 @@ def noop(job):
     return {"key": job.key, "index": job.index}
 
 
+SOLVER: str | None = None  # --solver: the per-step solver of every run (None: the scenario's)
+
+
 def paper_table(level: float | None, samples: int) -> dict:
     data, _ = read_scenario_table("paper")
     data = copy.deepcopy(data)
+    if SOLVER is not None:
+        data.setdefault("controller", {})["solver"] = SOLVER
     data["sweep"] = {"samples": samples, "seed": 0, "time_limit": 300.0,
                      "vary": {"x0.x": {"uniform": [-0.5, 0.5]},
                               "x0.y": {"uniform": [-0.5, 0.5]}}}
@@ -136,12 +141,16 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--skip", default="", help="comma list of parts to skip: "
                     "throughput,overhead,noise")
+    ap.add_argument("--solver", default=None, choices=["ipopt", "sqp"],
+                    help="per-step solver of every run (default: the scenario's, IPOPT)")
     ap.add_argument("--json", default=None)
     ap.add_argument("--figure", default="sweep_noise.png")
     args = ap.parse_args()
+    global SOLVER
+    SOLVER = args.solver
     skip = set(filter(None, args.skip.split(",")))
     print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}")
+          f"Python {platform.python_version()}; solver: {SOLVER or 'the scenario own (ipopt)'}")
     report = {}
     if "throughput" not in skip:
         report["throughput"] = throughput(args.throughput_runs)

@@ -219,3 +219,23 @@ def test_scenario_region_shapes_are_parsed_and_checked():
                        ('shape = "halfplane"\na = [1.0]\nb = "x"\n', "regions[0].b = 'x'")):
         with pytest.raises(ScenarioError, match=msg.replace("[", r"\[").replace("(", r"\(")):
             _scenario(lines)
+
+
+def test_figures_of_a_spec_with_boolean_trees(tmp_path):
+    """A box obstacle is a Boolean tree (!(x >= 3 & ...)): the figure step must not ask its
+    task for a single predicate expression (it once raised there, after the run)."""
+    import numpy as np
+
+    import stlcontrol as sc
+    from stlcontrol.control.decomposition import DecompositionController
+    from stlcontrol.dynamics import single_integrator
+    from stlcontrol.report.plots import save_run_figures
+
+    phi = sc.parse("F[0, 4] (x >= 2 & y >= 1) & G[0, 4] !(x >= 0.8 & x <= 1.2 & y >= 0.3"
+                   " & y <= 0.6)")
+    system = single_integrator(2)
+    ctrl = DecompositionController(system, phi, 0.1)
+    res = sc.simulate(system, ctrl, np.zeros(2), 4.0, 0.1)
+    paths = save_run_figures(res, tmp_path)
+    assert [p.name for p in paths] == ["trajectory.png", "cbf.png", "robustness.png"]
+    assert all(p.stat().st_size > 0 for p in paths)

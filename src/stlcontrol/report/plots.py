@@ -229,7 +229,7 @@ def _value_unit(result) -> str:
         tasks = decompose(result.spec, result.until).tasks
     except STLError:
         return "units of h"
-    sigs = set().union(*(h.signals() for t in tasks for h in t.h_exprs)) if tasks else set()
+    sigs = set().union(*(p.signals() for t in tasks for p in t.predicates)) if tasks else set()
     return "m" if pos and sigs and sigs <= pos else "units of h"
 
 
