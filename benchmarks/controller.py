@@ -79,11 +79,10 @@ def header_lines() -> list[str]:
 
 
 def scenario_line(scenario) -> str:
-    c = scenario.controller
+    c = scenario.program_config()  # the file's values, the rest from control/defaults.py
     return (f"scenario {scenario.name}: t_final {scenario.t_final:g} s, dt {scenario.dt:g} s,"
             f" {int(round(scenario.t_final / scenario.dt))} steps; own cbf"
-            f" {c.get('cbf', DEFAULT_CBF)}, horizon {c.get('horizon', DEFAULT_HORIZON)},"
-            f" step_dt {c.get('step_dt', scenario.dt):g}")
+            f" {c.cbf}, horizon {c.horizon}, step_dt {c.step_dt:g}")
 
 
 def run_one(scenario, solver: str, cbf: str, horizon: int, step_dt: float) -> dict:
@@ -206,11 +205,12 @@ def main(argv=None) -> int:
 
     plan = []
     for scen in scenarios:
-        c = scen.controller
-        step_dt = float(args.step_dt if args.step_dt is not None
-                        else c.get("step_dt", scen.dt))
-        for cbf in args.cbf or [c.get("cbf", DEFAULT_CBF)]:
-            for horizon in args.horizons or [int(c.get("horizon", DEFAULT_HORIZON))]:
+        # the scenario's own settings, with the values it leaves out chosen from the problem
+        # (control/defaults.py), exactly as `stlcontrol run` uses them
+        own = scen.program_config()
+        step_dt = float(args.step_dt if args.step_dt is not None else own.step_dt)
+        for cbf in args.cbf or [own.cbf]:
+            for horizon in args.horizons or [int(own.horizon)]:
                 # IPOPT first: the reference of the speedup column (run even when not asked)
                 for solver in ["ipopt"] + [s_ for s_ in args.solvers if s_ != "ipopt"]:
                     plan.append((scen, solver, cbf, int(horizon), step_dt,
