@@ -33,7 +33,7 @@ flag; the input applied is then what DAQP returned, as with IPOPT's last iterate
 
 Options (``ProgramConfig.sqp``, the scenario's ``[controller] sqp`` table):
 
-``max_iter`` (1), ``max_iter_cold`` (20), ``tol`` (1e-6), ``qp_iter_limit`` (1000),
+``max_iter`` (3), ``max_iter_cold`` (20), ``tol`` (1e-6), ``qp_iter_limit`` (1000),
 ``hessian_regularization`` (1e-6), ``codegen`` (True: compile the data function with the
 system compiler and cache it; False: the interpreted CasADi function).
 """
@@ -49,7 +49,10 @@ import numpy as np
 from ..errors import ControllerError
 
 DEFAULT_SQP = {
-    "max_iter": 1,
+    # Up to 3 QPs per step (it stops earlier once the step is below tol): with 1, the
+    # stlpy either-or scenario's reach-and-stay commitment was missed (rho -0.054) where IPOPT
+    # met it; 3 meets it (0.026) and leaves paper's median well under 0.1 ms.
+    "max_iter": 3,
     "max_iter_cold": 20,
     "tol": 1e-6,
     "qp_iter_limit": 1000,
