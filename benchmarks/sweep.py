@@ -47,10 +47,13 @@ def paper_table(level: float | None, samples: int) -> dict:
     return data
 
 
-def throughput(runs: int) -> list[dict]:
+def throughput(runs: int, modes: tuple[int, ...] = (0, 1, 2)) -> list[dict]:
+    """Runs per second of the same sweep in this process (0) and on k workers (k >= 1), each
+    from a cold start (the cluster's start and the workers' imports are part of the time)."""
     rows = []
     data = paper_table(None, runs)
-    for label, workers in (("serial", 0), ("1 worker", 1), ("2 workers", 2)):
+    labels = {0: "serial", 1: "1 worker"}
+    for label, workers in ((labels.get(k, f"{k} workers"), k) for k in modes):
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
             df = sweep(data, out=out, workers=workers, figures=False)
@@ -135,6 +138,8 @@ def figure(rows: list[dict], path: str) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--throughput-runs", type=int, default=20)
+    ap.add_argument("--modes", default="0,1,2",
+                    help="throughput modes: 0 = in this process, k = a LocalCluster of k workers")
     ap.add_argument("--overhead-runs", type=int, default=200)
     ap.add_argument("--runs", type=int, default=200, help="runs per noise level")
     ap.add_argument("--levels", default="0,0.05,0.1,0.2")
@@ -153,7 +158,8 @@ def main() -> None:
           f"Python {platform.python_version()}; solver: {SOLVER or 'the scenario own (ipopt)'}")
     report = {}
     if "throughput" not in skip:
-        report["throughput"] = throughput(args.throughput_runs)
+        report["throughput"] = throughput(args.throughput_runs,
+                                          tuple(int(k) for k in args.modes.split(",")))
         table("throughput (paper, jittered start, no noise)", report["throughput"])
     if "overhead" not in skip:
         report["overhead"] = overhead(args.overhead_runs)

@@ -42,6 +42,7 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
     """Run ``jobs`` on Dask; ``on_row`` is called in this process for every finished run
     (``fn`` runs one job on a worker: the engine's overhead is measured with a no-op)."""
     try:
+        import dask
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as exc:
         raise SweepError(f"running a sweep on Dask needs the 'sweep' extra ({exc}): pip install"
@@ -59,6 +60,10 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
             # Quiet: a cancelled task or a restarted worker is reported by the rows, not by
             # Dask's log warnings.
             logging.getLogger("distributed").setLevel(logging.ERROR)
+            # A worker's statistical profiler samples every thread's stack every 10 ms and
+            # takes the GIL to do it: measured 12% slower runs on one worker. Our runs are
+            # pure Python + CasADi; the profile is not needed.
+            dask.config.set({"distributed.worker.profile.enabled": False})
             own_cluster = LocalCluster(n_workers=workers or 1, threads_per_worker=1,
                                        processes=True, dashboard_address=None)
             client = own_client = Client(own_cluster)
