@@ -278,21 +278,12 @@ class Supervisor:
         ev = decomposition.eventually
         # Index of each objective / barrier task in decomposition.eventually (-1: Always).
         self._obj_ev = tuple(_index_in(t, ev) for t in obj_terms.tasks)
-        # Branch pseudo-tasks of the objective: objective task index -> (Eventually index, j).
         ev_names = {t.name: k for k, t in enumerate(ev)}
-        self._branch = {}
-        for i, t in enumerate(obj_terms.tasks):
-            if t.origin == "branch":
-                base, _, j = t.name.rpartition(".branch")
-                self._branch[i] = (ev_names[base], int(j))
+        # Branch pseudo-tasks of the objective: objective task index -> (Eventually index, j).
+        self._branch = _derived_tasks(obj_terms.tasks, "branch", ev_names)
         self._bar_ev = tuple(_index_in(t, ev) for t in cbf_terms.tasks)
         # Stay tasks: barrier task index -> (Eventually index, branch).
-        names = {t.name: k for k, t in enumerate(ev)}
-        self._stay = {}
-        for i, t in enumerate(cbf_terms.tasks):
-            if t.origin == "stay":
-                base, _, j = t.name.rpartition(".stay")
-                self._stay[i] = (names[base], int(j))
+        self._stay = _derived_tasks(cbf_terms.tasks, "stay", ev_names)
         # Until: barrier task index (left half) -> Eventually index (right half).
         self._until = {}
         for i, t in enumerate(cbf_terms.tasks):
@@ -620,6 +611,17 @@ class Supervisor:
             side = 1.0 if direction @ g / gn >= -0.05 else -1.0
         weight = self.tangent_weight * max(1.0, self.target - r)
         return (side * direction, weight), side
+
+
+def _derived_tasks(tasks, origin: str, ev_names: dict) -> dict[int, tuple[int, int]]:
+    """Tasks made from an Eventually task's branch ``j`` (named ``<task>.<origin><j>``):
+    their index in ``tasks`` -> (index of the Eventually task, j)."""
+    out = {}
+    for i, t in enumerate(tasks):
+        if t.origin == origin:
+            base, _, j = t.name.rpartition(f".{origin}")
+            out[i] = (ev_names[base], int(j))
+    return out
 
 
 def _index_in(task, tasks) -> int:
