@@ -43,7 +43,12 @@ def test_defaults_follow_the_problem():
     assert cfg.K_v > 0  # relative degree 2: a damper
     # half the goal's radius as the solver sees it (its norm is smoothed by 1 cm)
     assert cfg.target == pytest.approx(0.5 * (0.75 - 0.01), abs=1e-3)
-    assert 1.0 <= cfg.horizon * cfg.step_dt <= 3.0 + 1e-9
+    # lookahead sqrt(d / u_max) with d the distance to the goal's boundary, cut to [1, 3] s
+    # and into 10 steps: from (1, 2), d = 9.19 - 0.75 = 8.44, sqrt(8.44 / 0.5) = 4.1 -> 3 s
+    assert (cfg.horizon, cfg.step_dt) == (10, pytest.approx(0.3))
+    # from (4.75, 8.5), d = 2.75 - 0.75 = 2, sqrt(2 / 0.5) = 2 s: 10 steps of 0.2 s
+    cfg_near = default_config(di, dec, np.array([4.75, 8.5, 0, 0]), 0.1)
+    assert (cfg_near.horizon, cfg_near.step_dt) == (10, pytest.approx(0.2))
     uni = unicycle(v_max=10.0, v_min=0.0, omega_max=5.0)
     cfg_u = default_config(uni, dec, np.array([1.0, 2.0, 0.0]), 0.1)
     assert cfg_u.K_v == 0.0 and cfg_u.Q == pytest.approx((1e-4, 4e-4))
