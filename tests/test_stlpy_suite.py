@@ -65,3 +65,14 @@ def test_nonlinear_reach_avoid_is_solved_with_the_defaults():
     res = run_scenario(scen)
     assert sc.robustness(scen.formula(), res.trace(), scen.dt)[0] > 0
     assert res.metrics.solver_failures == 0
+
+
+def test_multitarget_is_solved_with_the_defaults():
+    """Five groups, one target of each, 25 s at <= 1 m/s: nearest-first ordering strands the
+    far-left group (8 m away at t = 19 s); the tour through the tied tasks does not."""
+    scen = load_scenario("stlpy-multitarget")
+    res = run_scenario(scen)
+    assert sc.robustness(scen.formula(), res.trace(), scen.dt)[0] > 0
+    assert res.metrics.solver_failures == 0
+    events = [e for s in res.steps for e in s.events]
+    assert any(e.startswith("tour ") for e in events)

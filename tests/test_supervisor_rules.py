@@ -2,12 +2,14 @@
 original formula), checked with the semantics module."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stlcontrol as sc
 from stlcontrol.control.task_rules import (
     StallState,
+    best_tour,
     commit_dwell,
     detour_waypoint,
     next_recurrence_window,
@@ -215,3 +217,43 @@ def test_results_report_the_branch_taken_and_when():
     t = next(d["t"] for d in data["decisions"] if "committed" in d["event"])
     d = np.linalg.norm(res.states[int(round(t / 0.1)), :2] - np.array([2.0, 0.0]))
     assert d <= 0.5  # committed where the branch holds
+
+
+def _tour_length(start, nodes, order):
+    here, total = np.asarray(start, float), 0.0
+    for i, j in order:
+        total += float(np.linalg.norm(nodes[i][j] - here))
+        here = nodes[i][j]
+    return total
+
+
+POINTS = st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=1, max_size=2)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(POINTS, min_size=1, max_size=5), st.tuples(st.floats(-5, 5), st.floats(-5, 5)))
+def test_best_tour_is_the_shortest_by_brute_force(groups, start):
+    """Every order and every choice of one node per task, enumerated: none is shorter."""
+    import itertools
+
+    nodes = [np.array(g, float) for g in groups]
+    order, length = best_tour(start, nodes)
+    assert sorted(i for i, _ in order) == list(range(len(nodes)))  # each task once
+    assert length == pytest.approx(_tour_length(start, nodes, order), abs=1e-9)
+    brute = min(
+        _tour_length(start, nodes, list(zip(perm, pick, strict=True)))
+        for perm in itertools.permutations(range(len(nodes)))
+        for pick in itertools.product(*[range(len(nodes[i])) for i in perm]))
+    assert length <= brute + 1e-9
+
+
+def test_best_tour_beats_nearest_first_where_greedy_strands_a_far_task():
+    # greedy from 0 goes right (1, then 2, 3) and leaves -1.5 for last: 3 + 4.5 = 7.5;
+    # the tour goes left first: 1.5 + 4.5 = 6
+    nodes = [np.array([[1.0, 0]]), np.array([[2.0, 0]]), np.array([[3.0, 0]]),
+             np.array([[-1.5, 0]])]
+    order, length = best_tour(np.zeros(2), nodes)
+    assert length == pytest.approx(6.0)
+    assert order[0][0] == 3
+    greedy, g_len = best_tour(np.zeros(2), nodes, exact_limit=0)
+    assert greedy[0][0] == 0 and g_len == pytest.approx(7.5)

@@ -167,6 +167,44 @@ class StepController:
                                   f" {x0.tolist()}")
         return ControllerState(self.supervisor.init(self.supervisor.measure(x0), t0), None)
 
+    def _multi_start(self, res: dict, x: np.ndarray, decision) -> dict:
+        """Re-solve a stalled step from more starting guesses; keep the best solution.
+
+        The per-step program is non-convex (the barrier rows of a box, the smooth minimum)
+        and the warm start can sit in a local solution where the robot stands still in front
+        of a corner (measured on stlpy-door-puzzle at (2.72, 3.01): warm 107.0 with u = 0,
+        from a constant (0.2, 0.5) guess 98.8). Guesses: no input, and every constant input
+        with each entry at its lower bound, midpoint or upper bound. The solution kept is
+        the best by (success, least slack, least objective), so the result is never worse
+        for the program than the warm one; the time of every solve is counted.
+        """
+        import itertools
+
+        G, M = decision.gamma, decision.barrier_mask
+        prog = self.program
+        lo = np.broadcast_to(np.asarray(self.system.u_min, float), (self.system.m,))
+        hi = np.broadcast_to(np.asarray(self.system.u_max, float), (self.system.m,))
+        levels = [np.unique([l_, 0.5 * (l_ + h_), h_]) for l_, h_ in zip(lo, hi, strict=True)]
+        total = res["solve_time_s"]
+        best = res
+        n_w = prog.w.numel()
+        for u in itertools.product(*levels):
+            U = np.tile(np.asarray(u, float), prog.N)
+            if not np.all(np.isfinite(U)):
+                continue
+            w0 = np.concatenate([U, np.zeros(n_w - U.size)])
+            warm = {"x": w0, "lam_x": np.zeros(n_w), "lam_g": np.zeros(prog.g.numel())}
+            if prog.sqp is not None:  # the fast path's warm start: its cold multipliers
+                warm = {"x": w0, "lam": prog.sqp._lam_cold}
+            cand = prog.solve(x, decision.objective_mask, G[0], G[1], G[2], M, warm,
+                              tangent=decision.tangent)
+            total += cand["solve_time_s"]
+            if (cand["success"], -cand["slack"], -cand["objective"]) > (
+                    best["success"], -best["slack"], -best["objective"]):
+                best = cand
+        best["solve_time_s"] = total
+        return best
+
     def step(self, state: ControllerState, x: np.ndarray, t: float) -> StepOutput:
         x = np.asarray(x, float)
         decision, sup_state = self.supervisor.step(state.supervisor,
@@ -186,6 +224,8 @@ class StepController:
                 res = cold
             else:
                 res["solve_time_s"] = cold["solve_time_s"]
+        if decision.restart:
+            res = self._multi_start(res, x, decision)
         rec = decision.record
         info = StepInfo(
             success=res["success"],

@@ -50,7 +50,16 @@ import numpy as np
 
 from ..errors import ControllerError
 from .gamma import Ramp, design_ramp
-from .task_rules import COMMIT_MARGIN, STAY_MARGIN, commit_dwell, next_recurrence_window, pick_tied
+from .task_rules import (
+    COMMIT_MARGIN,
+    STAY_MARGIN,
+    StallState,
+    best_tour,
+    commit_dwell,
+    next_recurrence_window,
+    pick_tied,
+    update_stall,
+)
 
 #: Tolerance on times (task windows are compared with sample times built by multiplication).
 TIME_TOL = 1e-9
@@ -156,6 +165,7 @@ class SupervisorState:
     visits: tuple[tuple[float, ...], ...] = ()
     tangent_side: float | None = None
     branch: tuple[int | None, ...] = ()
+    stall: StallState = StallState()
 
 
 @dataclass(frozen=True)
@@ -199,6 +209,9 @@ class Decision:
     barrier_mask: np.ndarray
     record: DecisionRecord
     tangent: tuple | None = None
+    #: the pursued task has made no progress for a while: solve this step from more
+    #: starting guesses than the warm start (the controller's multi-start)
+    restart: bool = False
 
 
 def stay_tasks(decomposition) -> tuple:
@@ -219,14 +232,32 @@ def stay_tasks(decomposition) -> tuple:
 
 
 def branch_tasks(task) -> tuple:
-    """The objective pseudo-tasks of a reach-and-stay choice: one per branch, named
-    ``<task>.branch<j>`` (origin ``branch``); empty for any other task."""
+    """The objective pseudo-tasks of a choice: one per branch, named ``<task>.branch<j>``
+    (origin ``branch``); empty for any other task.
+
+    A choice is a reach-and-stay choice (``task.branches``) or an Eventually task with one
+    disjunction among its conjuncts, ``F[a,b] ((p | q) & r)``: its branches are ``p & r``
+    and ``q & r``. The potential then pulls towards one branch at a time (a smooth maximum
+    over both pulls towards whichever is nearer, which need not be the one the tour wants,
+    and between two equally near ones it pulls towards neither).
+    """
+    from ..stl.ast import And, Or
     from ..stl.decompose import Task
 
-    if task.kind != "eventually" or not task.branches:
+    if task.kind != "eventually":
+        return ()
+    branches = task.branches
+    if not branches and task.dwell <= 0 and task.recur is None:
+        ors = [c for c in task.predicates if isinstance(c, Or)]
+        if len(ors) == 1:
+            rest = tuple(c for c in task.predicates if c is not ors[0])
+            branches = tuple(
+                rest + (tuple(d.operands) if isinstance(d, And) else (d,))
+                for d in ors[0].operands)
+    if not branches:
         return ()
     return tuple(Task("eventually", task.a, task.b, tuple(preds), f"{task.name}.branch{j}",
-                      "branch", task.source) for j, preds in enumerate(task.branches))
+                      "branch", task.source) for j, preds in enumerate(branches))
 
 
 class Supervisor:
@@ -281,6 +312,10 @@ class Supervisor:
         ev_names = {t.name: k for k, t in enumerate(ev)}
         # Branch pseudo-tasks of the objective: objective task index -> (Eventually index, j).
         self._branch = _derived_tasks(obj_terms.tasks, "branch", ev_names)
+        # Eventually index -> its branch rows in the objective, in branch order.
+        self._branch_rows: dict[int, list[int]] = {}
+        for i, (k, _) in sorted(self._branch.items(), key=lambda kv: kv[1]):
+            self._branch_rows.setdefault(k, []).append(i)
         self._bar_ev = tuple(_index_in(t, ev) for t in cbf_terms.tasks)
         # Stay tasks: barrier task index -> (Eventually index, branch).
         self._stay = _derived_tasks(cbf_terms.tasks, "stay", ev_names)
@@ -342,10 +377,11 @@ class Supervisor:
         visits = state.visits or ((),) * n_ev
         satisfied, windows, commitments, visits, events = self._update_tasks(
             state.satisfied_at, windows, commitments, visits, values, t)
-        active, pursued = self._pursue(satisfied, windows, values, t, state.pursued,
-                                       commitments)
+        active, pursued, preferred = self._pursue(satisfied, windows, values, t,
+                                                  state.pursued, commitments, events)
         branch = self._choose_branches(state.branch or (None,) * n_ev, active, satisfied,
-                                       windows, values, events)
+                                       windows, values, events, preferred)
+        stall, restart = self._stall(state.stall, state.pursued, pursued, values, t, events)
         ramps, on_a = self._always_ramps(state.ramps, values, t)
         ramps, on_e = self._eventually_ramps(ramps, values, t, active)
         ramps = self._stay_ramps(ramps, commitments, state.commitments or (None,) * n_ev, t)
@@ -372,9 +408,9 @@ class Supervisor:
                 if barrier_mask[j, 0] > 0)),
             events=tuple(events),
         )
-        decision = Decision(objective_mask, gamma, barrier_mask, record, tangent)
+        decision = Decision(objective_mask, gamma, barrier_mask, record, tangent, restart)
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
-                                         visits, side, branch)
+                                         visits, side, branch, stall)
 
     # -- rules --------------------------------------------------------------------------
     def _update_tasks(self, satisfied_at, windows, commitments, visits, values, t):
@@ -412,17 +448,24 @@ class Supervisor:
                 sat[k] = float(t)
         return tuple(sat), tuple(win), tuple(com), tuple(vis), events
 
-    def _choose_branches(self, branch, active, satisfied, windows, values, events):
-        """Pick the branch a pursued reach-and-stay choice is pulled towards, once (kept until
-        the task is met): the branch with the least predicted distance, from here to the
-        branch plus from the branch's best point to the next pending Eventually task."""
+    def _choose_branches(self, branch, active, satisfied, windows, values, events,
+                         preferred=None):
+        """Pick the branch a pursued choice is pulled towards, once (kept until the task is
+        met): the branch the tour chose (``preferred``), else the branch with the least
+        predicted distance, from here to the branch plus from the branch's best point to
+        the next pending Eventually task."""
         out = list(branch)
         tasks_e = self.decomposition.eventually
         for k, task in enumerate(tasks_e):
-            if not task.branches or out[k] is not None or not active[k]:
+            if k not in self._branch_rows or out[k] is not None or not active[k]:
                 continue
-            rows = [i for i, (kk, _) in sorted(self._branch.items()) if kk == k]
-            if not rows or values.state is None:
+            rows = self._branch_rows[k]
+            if preferred and k in preferred:
+                out[k] = int(preferred[k])
+                events.append(f"{task.name} pursues branch {out[k]} (first task of the"
+                              " shortest tour)")
+                continue
+            if values.state is None:
                 out[k] = 0
                 continue
             x = values.state
@@ -478,10 +521,12 @@ class Supervisor:
         m = v.min()
         return float(m - np.log(np.exp(-self.eta * (v - m)).sum()) / self.eta)
 
-    def _pursue(self, satisfied, windows, values, t, pursued, commitments=()):
-        """Earliest-deadline rule on the current windows; one task among ties. While a
-        dwell is running, only tasks due before it ends are pursued: a later task's pull
-        would press the robot against the stay barrier for nothing."""
+    def _pursue(self, satisfied, windows, values, t, pursued, commitments=(), events=None):
+        """Earliest-deadline rule on the current windows; one task among ties (the first of
+        the shortest tour through them, :func:`~.task_rules.best_tour`, when positions are
+        known; else the closest). While a dwell is running, only tasks due before it ends
+        are pursued: a later task's pull would press the robot against the stay barrier for
+        nothing. Returns (active mask, pursued index, {task: branch the tour chose})."""
         n = len(satisfied)
         live = np.array([satisfied[i] is None and t <= windows[i][1] + TIME_TOL
                          for i in range(n)], dtype=bool)
@@ -491,13 +536,62 @@ class Supervisor:
             live &= np.array([w[1] <= dwell_end + TIME_TOL for w in windows], dtype=bool)
         active = np.zeros(n, dtype=bool)
         if not live.any():
-            return active, None
-        deadlines = [w[1] for w in windows]
-        k = pick_tied(deadlines, values.eventually, live, pursued)
+            return active, None, {}
+        deadlines = np.array([w[1] for w in windows])
+        earliest = deadlines[live].min()
+        tied = [int(i) for i in np.flatnonzero(live & (deadlines <= earliest + TIME_TOL))]
+        preferred: dict[int, int] = {}
+        tour = None
+        if (len(tied) > 1 and pursued not in tied and self._pos is not None
+                and values.state is not None):
+            tour = self._tour_first(tied, values.state, events)
+        if tour is not None:
+            k, preferred = tour
+        else:
+            k = pick_tied(deadlines, values.eventually, live, pursued)
         if k is None:
-            return active, None
+            return active, None, {}
         active[k] = True
-        return active, k
+        return active, k, preferred
+
+    def _tour_first(self, tied, x, events):
+        """The first task of the shortest tour through the tied tasks and its branch, or
+        None when a tied task is not in the objective (CBF-only: no best point to go to)."""
+        nodes = []
+        for k in tied:
+            rows = self._branch_rows.get(k) or [i for i, kk in enumerate(self._obj_ev)
+                                                if kk == k]
+            if not rows:
+                return None
+            nodes.append(np.array([self._best_point(i, x)[self._pos] for i in rows]))
+        order, length = best_tour(x[self._pos], nodes)
+        first, node = order[0]
+        k = tied[first]
+        names = self.decomposition.eventually
+        if events is not None:
+            events.append("tour " + " -> ".join(names[tied[i]].name for i, _ in order)
+                          + f" ({length:.2f} m straight-line)")
+        return k, ({k: node} if k in self._branch_rows else {})
+
+    #: stall: the pursued task's robustness rose by less than STALL_GAIN over STALL_WINDOW s
+    STALL_WINDOW = 1.5
+    STALL_GAIN = 0.05
+
+    def _stall(self, stall: StallState, old, pursued, values: TaskValues, t: float, events):
+        """Progress of the pursued task; ``restart`` once per window while it is stalled."""
+        if pursued is None:
+            return StallState(), False
+        if pursued != old:
+            stall = StallState()
+        stall, stalled = update_stall(stall, t, float(values.eventually[pursued]),
+                                      self.STALL_WINDOW, self.STALL_GAIN)
+        restart = stalled and t - stall.restarted_at >= self.STALL_WINDOW - TIME_TOL
+        if restart:
+            stall = StallState(stall.history, stall.detour_until, stall.waypoint, float(t))
+            events.append(f"stall: {self.decomposition.eventually[pursued].name} gained"
+                          f" < {self.STALL_GAIN:g} in {self.STALL_WINDOW:g} s; more starting"
+                          " guesses")
+        return stall, restart
 
     def _always_ramps(self, ramps, values: TaskValues, t: float):
         """Design the ramp of every Always barrier term due to be switched on at time t."""

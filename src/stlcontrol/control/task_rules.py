@@ -16,8 +16,16 @@ rules", and tests/test_supervisor_rules.py, which checks it with the semantics m
   with the largest robustness now (the closest), kept until it is met (hysteresis: no
   switching back and forth between equally far goals, which stalls a potential field between
   them).
+* **Order of tied tasks** (:func:`best_tour`): when the pursued task is met and several tasks
+  share the earliest deadline, the next one is the first of the shortest straight-line tour
+  from the robot through one point of every tied task (a choice ``p | q`` offers one point
+  per disjunct, so the tour also picks the disjunct). Greedy nearest-first ordering leaves
+  a far group for last (stlpy's MultiTarget: the far-left group is 8 m away at t = 19 s
+  of 25 s at 1 m/s).
 * **Stall** (item 7): no progress of the active Eventually robustness over ``window`` seconds
-  while unmet: leave along the obstacle's tangent (see :func:`detour_waypoint`).
+  while unmet (:func:`update_stall`): the controller re-solves the step from several
+  starting guesses and keeps the best (the per-step NLP has local minima in front of a box
+  corner).
 """
 
 from __future__ import annotations
@@ -90,6 +98,80 @@ def pick_tied(deadlines, rho_now, unmet, current: int | None, tol: float = 1e-9)
     return int(tied[int(np.argmax(rho))])
 
 
+def best_tour(start, nodes, exact_limit: int = 7) -> tuple[list[tuple[int, int]], float]:
+    """Shortest path from ``start`` through one node of every task, as straight lines.
+
+    Parameters
+    ----------
+    start : (d,) array
+        The robot's position.
+    nodes : sequence of (k_i, d) arrays
+        For each task, the points that would meet it (one per disjunct of a choice).
+    exact_limit : int
+        Up to this many tasks the tour is optimal (dynamic programming over subsets,
+        Held-Karp: 2^n n^2 k^2 steps); beyond it, nearest-first.
+
+    Returns
+    -------
+    order : list of (task position, node index)
+        The tour, first task first.
+    length : float
+        Its length.
+    """
+    start = np.asarray(start, float)
+    pts = [np.atleast_2d(np.asarray(n, float)) for n in nodes]
+    n = len(pts)
+    if n == 0:
+        return [], 0.0
+    if n > exact_limit:
+        return _nearest_first(start, pts)
+    flat = [(i, j) for i in range(n) for j in range(len(pts[i]))]
+    where = np.array([pts[i][j] for i, j in flat])
+    d0 = np.linalg.norm(where - start, axis=1)
+    dd = np.linalg.norm(where[:, None, :] - where[None, :, :], axis=2)
+    # best[(mask, v)] = (length, previous node) of the shortest path from start that meets
+    # the tasks in mask and ends at node v (whose task is in mask)
+    best: dict[tuple[int, int], tuple[float, int]] = {}
+    for v, (i, _) in enumerate(flat):
+        best[(1 << i, v)] = (float(d0[v]), -1)
+    for mask in range(1, 1 << n):
+        for v in range(len(flat)):
+            cur = best.get((mask, v))
+            if cur is None:
+                continue
+            for w, (i2, _) in enumerate(flat):
+                if mask & (1 << i2):
+                    continue
+                key = (mask | (1 << i2), w)
+                cand = cur[0] + float(dd[v, w])
+                if key not in best or cand < best[key][0]:
+                    best[key] = (cand, v)
+    full = (1 << n) - 1
+    end = min((v for v in range(len(flat)) if (full, v) in best),
+              key=lambda v: best[(full, v)][0])
+    length = best[(full, end)][0]
+    order, mask, v = [], full, end
+    while v >= 0:
+        order.append(flat[v])
+        prev = best[(mask, v)][1]
+        mask &= ~(1 << flat[v][0])
+        v = prev
+    return order[::-1], float(length)
+
+
+def _nearest_first(start, pts):
+    left = set(range(len(pts)))
+    here, order, length = start, [], 0.0
+    while left:
+        d, i, j = min((float(np.linalg.norm(pts[i][j] - here)), i, j)
+                      for i in left for j in range(len(pts[i])))
+        order.append((i, j))
+        length += d
+        here = pts[i][j]
+        left.remove(i)
+    return order, length
+
+
 @dataclass(frozen=True)
 class StallState:
     """Progress history for stall detection: (time, robustness of the pursued task)."""
@@ -97,6 +179,8 @@ class StallState:
     history: tuple[tuple[float, float], ...] = ()
     detour_until: float = -np.inf
     waypoint: tuple[float, ...] | None = None
+    #: the last time the controller was asked for more starting guesses
+    restarted_at: float = -np.inf
 
 
 def update_stall(state: StallState, t: float, rho: float, window: float = 1.5,
@@ -104,7 +188,7 @@ def update_stall(state: StallState, t: float, rho: float, window: float = 1.5,
     """Append (t, rho); stalled when over the last ``window`` seconds the robustness rose by
     less than ``min_gain`` (and the history spans the window)."""
     hist = tuple(h for h in state.history if h[0] >= t - window - 1e-9) + ((t, rho),)
-    new = StallState(hist, state.detour_until, state.waypoint)
+    new = StallState(hist, state.detour_until, state.waypoint, state.restarted_at)
     spans = hist[-1][0] - hist[0][0] >= window - 1e-9
     return new, bool(spans and hist[-1][1] - hist[0][1] < min_gain)
 
