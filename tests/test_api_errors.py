@@ -80,7 +80,10 @@ CASES = [
     ("smooth_min eta", lambda: sc.smooth_min([1, 2], eta=0), "0"),
     ("smooth_min text", lambda: sc.smooth_min("abc", eta=1), "'abc'"),
     # decomposition
-    ("decompose or", lambda: sc.decompose("F[0,1] (x >= 1) | G[0,1] (x <= 0)"), "|"),
+    ("decompose nested choice",
+     lambda: sc.decompose("F[0,1] (x >= 1) | (G[0,1] (x <= 0) & (F[0,2] (x >= 2) | G[0,1] x <= 1))"
+                          ),
+     "|"),
     ("decompose until", lambda: sc.decompose(PHI, until="rtamt"), "'rtamt'"),
     ("decompose nested", lambda: sc.decompose("F[0,5] F[0,1] (x >= 1)"), "F[0, 1]"),
     ("decompose non-formula", lambda: sc.decompose(5), "5"),

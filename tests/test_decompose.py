@@ -54,12 +54,15 @@ def test_conjunction_and_negation_inside_psi():
     ("(x >= 1) U[0, 10] F[0, 5] (x >= 0)", "F[0, 5] (x >= 0)", "nested temporal"),
     ("F[0, 10] (G[0, 5] (x >= 0) & y >= 1)", "G[0, 5]", "reach and stay"),
     ("F[0, 10] (G[0, 5] (x >= 0) | G[0, 4] (y >= 1))", "F[0, 10]", "different dwell"),
-    ("F[0, 1] (x >= 0) | G[0, 1] (y >= 0)", "|", "disjunction"),
+    ("F[0, 1] (x >= 0) | (G[0, 1] (y >= 0) & (F[0, 2] (x >= 1) | G[0, 3] (y <= 0)))",
+     "F[0, 2] (x >= 1) | G[0, 3]", "nested choice"),
     ("!((x >= 0) U[0, 1] (y >= 0))", "!", "negated Until"),
     ("x >= 0 & F[0, 1] (y >= 0)", "x >= 0", "only t = 0"),
     ("G[0, 1] (x >= 0 | F[0, 2] (y >= 0))", "F[0, 2]", "nested temporal"),
-    ("F[0, 1] (x >= 0) -> G[0, 1] (y >= 0)", "->", "implication"),
-    ("F[0, 1] (x >= 0) | F[0, 2] (y >= 0)", "|", "same interval"),
+    ("F[0, 1] (x >= 0) | (G[0, 1] (y >= 0) & (F[0, 1] (x >= 0) -> G[0, 1] (y >= 0)))",
+     "G[0, 1] !(x >= 0) | G[0, 1]", "nested choice"),
+    ("F[0, 1] (x >= 0) | (x >= 2)", "x >= 2", "only t = 0"),
+    ("F[0, 1] (x >= 0) | !((x >= 0) U[0, 1] (y >= 0))", "!", "negated Until"),
 ])
 def test_outside_fragment_names_the_subformula_and_position(text, fragment, why):
     with pytest.raises(sc.FragmentError) as err:

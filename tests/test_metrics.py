@@ -77,7 +77,8 @@ def _result(spec: str):
 
 
 def test_spec_outside_the_fragment_gets_no_task_times():
-    m = _result("F[0, 1] (x >= 1) | G[0, 2] (x >= 0)").metrics
+    m = _result("F[0, 1] (x >= 1) | (G[0, 2] (x >= 0) & (F[0, 1] (x >= 1) | G[0, 2] (x >= 0)))"
+                ).metrics
     assert m.task_times == {} and m.satisfied
 
 

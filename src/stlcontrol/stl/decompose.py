@@ -47,7 +47,7 @@ from .ast import (
     conjuncts,
 )
 from .expr import Const, Expr
-from .nnf import normalise
+from .nnf import is_boolean, normalise
 
 UntilSemantics = Literal["standard", "paper"]
 #: The accepted ``until`` values (one definition: :data:`stlcontrol.stl.ast.UNTIL_SEMANTICS`).
@@ -88,6 +88,12 @@ class Task:
         window ``[a+c, a+d]``; when one is met at ``t_i`` the next has ``[t_i + dt,
         t_i + d - c]``, until ``t_i - c >= b`` (every ``t`` in ``[a, b]`` then has a ``t_i``
         in ``[t+c, t+d]``).
+    choice, branch_of : int or None
+        For a task of a choice between tasks (a top-level disjunction of task conjunctions,
+        e.g. ``F[0,10] A | G[0,20] B``): the position of the choice's top-level conjunct
+        (its :attr:`Choice.index`) and the branch (0-based) the task belongs to; None for a
+        task that must always hold. The supervisor pursues and enforces the tasks of one
+        branch per choice (:mod:`stlcontrol.control.choices`).
     """
 
     kind: Literal["eventually", "always"]
@@ -101,6 +107,8 @@ class Task:
     dwell: float = 0.0
     branches: tuple[tuple[Formula, ...], ...] = ()
     recur: tuple[float, float, float] | None = None
+    choice: int | None = None
+    branch_of: int | None = None
 
     @property
     def h_exprs(self) -> tuple[Expr, ...]:
@@ -171,29 +179,76 @@ def literal_h(node: Formula) -> Expr:
 
 
 @dataclass(frozen=True)
+class Choice:
+    """A choice between tasks: a top-level conjunct ``B_0 | B_1 | ...`` whose branches are
+    conjunctions of tasks.
+
+    Attributes
+    ----------
+    index : int
+        Position of the conjunct in the top-level conjunction (1-based; the ``choice`` field
+        of its tasks, and the number in generated names ``F<index>b<branch>``).
+    n_branches : int
+    source : Formula
+        The disjunction (after negation normal form).
+    """
+
+    index: int
+    n_branches: int
+    source: Formula = field(compare=False, repr=False)
+
+
+@dataclass(frozen=True)
 class Decomposition:
-    """``phi = phi_F & phi_G`` (eq. 7): the Eventually tasks and the Always tasks."""
+    """``phi = phi_F & phi_G`` (eq. 7): the Eventually tasks and the Always tasks.
+
+    With choices (:class:`Choice`), the tasks of every branch are in ``eventually`` and
+    ``always`` too, tagged with ``choice`` / ``branch_of``: the supervisor decides at run time
+    which branch is pursued.
+    """
 
     eventually: tuple[Task, ...]
     always: tuple[Task, ...]
     until: str
     original: Formula = field(repr=False)
+    choices: tuple[Choice, ...] = ()
 
     @property
     def tasks(self) -> tuple[Task, ...]:
         return self.eventually + self.always
 
+    def branch_tasks(self, choice: int, branch: int) -> tuple[Task, ...]:
+        """The tasks of one branch of a choice (Eventually ones first)."""
+        return tuple(t for t in self.tasks if t.choice == choice and t.branch_of == branch)
+
     @property
     def formula(self) -> Formula:
-        """The rewritten formula ``phi_F & phi_G`` (implies the original, see module doc)."""
-        parts = [t.formula for t in self.tasks]
+        """The rewritten formula ``phi_F & phi_G`` (implies the original, see module doc); a
+        choice is the disjunction of its branches' task conjunctions (whichever branch the
+        run takes)."""
+        parts: list[Formula] = [t.formula for t in self.tasks if t.choice is None]
+        for c in self.choices:
+            branches = []
+            for j in range(c.n_branches):
+                fs = [t.formula for t in self.branch_tasks(c.index, j)]
+                branches.append(fs[0] if len(fs) == 1 else And(tuple(fs)))
+            parts.append(Or(tuple(branches)))
         return parts[0] if len(parts) == 1 else And(tuple(parts))
 
     def __str__(self) -> str:
+        def line(t: Task) -> str:
+            tag = "" if t.choice is None else f"  [choice {t.choice}, branch {t.branch_of}]"
+            return f"  {t}{tag}"
+
         lines = [f"Eventually part ({len(self.eventually)} tasks):"]
-        lines += [f"  {t}" for t in self.eventually] or ["  (none)"]
+        lines += [line(t) for t in self.eventually] or ["  (none)"]
         lines.append(f"Always part ({len(self.always)} tasks):")
-        lines += [f"  {t}" for t in self.always] or ["  (none)"]
+        lines += [line(t) for t in self.always] or ["  (none)"]
+        for c in self.choices:
+            lines.append(f"Choice {c.index} (one branch is pursued, decided at run time):")
+            for j in range(c.n_branches):
+                names = ", ".join(t.name for t in self.branch_tasks(c.index, j))
+                lines.append(f"  branch {j}: {names}")
         lines.append(f"Until rewriting: {self.until} semantics")
         return "\n".join(lines)
 
@@ -267,50 +322,104 @@ def _decompose_conjuncts(phi: Formula, until: str, text: str | None):
     check_until(until, "until")
     ev: list[tuple] = []
     al: list[tuple] = []
+    choices: list[Choice] = []
     phi = normalise(phi)
     for idx, node in enumerate(conjuncts(phi), 1):
-        if isinstance(node, Eventually) and _has_temporal(node.operand):
-            ev.append(_reach_stay(node, idx, text))
-        elif isinstance(node, Always) and isinstance(node.operand, Eventually):
-            ev.append(_recurrence(node, idx, text))
-        elif isinstance(node, Eventually):
-            ev.append((node, node.a, node.b, _psi_parts(node.operand, text), "eventually", idx))
-        elif isinstance(node, Always):
-            al.append((node, node.a, node.b, _psi_parts(node.operand, text), "always", idx))
-        elif isinstance(node, Until):
-            left = _psi_parts(node.left, text)
-            right = _psi_parts(node.right, text)
-            g_start = 0.0 if until == "standard" else node.a
-            al.append((node, g_start, node.b, left, "until", idx))
-            ev.append((node, node.a, node.b, right, "until", idx))
-        elif isinstance(node, Not) and isinstance(node.operand, Until):
-            raise _fail(
-                node,
-                "a negated Until has no dual in this grammar (there is no Release operator)",
-                "write the property it stands for with F and G, e.g. !(p U[a,b] q) holds"
-                " when G[0,b] !q does",
-                text,
-            )
-        elif isinstance(node, Predicate | TrueF | Not):
-            raise _fail(
-                node,
-                "a predicate outside any temporal operator constrains only t = 0",
-                f"write `G[0, 0] ({node})` if that is meant, or put it under F or G",
-                text,
-            )
-        elif isinstance(node, Or | Implies):
-            raise _fail(
-                node,
-                "a disjunction (or implication) of temporal formulas is a choice between"
-                " tasks, and only choices between Eventually tasks with one interval are"
-                " rewritten (F[a,b] p | F[a,b] q is F[a,b] (p | q))",
-                "give the Eventually branches the same interval, split the specification"
-                " into cases and run each, or use the MILP baseline",
-                text,
-            )
-        else:
-            raise _fail(node, f"unsupported node {type(node).__name__}", "rewrite it", text)
-    return ev, al
+        if isinstance(node, Or) and not is_boolean(node):
+            choices.append(_choice(node, idx, until, text, ev, al))
+            continue
+        _conjunct_tasks(node, idx, until, text, ev, al)
+    return ev, al, tuple(choices)
+
+
+def _conjunct_tasks(node: Formula, idx: int, until: str, text: str | None, ev: list,
+                    al: list, extra: dict | None = None) -> None:
+    """Append the task tuples of one conjunct (not a choice) to ``ev`` and ``al``.
+
+    A tuple is ``(node, a, b, preds, origin, idx[, extra])``; ``extra`` holds Task keyword
+    fields, plus ``name`` / ``key`` for the tasks of a choice's branch (see :func:`_choice`).
+    """
+    more = dict(extra or {})
+
+    def add(out: list, row: tuple, half: str | None = None) -> None:
+        fields = {**(row[6] if len(row) > 6 else {}), **more}
+        if half is not None and "name" in fields:
+            fields["name"] = f"{fields['name']}_{half}"
+            fields["key"] = f"{fields['key']}_{half}"
+        out.append(row[:6] + ((fields,) if fields else ()))
+
+    if isinstance(node, Eventually) and _has_temporal(node.operand):
+        add(ev, _reach_stay(node, idx, text))
+    elif isinstance(node, Always) and isinstance(node.operand, Eventually):
+        add(ev, _recurrence(node, idx, text))
+    elif isinstance(node, Eventually):
+        add(ev, (node, node.a, node.b, _psi_parts(node.operand, text), "eventually", idx))
+    elif isinstance(node, Always):
+        add(al, (node, node.a, node.b, _psi_parts(node.operand, text), "always", idx))
+    elif isinstance(node, Until):
+        left = _psi_parts(node.left, text)
+        right = _psi_parts(node.right, text)
+        g_start = 0.0 if until == "standard" else node.a
+        add(al, (node, g_start, node.b, left, "until", idx), "G")
+        add(ev, (node, node.a, node.b, right, "until", idx), "F")
+    elif isinstance(node, Not) and isinstance(node.operand, Until):
+        raise _fail(
+            node,
+            "a negated Until has no dual in this grammar (there is no Release operator)",
+            "write the property it stands for with F and G, e.g. !(p U[a,b] q) holds"
+            " when G[0,b] !q does",
+            text,
+        )
+    elif isinstance(node, Predicate | TrueF | Not) or is_boolean(node):
+        raise _fail(
+            node,
+            "a predicate outside any temporal operator constrains only t = 0",
+            f"write `G[0, 0] ({node})` if that is meant, or put it under F or G",
+            text,
+        )
+    elif isinstance(node, Or | Implies):
+        # only reached inside a branch of a choice (top-level disjunctions are choices)
+        raise _fail(
+            node,
+            "a disjunction (or implication) of temporal formulas inside a branch of a choice"
+            " is a nested choice, which is not decided at run time (only one level of"
+            " choice between tasks; F[a,b] p | F[a,b] q with one interval is F[a,b] (p | q))",
+            "distribute the conjunction over the inner disjunction by hand, e.g."
+            " (A & (B | C)) | D is (A & B) | (A & C) | D, or use the MILP baseline",
+            text,
+        )
+    else:
+        raise _fail(node, f"unsupported node {type(node).__name__}", "rewrite it", text)
+
+
+def _choice(node: Or, idx: int, until: str, text: str | None, ev: list, al: list) -> Choice:
+    """A disjunction of task conjunctions: every branch decomposed with the rules above, its
+    tasks tagged with ``choice = idx`` and ``branch_of = j`` (decided at run time by
+    :mod:`stlcontrol.control.choices`)."""
+    for j, branch in enumerate(node.operands):
+        parts = conjuncts(branch)
+        for i, part in enumerate(parts, 1):
+            if isinstance(part, Or | Implies) and not is_boolean(part):
+                raise _fail(
+                    part,
+                    "a choice inside a branch of a choice (nested choice) is not decided at"
+                    " run time: only one level of choice between tasks is supported",
+                    "distribute by hand, e.g. (A & (B | C)) | D is (A & B) | (A & C) | D,"
+                    " or use the MILP baseline",
+                    text,
+                )
+            key = f"{idx}b{j}" + (f"_{i}" if len(parts) > 1 else "")
+            prefix = ("U" if isinstance(part, Until) else
+                      "G" if isinstance(part, Always) and not isinstance(part.operand,
+                                                                           Eventually)
+                      else "F")
+            label = part.label if not isinstance(part, Until) else None
+            extra = {"choice": idx, "branch_of": j, "key": key,
+                     "name": label or f"{prefix}{key}"}
+            if isinstance(part, Until):
+                extra["name"] = part.label or f"U{key}"
+            _conjunct_tasks(part, idx, until, text, ev, al, extra)
+    return Choice(idx, len(node.operands), node)
 
 
 def _has_temporal(node: Formula) -> bool:
@@ -395,21 +504,30 @@ def decompose(phi: Formula | str, until: str = "standard") -> Decomposition:
         raise STLTypeError(
             f"decompose() needs a formula or its text, got {type(phi).__name__}: {phi!r}"
         )
-    ev, al = _decompose_conjuncts(phi, until, text)
+    ev, al, choices = _decompose_conjuncts(phi, until, text)
     eventually = []
-    # Generated names carry the position of the top-level conjunct (F1, G2, U3_F, U3_G).
+    # Generated names carry the position of the top-level conjunct (F1, G2, U3_F, U3_G);
+    # a task of branch j of the choice at conjunct i is F<i>b<j> (F<i>b<j>_<k>: k-th conjunct).
     for node, a, b, preds, origin, i, *extra in ev:
         operand = node.right if isinstance(node, Until) else node.operand
-        name = _name(node, operand, "F", i)
-        eventually.append(Task("eventually", a, b, preds, name, origin, node,
-                               **(extra[0] if extra else {})))
+        fields = _task_fields(extra)
+        name = fields.pop("name", None) or _name(node, operand, "F", i)
+        eventually.append(Task("eventually", a, b, preds, name, origin, node, **fields))
     always = []
-    for node, a, b, preds, origin, i in al:
+    for node, a, b, preds, origin, i, *extra in al:
         operand = node.left if isinstance(node, Until) else node.operand
-        name = _name(node, operand, "G", i)
-        always.append(Task("always", a, b, preds, name, origin, node))
+        fields = _task_fields(extra)
+        name = fields.pop("name", None) or _name(node, operand, "G", i)
+        always.append(Task("always", a, b, preds, name, origin, node, **fields))
     eventually, always = _unique_names(eventually, always, ev, al)
-    return Decomposition(tuple(eventually), tuple(always), until, phi)
+    return Decomposition(tuple(eventually), tuple(always), until, phi, choices)
+
+
+def _task_fields(extra: list) -> dict:
+    """Task keyword fields of a task tuple's optional last element (``key`` dropped)."""
+    fields = dict(extra[0]) if extra else {}
+    fields.pop("key", None)
+    return fields
 
 
 def _unique_names(eventually, always, ev, al):
@@ -421,7 +539,10 @@ def _unique_names(eventually, always, ev, al):
     counts = Counter(t.name for t in eventually + always)
 
     def fix(tasks, raw):
-        return [replace(t, name=f"{t.name}#{r[5]}") if counts[t.name] > 1 else t
+        return [replace(t, name=f"{t.name}#{_key(r)}") if counts[t.name] > 1 else t
                 for t, r in zip(tasks, raw, strict=True)]
+
+    def _key(row) -> str:
+        return str(row[6].get("key", row[5])) if len(row) > 6 else str(row[5])
 
     return fix(eventually, ev), fix(always, al)
