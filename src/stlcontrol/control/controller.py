@@ -126,6 +126,10 @@ class StepController:
         self.ev_terms: TermSet = build_terms(dec.eventually, system, "h_ev")
         self.obj_terms: TermSet = build_terms(self.obj_tasks, system, "h_obj")
         self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf")
+        # every task of a choice's branches, measured for the commitment rule (either kind)
+        self.choice_terms: TermSet | None = (
+            build_terms(tuple(t for t in dec.tasks if t.choice is not None), system, "h_choice")
+            if dec.choices else None)
         self.program = StepProgram(
             system, self.obj_terms, self.cbf_terms, config,
             discrete_step(system, step_dt).F,
@@ -140,7 +144,8 @@ class StepController:
                                      self.cbf_design, dt=self.dt, exact_until=exact_until,
                                      position_index=pos if len(pos) == 2 else None,
                                      eta=config.eta2, target=config.target,
-                                     tangent_weight=tangent_weight)
+                                     tangent_weight=tangent_weight,
+                                     choice_terms=self.choice_terms)
 
     @property
     def settings(self) -> dict:

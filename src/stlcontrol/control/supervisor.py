@@ -36,7 +36,10 @@ Rules beyond the paper's fragment (issue 9; the pure rules are in
 * exact Until (``exact_until``, default): the left operand's barrier terms are switched off
   after the right operand is met (the static rewrite keeps them on to b);
 * deadlock: when the pull of the pursued task points into a barrier that is nearly active, a
-  tangential term along the barrier's level set (side kept until the barrier is left).
+  tangential term along the barrier's level set (side kept until the barrier is left);
+* choices between tasks (``F[0,10] A | G[0,20] B``): one branch per choice is chosen and
+  committed by :func:`~.choices.decide`; the tasks of the other branches are neither pursued
+  nor enforced (:meth:`Supervisor._choose`).
 
 :meth:`Supervisor.step` is a pure function of (state, measured values, t): the measurements
 come in as numbers (:class:`TaskValues`), so the rules can be tested without a solver.
@@ -49,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ControllerError
+from .choices import ChoiceState, TaskStatus, decide
 from .gamma import Ramp, design_ramp
 from .task_rules import COMMIT_MARGIN, STAY_MARGIN, commit_dwell, next_recurrence_window, pick_tied
 
@@ -134,6 +138,9 @@ class TaskValues:
     barrier: np.ndarray
     state: np.ndarray | None = None
     barrier_smooth: np.ndarray | None = None
+    #: robustness of each task of a choice's branches (order of the supervisor's
+    #: ``choice_terms.tasks``); None: taken from ``eventually`` / ``barrier``
+    choice: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,8 @@ class SupervisorState:
     visits: tuple[tuple[float, ...], ...] = ()
     tangent_side: float | None = None
     branch: tuple[int | None, ...] = ()
+    #: one :class:`~.choices.ChoiceState` per choice between tasks (decomposition order)
+    choices: tuple[ChoiceState, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -214,7 +223,8 @@ def stay_tasks(decomposition) -> tuple:
         branches = task.branches or (task.predicates,)
         for j, preds in enumerate(branches):
             out.append(Task("always", task.a, task.b + task.dwell, tuple(preds),
-                            f"{task.name}.stay{j}", "stay", task.source))
+                            f"{task.name}.stay{j}", "stay", task.source,
+                            choice=task.choice, branch_of=task.branch_of))
     return tuple(out)
 
 
@@ -226,7 +236,8 @@ def branch_tasks(task) -> tuple:
     if task.kind != "eventually" or not task.branches:
         return ()
     return tuple(Task("eventually", task.a, task.b, tuple(preds), f"{task.name}.branch{j}",
-                      "branch", task.source) for j, preds in enumerate(task.branches))
+                      "branch", task.source, choice=task.choice, branch_of=task.branch_of)
+                 for j, preds in enumerate(task.branches))
 
 
 class Supervisor:
@@ -259,6 +270,10 @@ class Supervisor:
         The program's target robustness (the tangential weight follows the pull's size).
     tangent_weight : float
         Weight of the tangential term relative to the potential (0 turns it off).
+    choice_terms : TermSet, optional
+        The terms of every task of a choice's branches (both kinds), measured for the
+        commitment rule; None: Eventually values from ``ev_terms``, Always values from the
+        barrier terms (0, "holds", for an Always task with no barrier term).
     """
 
     #: the tangential term switches on below this composed barrier value, off above +0.3
@@ -267,7 +282,7 @@ class Supervisor:
     def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
                  step_dt: float, cbf_design: CBFDesign, *, dt: float | None = None,
                  exact_until: bool = True, position_index=None, eta: float = 10.0,
-                 target: float = 1.0, tangent_weight: float = 0.5):
+                 target: float = 1.0, tangent_weight: float = 0.5, choice_terms=None):
         self.method = method
         self.decomposition = decomposition
         self.ev_terms, self.obj_terms, self.cbf_terms = ev_terms, obj_terms, cbf_terms
@@ -297,6 +312,9 @@ class Supervisor:
         self._grads = None
         if position_index is not None and cbf_terms.n_terms and len(ev) and tangent_weight > 0:
             self._grads = self._gradient_functions(list(position_index))
+        self.choice_terms = choice_terms
+        self._choice_tasks = (tuple(choice_terms.tasks) if choice_terms is not None else
+                              tuple(t for t in decomposition.tasks if t.choice is not None))
 
     def _gradient_functions(self, pos):
         import casadi as ca
@@ -320,7 +338,9 @@ class Supervisor:
               else np.zeros(0))
         bar = (self.cbf_terms.values(x) if self.cbf_terms.n_terms
                else np.zeros(0))
-        return TaskValues(ev, bar, np.asarray(x, float))
+        choice = (self.choice_terms.task_robustness(x) if self.choice_terms is not None
+                  and self.choice_terms.n_terms else None)
+        return TaskValues(ev, bar, np.asarray(x, float), choice=choice)
 
     # -- the two calls ------------------------------------------------------------------
     def init(self, values: TaskValues, t0: float = 0.0) -> SupervisorState:
@@ -330,7 +350,9 @@ class Supervisor:
         ramps, _ = self._always_ramps((None,) * self.cbf_terms.n_terms, values, t0)
         return SupervisorState((None,) * n_ev, ramps, None,
                                tuple((t.a, t.b) for t in tasks_e), (None,) * n_ev,
-                               ((),) * n_ev, None, (None,) * n_ev)
+                               ((),) * n_ev, None, (None,) * n_ev,
+                               tuple(ChoiceState(c.index)
+                                     for c in self.decomposition.choices))
 
     def step(self, state: SupervisorState, values: TaskValues,
              t: float) -> tuple[Decision, SupervisorState]:
@@ -340,17 +362,37 @@ class Supervisor:
         windows = state.windows or tuple((tk.a, tk.b) for tk in tasks_e)
         commitments = state.commitments or (None,) * n_ev
         visits = state.visits or ((),) * n_ev
+        choices, choice_events = self._choose(state, windows, visits, values, t)
         satisfied, windows, commitments, visits, events = self._update_tasks(
             state.satisfied_at, windows, commitments, visits, values, t)
+        events = choice_events + events
+        off = self._not_chosen(choices)
+        # a reach-and-stay task of a branch not chosen does not commit its dwell
+        for k, task in enumerate(tasks_e):
+            if off(task) and task.dwell > 0 and commitments[k] is not None and (
+                    (state.commitments or (None,) * n_ev)[k] is None):
+                satisfied = satisfied[:k] + (None,) + satisfied[k + 1:]
+                commitments = commitments[:k] + (None,) + commitments[k + 1:]
+                events = [e for e in events if not e.startswith(f"{task.name} committed")]
         active, pursued = self._pursue(satisfied, windows, values, t, state.pursued,
-                                       commitments)
+                                       commitments, excluded=[off(tk) for tk in tasks_e])
         branch = self._choose_branches(state.branch or (None,) * n_ev, active, satisfied,
                                        windows, values, events)
         ramps, on_a = self._always_ramps(state.ramps, values, t)
+        # a barrier of a branch not chosen stays off; its ramp is designed when chosen
+        bar_off = [off(self.cbf_terms.tasks[i]) for i in self.cbf_terms.task_of_term]
+        ramps = tuple(None if o else r for o, r in zip(bar_off, ramps, strict=True))
+        on_a = [i for i in on_a if not off(self.cbf_terms.tasks[i])]
         ramps, on_e = self._eventually_ramps(ramps, values, t, active)
         ramps = self._stay_ramps(ramps, commitments, state.commitments or (None,) * n_ev, t)
         objective_mask = self._objective_mask(active, t, branch)
+        if self._choice_tasks:
+            objective_mask = objective_mask * np.array(
+                [0.0 if off(self.obj_terms.tasks[i]) else 1.0
+                 for i in self.obj_terms.task_of_term])
         gamma, barrier_mask = self._stage_data(ramps, t, active, commitments, satisfied)
+        if any(bar_off):
+            barrier_mask[np.array(bar_off, dtype=bool), :] = 0.0
         for i, k in self._until.items():
             if self.exact_until and satisfied[k] is not None and (
                     state.satisfied_at[k] is None):
@@ -374,7 +416,74 @@ class Supervisor:
         )
         decision = Decision(objective_mask, gamma, barrier_mask, record, tangent)
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
-                                         visits, side, branch)
+                                         visits, side, branch, choices)
+
+    # -- choices between tasks ------------------------------------------------------------
+    def _choose(self, state: SupervisorState, windows, visits, values: TaskValues, t: float):
+        """Every choice's branch at t (:func:`~.choices.decide`), from the tasks' values now.
+
+        An Eventually task counts as met when it was met before or is met now (inside its
+        window with rho >= 0); a recurrence once visited; a reach-and-stay task once its dwell
+        is committed. An Until's left half ends where its right half was met (exact Until).
+        """
+        dec = self.decomposition
+        if not dec.choices:
+            return (), []
+        old = state.choices or tuple(ChoiceState(c.index) for c in dec.choices)
+        ev = dec.eventually
+        sat = state.satisfied_at
+        rho = self._choice_values(values)
+        statuses: dict[tuple[int, int], list[TaskStatus]] = {}
+        for i, task in enumerate(self._choice_tasks):
+            if task.kind == "eventually":
+                k = _index_in(task, ev)
+                a, b = windows[k]
+                now = (task.dwell <= 0 and a - TIME_TOL <= t <= b + TIME_TOL
+                       and values.eventually[k] >= 0)
+                met = sat[k] is not None or bool(visits[k]) or now
+                st = TaskStatus("eventually", a, b, float(rho[i]), met)
+            else:
+                b = task.b
+                half = next((k for k, e in enumerate(ev) if task.origin == "until"
+                             and e.origin == "until" and e.source is task.source), None)
+                if self.exact_until and half is not None and sat[half] is not None:
+                    b = min(b, sat[half])
+                st = TaskStatus("always", task.a, b, float(rho[i]))
+            statuses.setdefault((task.choice, task.branch_of), []).append(st)
+        out: list[ChoiceState] = []
+        events: list[str] = []
+        for c, cs in zip(dec.choices, old, strict=True):
+            branches = [statuses.get((c.index, j), []) for j in range(c.n_branches)]
+            new, ev_c = decide(cs, branches, t, self.dt)
+            out.append(new)
+            events.extend(ev_c)
+        return tuple(out), events
+
+    def _choice_values(self, values: TaskValues) -> np.ndarray:
+        """Robustness of every choice task now (see ``choice_terms``)."""
+        if values.choice is not None:
+            return np.asarray(values.choice, float)
+        ev = self.decomposition.eventually
+        out = np.zeros(len(self._choice_tasks))
+        for i, task in enumerate(self._choice_tasks):
+            k = _index_in(task, ev)
+            if k >= 0:
+                out[i] = values.eventually[k]
+                continue
+            rows = [j for j, ii in enumerate(self.cbf_terms.task_of_term)
+                    if self.cbf_terms.tasks[ii] is task]
+            out[i] = float(np.min(np.asarray(values.barrier)[rows])) if rows else 0.0
+        return out
+
+    def _not_chosen(self, choices):
+        """``task -> True`` when the task belongs to a branch not chosen."""
+        chosen = {c.index: c.chosen for c in choices}
+
+        def off(task) -> bool:
+            return (task.choice is not None and task.choice in chosen
+                    and chosen[task.choice] != task.branch_of)
+
+        return off
 
     # -- rules --------------------------------------------------------------------------
     def _update_tasks(self, satisfied_at, windows, commitments, visits, values, t):
@@ -478,12 +587,14 @@ class Supervisor:
         m = v.min()
         return float(m - np.log(np.exp(-self.eta * (v - m)).sum()) / self.eta)
 
-    def _pursue(self, satisfied, windows, values, t, pursued, commitments=()):
+    def _pursue(self, satisfied, windows, values, t, pursued, commitments=(), excluded=None):
         """Earliest-deadline rule on the current windows; one task among ties. While a
         dwell is running, only tasks due before it ends are pursued: a later task's pull
-        would press the robot against the stay barrier for nothing."""
+        would press the robot against the stay barrier for nothing. ``excluded`` tasks (of a
+        branch not chosen) are not pursued."""
         n = len(satisfied)
         live = np.array([satisfied[i] is None and t <= windows[i][1] + TIME_TOL
+                         and not (excluded is not None and excluded[i])
                          for i in range(n)], dtype=bool)
         dwell_end = max((c.end for c in commitments if c is not None
                          and c.start - TIME_TOL <= t <= c.end + TIME_TOL), default=None)
