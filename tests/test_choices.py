@@ -277,3 +277,7 @@ def test_closed_loop_choice_with_different_intervals(method, tmp_path):
     # the chosen branch did the work
     (b1,) = decompose(scen.formula()).branch_tasks(2, 1)
     assert robustness(b1.formula, res.trace(), scen.dt)[0] >= 0
+    # the branch not taken (its goal never approached) is not reported as a stall
+    from stlcontrol.sim.diagnostics import diagnose
+
+    assert [s.task for s in diagnose(res).stalls if s.task == "F2b0"] == []

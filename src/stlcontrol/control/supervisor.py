@@ -367,26 +367,29 @@ class Supervisor:
             state.satisfied_at, windows, commitments, visits, values, t)
         events = choice_events + events
         off = self._not_chosen(choices)
+        ev_off = [off(tk) for tk in tasks_e] if choices else None
         # a reach-and-stay task of a branch not chosen does not commit its dwell
         for k, task in enumerate(tasks_e):
-            if off(task) and task.dwell > 0 and commitments[k] is not None and (
+            if ev_off and ev_off[k] and task.dwell > 0 and commitments[k] is not None and (
                     (state.commitments or (None,) * n_ev)[k] is None):
                 satisfied = satisfied[:k] + (None,) + satisfied[k + 1:]
                 commitments = commitments[:k] + (None,) + commitments[k + 1:]
                 events = [e for e in events if not e.startswith(f"{task.name} committed")]
         active, pursued = self._pursue(satisfied, windows, values, t, state.pursued,
-                                       commitments, excluded=[off(tk) for tk in tasks_e])
+                                       commitments, excluded=ev_off)
         branch = self._choose_branches(state.branch or (None,) * n_ev, active, satisfied,
                                        windows, values, events)
         ramps, on_a = self._always_ramps(state.ramps, values, t)
-        # a barrier of a branch not chosen stays off; its ramp is designed when chosen
-        bar_off = [off(self.cbf_terms.tasks[i]) for i in self.cbf_terms.task_of_term]
-        ramps = tuple(None if o else r for o, r in zip(bar_off, ramps, strict=True))
-        on_a = [i for i in on_a if not off(self.cbf_terms.tasks[i])]
+        bar_off = ([off(self.cbf_terms.tasks[i]) for i in self.cbf_terms.task_of_term]
+                   if choices else [])
+        if any(bar_off):
+            # a barrier of a branch not chosen stays off; its ramp is designed when chosen
+            ramps = tuple(None if o else r for o, r in zip(bar_off, ramps, strict=True))
+            on_a = [i for i in on_a if not off(self.cbf_terms.tasks[i])]
         ramps, on_e = self._eventually_ramps(ramps, values, t, active)
         ramps = self._stay_ramps(ramps, commitments, state.commitments or (None,) * n_ev, t)
         objective_mask = self._objective_mask(active, t, branch)
-        if self._choice_tasks:
+        if choices and self.obj_terms.n_terms:
             objective_mask = objective_mask * np.array(
                 [0.0 if off(self.obj_terms.tasks[i]) else 1.0
                  for i in self.obj_terms.task_of_term])

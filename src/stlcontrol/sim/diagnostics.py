@@ -153,8 +153,23 @@ def diagnose(result, rule: StallRule = StallRule()) -> Diagnostics:
     from ..stl.decompose import decompose
 
     try:
-        tasks = decompose(result.spec, result.until).eventually
+        dec = decompose(result.spec, result.until)
+        tasks = _pursued_branches(dec, result.trace(), result.dt)
     except STLError:
         tasks = ()
     stalls = find_stalls(tasks, result.trace(), result.dt, len(result.times), rule)
     return Diagnostics(stalls, rule)
+
+
+def _pursued_branches(dec, trace: dict, dt: float) -> tuple:
+    """The Eventually tasks, without those of a choice's branch that failed on the trace while
+    another branch of the same choice holds (a branch not taken is not a stall)."""
+    from ..stl.semantics import satisfied
+
+    drop = set()
+    for c in dec.choices:
+        ok = [all(satisfied(t.formula, trace, dt, until=dec.until)
+                  for t in dec.branch_tasks(c.index, j)) for j in range(c.n_branches)]
+        if any(ok):
+            drop |= {(c.index, j) for j in range(c.n_branches) if not ok[j]}
+    return tuple(t for t in dec.eventually if (t.choice, t.branch_of) not in drop)
