@@ -281,3 +281,31 @@ def test_closed_loop_choice_with_different_intervals(method, tmp_path):
     from stlcontrol.sim.diagnostics import diagnose
 
     assert [s.task for s in diagnose(res).stalls if s.task == "F2b0"] == []
+
+
+def test_closed_loop_choice_between_a_goal_and_a_goal_then_a_region():
+    """`G !O1 & (F[0,4] A | (F[0,6] B & G[5,8] C))`: B is nearer per second left (1 m in 6 s
+    against 2.5 m in 4 s), so the second branch is taken, committed when B is reached."""
+    from stlcontrol.runner import run_scenario
+    from stlcontrol.scenario import parse_scenario
+
+    spec = ("G[0, 8] !(norm(p - [0.8, 1.0]) <= 0.4) & (F[0, 4] (norm(p - [3, 0]) <= 0.5)"
+            " | (F[0, 6] (norm(p - [0, 1.5]) <= 0.5) & G[5, 8] (y >= 0.5)))")
+    text = SCENARIO.replace(SPEC, spec).replace("t_final = 9.0", "t_final = 8.0")
+    scen = parse_scenario(tomllib.loads(text), "test")
+    res = run_scenario(scen, "decomposition")
+    assert robustness(scen.formula(), res.trace(), scen.dt)[0] >= 0
+    events = [e for s in res.steps for e in s.events if e.startswith("choice")]
+    assert events[0] == "choice 2: branch 1 chosen at 0 s (values -0.625, -0.167)"
+    assert events[1].startswith("choice 2: committed to branch 1 at")
+    dec = decompose(scen.formula())
+    assert all(sc.satisfied(t.formula, res.trace(), scen.dt) for t in dec.branch_tasks(2, 1))
+
+
+def test_the_milp_encodes_the_choice():
+    from stlcontrol.runner import run_scenario
+    from stlcontrol.scenario import parse_scenario
+
+    scen = parse_scenario(tomllib.loads(SCENARIO + "[milp]\ntime_limit = 10\n"), "test")
+    res = run_scenario(scen, "milp")
+    assert robustness(scen.formula(), res.trace(), scen.dt)[0] >= 0
