@@ -309,3 +309,90 @@ def test_the_milp_encodes_the_choice():
     scen = parse_scenario(tomllib.loads(SCENARIO + "[milp]\ntime_limit = 10\n"), "test")
     res = run_scenario(scen, "milp")
     assert robustness(scen.formula(), res.trace(), scen.dt)[0] >= 0
+
+
+# -- temporal operators inside the operands of U (issue 9, item 3) -----------------------
+WINDOWS = st.tuples(st.integers(0, 3), st.integers(0, 3), st.integers(0, 2), st.integers(0, 2))
+
+
+def _until_forms(a, w, c, dw):
+    b, d = a + w, c + dw
+    return [f"(x >= 0) U[{a}, {b}] F[{c}, {d}] (y >= 0)",
+            f"(x >= 0) U[{a}, {b}] G[{c}, {d}] (y >= 0)",
+            f"G[{c}, {d}] (x >= 0) U[{a}, {b}] (y >= 0)",
+            f"G[{c}, {d}] (x >= 0) U[{a}, {b}] F[{c}, {d}] (y >= 0)"]
+
+
+def test_until_operands_decompose_into_shifted_tasks():
+    dec = decompose("(x >= 0) U[1, 4] F[1, 2] (y >= 0)")
+    assert [(t.kind, t.a, t.b, t.origin) for t in dec.tasks] == [
+        ("eventually", 2, 6, "until"), ("always", 0, 4, "until")]
+    dec = decompose("(x >= 0) U[1, 4] G[1, 3] (y >= 0)")
+    assert [(t.kind, t.a, t.b, t.dwell) for t in dec.tasks] == [
+        ("eventually", 2, 5, 2), ("always", 0, 4, 0)]
+    dec = decompose("G[1, 2] (x >= 0) U[1, 4] (y >= 0)", until="paper")
+    # psi1 on [a + c, b + d], never released early (origin always)
+    assert [(t.kind, t.a, t.b, t.origin) for t in dec.tasks] == [
+        ("eventually", 1, 4, "until"), ("always", 2, 6, "always")]
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, TRACES, WINDOWS, st.sampled_from(["standard", "paper"]))
+def test_until_operand_rewrites_imply_the_original(xs, ys, win, until):
+    trace = {"x": xs, "y": ys}
+    for text in _until_forms(*win):
+        dec = decompose(text, until=until)
+        if sc.satisfied(dec.formula, trace, DT, until=until):
+            assert sc.satisfied(dec.original, trace, DT, until=until), text
+
+
+def _first(values, lo, hi):
+    """First sample index in [lo, hi] (seconds) with a value >= 0, or None."""
+    for k in range(int(round(lo / DT)), int(round(hi / DT)) + 1):
+        if values[k] >= 0:
+            return k
+    return None
+
+
+@settings(max_examples=150, deadline=None)
+@given(TRACES, TRACES, WINDOWS)
+def test_exact_release_inside_until_operands_is_sound(xs, ys, win):
+    """The supervisor releases the left operand when the Eventually half is met (F on the
+    right: q first holds in [a+c, b+d]; G on the right: the dwell commitment at t*, then q
+    kept over [t*, t* + d - c]); the left operand held up to then implies the original."""
+    a, w, c, dw = win
+    b, d = a + w, c + dw
+    trace = {"x": xs, "y": ys}
+    k = _first(ys, a + c, b + d)
+    if k is not None and np.all(xs[:k + 1] >= 0):
+        assert sc.satisfied(sc.parse(f"(x >= 0) U[{a}, {b}] F[{c}, {d}] (y >= 0)"), trace, DT)
+    k = _first(ys, a + c, b + c)
+    if (k is not None and np.all(xs[:k + 1] >= 0)
+            and np.all(ys[k:k + int(round((d - c) / DT)) + 1] >= 0)):
+        assert sc.satisfied(sc.parse(f"(x >= 0) U[{a}, {b}] G[{c}, {d}] (y >= 0)"), trace, DT)
+
+
+@pytest.mark.parametrize("refused, why", [
+    ("(F[0, 1] (x >= 0)) U[0, 5] (y >= 0)", "on the left of an Until"),
+    ("(x >= 0) U[0, 5] (F[0, 1] (y >= 0) | G[0, 1] (x >= 1))", "one time"),
+    ("(x >= 0) U[0, 5] F[0, 1] G[0, 1] (y >= 0)", "nested inside the F or G"),
+    ("(x >= 0) U[0, 5] ((x >= 1) U[0, 1] (y >= 0))", "an Until inside an Until"),
+])
+def test_until_operands_that_stay_refused(refused, why):
+    with pytest.raises(sc.FragmentError, match=why) as err:
+        decompose(refused)
+    assert "^" in str(err.value) and "fix:" in str(err.value)
+
+
+def test_closed_loop_until_with_an_eventually_operand():
+    """`(y <= 0.5) U[0, 4] F[0, 3] goal`: the region y <= 0.5 is kept until the goal (above
+    it) is reached, then released; measured with the semantics module."""
+    from stlcontrol.control.controller import StepController
+    from stlcontrol.dynamics import single_integrator
+
+    spec = "(y <= 0.5) U[0, 4] F[0, 3] (norm([x, y] - [2, 1.2]) <= 0.4)"
+    ctrl = StepController(single_integrator(2), spec, 0.1)
+    res = sc.simulate(ctrl.system, ctrl, np.zeros(2), 7.0, 0.1,
+                      spec=ctrl.decomposition.original)
+    assert robustness(sc.parse(spec), res.trace(), 0.1)[0] >= 0
+    assert any("released" in e for s in res.steps for e in s.events)

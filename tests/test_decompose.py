@@ -51,7 +51,9 @@ def test_conjunction_and_negation_inside_psi():
 
 
 @pytest.mark.parametrize("text, fragment, why", [
-    ("(x >= 1) U[0, 10] F[0, 5] (x >= 0)", "F[0, 5] (x >= 0)", "nested temporal"),
+    ("(F[0, 5] (x >= 1)) U[0, 10] (x >= 0)", "F[0, 5] (x >= 1)", "on the left of an Until"),
+    ("(x >= 1) U[0, 10] (F[0, 5] (x >= 0) & F[0, 5] (y >= 0))", "F[0, 5] (x >= 0) &",
+     "one time"),
     ("F[0, 10] (G[0, 5] (x >= 0) & y >= 1)", "G[0, 5]", "reach and stay"),
     ("F[0, 10] (G[0, 5] (x >= 0) | G[0, 4] (y >= 1))", "F[0, 10]", "different dwell"),
     ("F[0, 1] (x >= 0) | (G[0, 1] (y >= 0) & (F[0, 2] (x >= 1) | G[0, 3] (y <= 0)))",
@@ -75,14 +77,14 @@ def test_outside_fragment_names_the_subformula_and_position(text, fragment, why)
 
 
 def test_fragment_error_caret_points_at_the_nested_operator():
-    text = "F[0, 1] (x >= 0) &\n  x >= 1 U[0, 10] F[2, 3] (y >= 1)"
+    text = "F[0, 1] (x >= 0) &\n  x >= 1 U[0, 10] F[2, 3] G[0, 1] (y >= 1)"
     with pytest.raises(sc.FragmentError) as err:
         decompose(text)
     msg = str(err.value)
-    assert "line 2, column 19" in msg
+    assert "line 2, column 27" in msg
     lines = msg.splitlines()
-    caret_line = lines[lines.index("    x >= 1 U[0, 10] F[2, 3] (y >= 1)") + 1]
-    assert caret_line.index("^") == 2 + 18  # excerpt indent + column - 1
+    caret_line = lines[lines.index("    x >= 1 U[0, 10] F[2, 3] G[0, 1] (y >= 1)") + 1]
+    assert caret_line.index("^") == 2 + 26  # excerpt indent + column - 1
 
 
 def test_boolean_trees_inside_temporal_operators_are_in_the_fragment():

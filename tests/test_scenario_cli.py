@@ -67,7 +67,7 @@ def test_shipped_scenarios_load():
     (("[controller]", "[milp]\nmode = 'foo'\n[controller]"), "milp.mode = 'foo'"),
     (("[controller]", "[milp]\ngrid_dt = 0.15\n[controller]"), "milp.grid_dt = 0.15"),
     (("center = [1.5, 0.5]", "center = [1.5]"), "regions[0].center = [1.5] has 1"),
-    (("F[2, 6] (", "(x >= 0) U[0, 2] F[2, 4] ("), "outside the supported fragment"),
+    (("F[2, 6] (", "(F[0, 1] (x >= 0)) U[0, 2] ("), "outside the supported fragment"),
 ])
 def test_bad_scenario_names_the_key_and_the_file(tmp_path, edit, key_text):
     old, new = edit
@@ -129,7 +129,7 @@ def test_cli_check_prints_decomposition_and_fragment_errors(tmp_path):
     assert res.exit_code == 0, res.output
     assert "Eventually part (2 tasks)" in res.output
     assert "G[0, 2] (y >= 0)" in res.output  # sound rewriting for the standard Until
-    res = CliRunner().invoke(main, ["check", "(x >= 0) U[0, 2] F[0, 1] (x >= 1)"])
+    res = CliRunner().invoke(main, ["check", "(F[0, 1] (x >= 0)) U[0, 2] (x >= 1)"])
     assert res.exit_code == 0
     assert "outside the supported fragment" in res.output
     trace = _write(tmp_path, "x,y\n0,1\n2,1\n0.5,1\n", "t.csv")

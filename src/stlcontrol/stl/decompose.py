@@ -7,6 +7,7 @@ negation normal form (:func:`~stlcontrol.stl.nnf.normalise`) brings to a tree of
 
     psi ::= true | mu | !mu | psi & psi | psi | psi
     phi ::= F[a,b] psi | G[a,b] psi | psi U[a,b] psi | phi & phi
+          | (phi_1 | ... | phi_k)            (a choice between tasks, see below)
 
 A task keeps its ``psi`` as the list of its top-level conjuncts: each is a literal (one term
 of the controller, as in the paper) or a tree with a disjunction in it (one composed term,
@@ -17,6 +18,15 @@ Membership is a local rule on each node combined up the tree: :func:`check_fragm
 the top-level conjunction of the normal form, then each temporal operand must be a ``psi``.
 The first node that breaks a rule is reported with its text, its position in the source (when
 parsed) and why.
+
+Choices. A top-level conjunct that is a disjunction of task conjunctions
+(``F[0,10] A | G[0,20] B``) is a :class:`Choice`: each branch is decomposed with the same rules,
+its tasks tagged ``choice`` / ``branch_of``; the supervisor pursues one branch per choice
+(:mod:`stlcontrol.control.choices`). A choice inside a branch is refused.
+
+Until operands. Besides Boolean operands, ``p U[a,b] F[c,d] q`` (Eventually half
+``F[a+c, b+d] q``), ``p U[a,b] G[c,d] q`` (a reach-and-stay half) and ``G[c,d] p U[a,b] q``
+(Always half ``G[c, b+d] p``, never released early) are decomposed; see :func:`_until_rows`.
 
 Until rewriting. Under the paper's own Until (phi1 checked on [t+a, t']),
 ``G[a,b] psi1 & F[a,b] psi2`` implies ``psi1 U[a,b] psi2``. Under the standard Until (phi1
@@ -357,11 +367,9 @@ def _conjunct_tasks(node: Formula, idx: int, until: str, text: str | None, ev: l
     elif isinstance(node, Always):
         add(al, (node, node.a, node.b, _psi_parts(node.operand, text), "always", idx))
     elif isinstance(node, Until):
-        left = _psi_parts(node.left, text)
-        right = _psi_parts(node.right, text)
-        g_start = 0.0 if until == "standard" else node.a
-        add(al, (node, g_start, node.b, left, "until", idx), "G")
-        add(ev, (node, node.a, node.b, right, "until", idx), "F")
+        left_row, right_row = _until_rows(node, idx, until, text)
+        add(al, left_row, "G")
+        add(ev, right_row, "F")
     elif isinstance(node, Not) and isinstance(node.operand, Until):
         raise _fail(
             node,
@@ -420,6 +428,71 @@ def _choice(node: Or, idx: int, until: str, text: str | None, ev: list, al: list
                 extra["name"] = part.label or f"U{key}"
             _conjunct_tasks(part, idx, until, text, ev, al, extra)
     return Choice(idx, len(node.operands), node)
+
+
+def _until_rows(node: Until, idx: int, until: str, text: str | None) -> tuple[tuple, tuple]:
+    """The two task rows of ``left U[a,b] right`` (module doc, "Until rewriting").
+
+    Operands (``t'`` is the time the right operand holds, in ``[a, b]``):
+
+    * ``right = psi``: ``F[a, b] psi``;
+    * ``right = F[c,d] psi``: ``F[a+c, b+d] psi`` (psi met at ``t''`` in that window gives a
+      ``t'`` in ``[max(a, t''-d), min(b, t''-c)]``, not after ``t''``);
+    * ``right = G[c,d] psi``: reach and stay, window ``[a+c, b+c]``, dwell ``d-c`` (the
+      commitment at ``t*`` gives ``t' = t* - c``);
+    * ``left = psi``: ``G[0, b] psi`` (paper's Until: ``G[a, b]``), origin ``until``: released
+      at run time once the right half is met (it has held up to ``t' <=`` that time);
+    * ``left = G[c,d] psi``: ``G[c, b+d] psi`` (paper's: ``G[a+c, b+d]``), origin ``always``:
+      psi is needed up to ``t' + d``, so it is never released early (the static rewrite).
+    """
+    a, b = node.a, node.b
+    left, right = node.left, node.right
+    start = 0.0 if until == "standard" else a
+    if is_boolean(left):
+        left_row = (node, start, b, _psi_parts(left, text), "until", idx)
+    elif isinstance(left, Always) and is_boolean(left.operand):
+        left_row = (node, start + left.a, b + left.b, _psi_parts(left.operand, text),
+                    "always", idx)
+    else:
+        raise _until_fail(node, left, "left", text)
+    if is_boolean(right):
+        right_row: tuple = (node, a, b, _psi_parts(right, text), "until", idx)
+    elif isinstance(right, Eventually) and is_boolean(right.operand):
+        right_row = (node, a + right.a, b + right.b, _psi_parts(right.operand, text),
+                     "until", idx)
+    elif isinstance(right, Always) and is_boolean(right.operand):
+        right_row = (node, a + right.a, b + right.a, _psi_parts(right.operand, text),
+                     "until", idx, {"dwell": right.b - right.a})
+    else:
+        raise _until_fail(node, right, "right", text)
+    return left_row, right_row
+
+
+def _until_fail(node: Until, operand: Formula, side: str, text: str | None) -> FragmentError:
+    """The refusal of an Until operand outside :func:`_until_rows`' patterns."""
+    allowed = ("a Boolean formula or G[c,d] psi" if side == "left" else
+               "a Boolean formula, F[c,d] psi or G[c,d] psi")
+    bad = operand
+    if isinstance(operand, Eventually | Always) and is_boolean(operand.operand):
+        why = ("F[c,d] psi on the left of an Until must hold at every time before t' (a"
+               " recurrence that ends when the right operand holds), which no task expresses")
+    elif isinstance(operand, Eventually | Always):
+        bad = next(n for n in operand.operand.walk()
+                   if isinstance(n, Eventually | Always | Until))
+        why = "a temporal operator nested inside the F or G of an Until operand"
+    elif isinstance(operand, Until) or (isinstance(operand, Not)
+                                        and isinstance(operand.operand, Until)):
+        why = "an Until inside an Until operand"
+    else:
+        why = ("a Boolean combination of temporal formulas in an Until operand needs one time"
+               " t' shared by all of them")
+    return _fail(
+        bad,
+        f"{why}; the {side} operand of an Until must be {allowed}, psi Boolean",
+        "write a stronger formula by hand (p U[a,b] (F[c,d] q & F[c,d] r) is implied by"
+        " G[0,b] p & F[a+c,b+d] (q & r)), or use the MILP baseline",
+        text,
+    )
 
 
 def _has_temporal(node: Formula) -> bool:
