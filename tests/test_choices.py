@@ -241,6 +241,32 @@ def test_not_chosen_branch_is_neither_pursued_nor_enforced():
     assert any(e.startswith("choice 1: committed to branch 0") for e in events)
 
 
+def test_supervisor_switches_an_uncommitted_branch_and_masks_the_other_on_hand_made_values():
+    from stlcontrol.control.controller import StepController
+    from stlcontrol.control.supervisor import TaskValues
+    from stlcontrol.dynamics import single_integrator
+
+    ctrl = StepController(single_integrator(1), "F[0, 8] (x >= 2) | F[0, 10] (x <= -2)", 0.1)
+    sup = ctrl.supervisor
+    names = [t.name for t in sup.obj_terms.tasks]
+    assert names == ["F1b0", "F1b1"]
+
+    def vals(r0, r1):
+        r = np.array([r0, r1])
+        return TaskValues(r, np.zeros(0), np.zeros(1), choice=r)
+
+    state = sup.init(vals(-2.0, -2.0))
+    d, state = sup.step(state, vals(-2.0, -2.0), 0.0)  # -2/8 < -2/10: branch 1
+    assert d.objective_mask.tolist() == [0.0, 1.0] and d.record.active == ("F1b1",)
+    d, state = sup.step(state, vals(-0.5, -2.5), 1.0)  # -0.07 against -0.28: switched
+    assert d.objective_mask.tolist() == [1.0, 0.0] and state.choices[0].chosen == 0
+    assert d.record.events[0].startswith("choice 1: branch 0 chosen at 1 s, was 1")
+    d, state = sup.step(state, vals(0.1, -3.0), 2.0)  # F1b0 met: committed
+    assert state.choices[0].committed and d.record.met == ("F1b0",)
+    d, state = sup.step(state, vals(0.1, 5.0), 3.0)  # committed: kept
+    assert state.choices[0].chosen == 0 and not d.objective_mask.any()
+
+
 SPEC = ("G[0, 9] !(norm(p - [1.2, 0.3]) <= 0.4)"
         " & (F[0, 5] (norm(p - [2.5, 0]) <= 0.5) | F[3, 9] (norm(p - [0, 2]) <= 0.5))")
 SCENARIO = f"""
