@@ -239,3 +239,132 @@ def test_figures_of_a_spec_with_boolean_trees(tmp_path):
     paths = save_run_figures(res, tmp_path)
     assert [p.name for p in paths] == ["trajectory.png", "cbf.png", "robustness.png"]
     assert all(p.stat().st_size > 0 for p in paths)
+
+
+# -- the supervisor's decisions on the figures (issue 9, item 5) ---------------------------
+
+DOOR = "(x >= 1.5 & x <= 2 & y >= -3 & y <= 3)"
+DECISIONS_SPEC = (f"!{DOOR} U[0, 10] (norm([x, y] - [0, 1.5]) <= 0.4)"
+                  " & F[0, 10] G[0, 2] (norm([x, y] - [3, 0]) <= 0.5)"
+                  " & G[0, 12] (y <= 3 & y >= -3)")
+
+
+@pytest.fixture(scope="module")
+def decisions_run():
+    """A key behind which a door opens (exact Until), then a reach-and-stay goal behind the
+    door: a task met, a barrier released and a dwell committed, in one run."""
+    from stlcontrol.control.defaults import default_config
+    from stlcontrol.stl.decompose import decompose
+
+    system = single_integrator(2)
+    cfg = default_config(system, decompose(DECISIONS_SPEC), np.zeros(2), 0.1)
+    ctrl = DecompositionController(system, DECISIONS_SPEC, 0.1, cfg)
+    res = sc.simulate(system, ctrl, np.zeros(2), 12.0, 0.1)
+    assert sc.satisfied(sc.parse(DECISIONS_SPEC), res.trace(), 0.1)
+    return res
+
+
+def _event_time(res, kind):
+    return next(float(t) for t, s in zip(res.times, res.steps, strict=False)
+                for e in s.events if e.kind == kind)
+
+
+def test_supervisor_events_are_structured_and_still_read_as_text(decisions_run):
+    import pickle
+
+    events = [e for s in decisions_run.steps for e in s.events]
+    kinds = [e.kind for e in events]
+    assert "release" in kinds and "commit" in kinds
+    release = events[kinds.index("release")]
+    assert release.task == "U1_G" and release.startswith("U1_G released (U1_F met at")
+    commit = events[kinds.index("commit")]
+    assert commit.end == pytest.approx(_event_time(decisions_run, "commit") + 2.0)
+    # the results file keeps the readable text; a pickled run keeps the structure
+    texts = [d["event"] for d in decisions_run.to_dict()["decisions"]]
+    assert texts == [str(e) for e in events]
+    again = pickle.loads(pickle.dumps(events))
+    assert [(e.kind, e.task, e.end) for e in again] == [(e.kind, e.task, e.end) for e in events]
+
+
+def test_classify_event_kinds():
+    from stlcontrol.control.supervisor import Event
+
+    (m,) = plots.classify_event(Event("release", "U1_G", "U1_G released (U1_F met at 1 s)"), 1.0)
+    assert (m.kind, m.task, m.t) == ("release", "U1_G", 1.0)
+    start, end = plots.classify_event(Event("commit", "F2", "F2 committed to branch 1:"
+                                            " G[3, 5]", 5.0), 3.0)
+    assert (start.kind, start.t, end.kind, end.t) == ("commit", 3.0, "dwell_end", 5.0)
+    (m,) = plots.classify_event(Event("branch", "F1", "F1 pursues branch 1 (predicted"
+                                      " distances 2.00, 1.00)"), 0.0)
+    assert m.kind == "branch" and "distances" not in m.text
+    (m,) = plots.classify_event("a plain string from an older run", 2.0)
+    assert m.kind == "other"
+
+
+def test_trajectory_marks_every_decision_at_the_robots_position(decisions_run):
+    res = decisions_run
+    ax = plots.plot_trajectory(res)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    numbered = [lab for lab in labels if lab.startswith("(")]
+    assert [lab.split(")")[0] for lab in numbered] == [f"({i}" for i in
+                                                        range(1, len(numbered) + 1)]
+    expected = {"met at t = ": "met", "released at t = ": "release",
+                "committed to branch 0": "commit", "dwell ends at t = ": "dwell_end"}
+    for words, kind in expected.items():
+        lab = next(lab for lab in numbered if words in lab)
+        line = next(ln for ln in ax.lines if ln.get_label() == lab)
+        assert line.get_marker() == plots.DECISION_STYLE[kind][0]
+        t = (_event_time(res, kind) if kind in ("release", "commit") else
+             res.metrics.task_times["U1_F"].satisfied_at if kind == "met" else
+             _event_time(res, "commit") + 2.0)
+        k = int(np.argmin(np.abs(res.times - t)))
+        np.testing.assert_allclose([line.get_xdata()[0], line.get_ydata()[0]],
+                                   res.states[k, :2])
+    # the reach-and-stay task's "met" is its commitment: not marked twice
+    assert not any("F2 met" in lab for lab in labels)
+    plt.close(ax.figure)
+
+
+@pytest.mark.parametrize("kind", ["cbf", "robustness"])
+def test_time_series_have_a_line_at_each_decision(decisions_run, kind):
+    res = decisions_run
+    ax = res.plot(kind)
+    marks = [m for m in plots.decision_marks(res) if m.kind not in plots.TANGENT_KINDS]
+    vlines = [(round(float(ln.get_xdata()[0]), 6), ln.get_label()) for ln in ax.lines
+              if ln.get_label().startswith("decision: ")]
+    assert len(vlines) == len(marks)
+    for m in marks:
+        assert round(m.t, 6) in {t for t, _ in vlines}, (m, vlines)
+    words = {lab for _, lab in vlines}
+    assert {"decision: barrier released", "decision: committed, dwell starts",
+            "decision: dwell ends", "decision: met"} <= words
+    texts = [t.get_text() for t in ax.texts]
+    assert any(t.endswith(" release") for t in texts) and any(t.endswith(" dwell")
+                                                             for t in texts)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "decision: barrier released" in legend
+    _check_readable(ax)
+    plt.close(ax.figure)
+
+
+def test_tangential_term_is_a_thin_unnumbered_mark_and_a_band(decisions_run):
+    from stlcontrol.control.supervisor import Event
+
+    res = decisions_run
+    steps = list(res.steps)
+    steps[20] = replace(steps[20], events=(Event("tangent_on", "", "tangential term on,"
+                                                 " side +1"),))
+    steps[30] = replace(steps[30], events=(Event("tangent_off", "", "tangential term off"),))
+    res = replace(res, steps=tuple(steps))
+    ax = plots.plot_trajectory(res)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "tangential term on" in labels
+    assert not any(lab.startswith("(") and "tangential" in lab for lab in labels)
+    line = next(ln for ln in ax.lines if ln.get_label() == "tangential term on")
+    np.testing.assert_allclose([line.get_xdata()[0], line.get_ydata()[0]], res.states[20, :2])
+    plt.close(ax.figure)
+    ax = plots.plot_robustness(res)
+    band = next(p for p in ax.patches if p.get_label() == "tangential term on")
+    xs = band.get_path().transformed(band.get_patch_transform()).vertices[:, 0]
+    assert xs.min() == pytest.approx(res.times[20]) and xs.max() == pytest.approx(res.times[30])
+    plt.close(ax.figure)

@@ -118,6 +118,30 @@ def update_satisfied(tasks, satisfied_at, rho_now: np.ndarray, t: float,
     return tuple(out)
 
 
+class Event(str):
+    """One supervisor decision: its readable text (what ``StepInfo.events`` and the results
+    file's ``decisions`` carry, so it compares and serialises as a string) with what the
+    figures need as attributes.
+
+    ``kind``: ``"branch"`` (a choice pulled towards a branch), ``"commit"`` (reach-and-stay
+    committed: the dwell starts; ``end`` is when it ends), ``"visit"`` (a recurrence visit),
+    ``"chain"`` (a recurrence chain complete), ``"release"`` (an Until's barrier released),
+    ``"tangent_on"`` / ``"tangent_off"``. ``task``: the task the decision is about.
+    """
+
+    kind: str
+    task: str
+    end: float | None
+
+    def __new__(cls, kind: str, task: str, text: str, end: float | None = None):
+        self = super().__new__(cls, text)
+        self.kind, self.task, self.end = kind, task, end
+        return self
+
+    def __reduce__(self):  # pickles with its attributes (str's own would drop them)
+        return (Event, (self.kind, self.task, str(self), self.end))
+
+
 @dataclass(frozen=True)
 class TaskValues:
     """What the supervisor measures at one state.
@@ -354,12 +378,14 @@ class Supervisor:
         for i, k in self._until.items():
             if self.exact_until and satisfied[k] is not None and (
                     state.satisfied_at[k] is None):
-                events.append(f"{self.cbf_terms.tasks[i].name} released ("
-                              f"{tasks_e[k].name} met at {satisfied[k]:g} s)")
+                name = self.cbf_terms.tasks[i].name
+                events.append(Event("release", name, f"{name} released ("
+                                    f"{tasks_e[k].name} met at {satisfied[k]:g} s)"))
         tangent, side = self._tangent(values, gamma, barrier_mask, active, state.tangent_side)
         if side != state.tangent_side:
-            events.append("tangential term " + ("off" if side is None else
-                                                f"on, side {side:+g}"))
+            events.append(Event("tangent_off" if side is None else "tangent_on", "",
+                                "tangential term " + ("off" if side is None else
+                                                      f"on, side {side:+g}")))
         cbf_tasks = self.cbf_terms.tasks
         record = DecisionRecord(
             active=tuple(task.name for task, a in zip(tasks_e, active, strict=True) if a),
@@ -381,7 +407,7 @@ class Supervisor:
         """Met / committed / visited Eventually tasks at t (see the module docstring)."""
         tasks_e = self.decomposition.eventually
         sat, win, com, vis = list(satisfied_at), list(windows), list(commitments), list(visits)
-        events: list[str] = []
+        events: list[Event] = []
         for k, task in enumerate(tasks_e):
             if sat[k] is not None:
                 continue
@@ -395,19 +421,21 @@ class Supervisor:
                 c = commit_dwell(task, t, vals, COMMIT_MARGIN)
                 if c is not None:
                     sat[k], com[k] = float(t), c
-                    events.append(f"{task.name} committed to branch {c.branch}: G[{c.start:g},"
-                                  f" {c.end:g}]")
+                    events.append(Event("commit", task.name, f"{task.name} committed to"
+                                        f" branch {c.branch}: G[{c.start:g}, {c.end:g}]", c.end))
             elif task.recur is not None:
                 if inside and values.eventually[k] >= 0:
                     vis[k] = vis[k] + (float(t),)
                     nxt = next_recurrence_window(task, t, self.dt)
                     if nxt is None:
                         sat[k] = float(t)
-                        events.append(f"{task.name} chain complete at {t:g} s")
+                        events.append(Event("chain", task.name,
+                                            f"{task.name} chain complete at {t:g} s"))
                     else:
                         win[k] = nxt
-                        events.append(f"{task.name} visit {len(vis[k])} at {t:g} s, next"
-                                      f" window [{nxt[0]:g}, {nxt[1]:g}]")
+                        events.append(Event("visit", task.name, f"{task.name} visit"
+                                            f" {len(vis[k])} at {t:g} s, next window"
+                                            f" [{nxt[0]:g}, {nxt[1]:g}]"))
             elif inside and values.eventually[k] >= 0:
                 sat[k] = float(t)
         return tuple(sat), tuple(win), tuple(com), tuple(vis), events
@@ -438,8 +466,9 @@ class Supervisor:
                     cost += max(0.0, -float(self.ev_terms.task_robustness(point)[nxt]))
                 costs.append(cost)
             out[k] = int(np.argmin(costs))
-            events.append(f"{task.name} pursues branch {out[k]} (predicted distances "
-                          + ", ".join(f"{c:.2f}" for c in costs) + ")")
+            events.append(Event("branch", task.name, f"{task.name} pursues branch {out[k]}"
+                                " (predicted distances " + ", ".join(f"{c:.2f}" for c in costs)
+                                + ")"))
         return tuple(out)
 
     def _best_point(self, i: int, x: np.ndarray) -> np.ndarray:

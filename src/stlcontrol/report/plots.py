@@ -18,6 +18,7 @@ need no backend and open no window.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -247,13 +248,151 @@ def _title(what: str, result, note: bool) -> str:
     return f"{what} ({result.controller_name})" + (f"\n{text}" if text else "")
 
 
-def _task_marks(result):
-    """(index, name, time, sample) of every Eventually task met inside its window."""
-    out = []
-    for i, (name, tt) in enumerate(result.metrics.task_times.items(), 1):
-        if tt.satisfied_at is not None:
-            out.append((i, name, tt.satisfied_at, int(round(tt.satisfied_at / result.dt))))
-    return out
+#: Marker, colour and words of each decision kind: (marker, colour, legend words, short
+#: label on the time axes). Okabe-Ito colours; "met" keeps the black star of the paper's
+#: figures. Hollow markers for the ends of things (dwell end, recurrence visit).
+DECISION_STYLE = {
+    "met": ("*", "#000000", "met", "met"),
+    "branch": ("D", "#CC79A7", "branch chosen", "branch"),
+    "commit": ("s", "#0072B2", "committed, dwell starts", "dwell"),
+    "dwell_end": ("s", "#56B4E9", "dwell ends", "end"),
+    "visit": ("o", "#E69F00", "recurrence visit", "visit"),
+    "chain": ("P", "#E69F00", "recurrence chain complete", "chain"),
+    "release": ("^", "#D55E00", "barrier released", "release"),
+    "other": ("X", "#999999", "decision", "other"),
+}
+#: Kinds drawn without a number or legend entry of their own (see :func:`decision_marks`).
+TANGENT_KINDS = ("tangent_on", "tangent_off")
+
+
+@dataclass(frozen=True)
+class DecisionMark:
+    """One supervisor decision to draw: its kind (a key of :data:`DECISION_STYLE`, or one of
+    :data:`TANGENT_KINDS`), time, the task it is about and the legend text."""
+
+    kind: str
+    t: float
+    task: str
+    text: str
+
+
+def classify_event(event, t: float) -> tuple[DecisionMark, ...]:
+    """The marks of one supervisor event at time t.
+
+    Structured events (:class:`~stlcontrol.control.supervisor.Event`) carry their kind; a
+    reach-and-stay commitment gives two marks, the dwell's start (now) and its end. A plain
+    string (another controller, an older run) is kind ``"other"`` with its text.
+    """
+    kind = getattr(event, "kind", "other")
+    task = getattr(event, "task", "")
+    if kind not in DECISION_STYLE and kind not in TANGENT_KINDS:
+        kind = "other"
+    if kind == "commit":
+        end = getattr(event, "end", None)
+        out = [DecisionMark("commit", t, task, str(event))]  # its text says when
+        if end is not None:
+            out.append(DecisionMark("dwell_end", float(end), task,
+                                    f"{task} dwell ends at t = {float(end):g} s"))
+        return tuple(out)
+    if kind == "release":
+        return (DecisionMark(kind, t, task, f"{task} released at t = {t:g} s"),)
+    if kind == "branch":
+        branch = str(event).split(" (")[0]  # "X pursues branch 1": the distances stay in JSON
+        return (DecisionMark(kind, t, task, f"{branch} at t = {t:g} s"),)
+    if kind == "visit":
+        return (DecisionMark(kind, t, task, str(event).split(",")[0]),)
+    return (DecisionMark(kind, t, task, str(event) if kind == "chain" or kind == "other"
+                         else f"{event} at t = {t:g} s"),)
+
+
+def decision_marks(result) -> tuple[DecisionMark, ...]:
+    """Every decision of a run in time order: the Eventually tasks met inside their windows
+    (measured on the trajectory, so every method has them) and the supervisor's events of
+    each step (:func:`classify_event`); times past the end of the run are left out."""
+    out = [DecisionMark("met", float(tt.satisfied_at), name,
+                        f"{name} met at t = {tt.satisfied_at:g} s")
+           for name, tt in result.metrics.task_times.items() if tt.satisfied_at is not None]
+    for t, info in zip(result.times, result.steps, strict=False):
+        for event in getattr(info, "events", ()):
+            out.extend(classify_event(event, float(t)))
+    # a reach-and-stay task is met when its dwell is committed: one mark, the commitment
+    committed = {(m.task, round(m.t, 6)) for m in out if m.kind == "commit"}
+    end = float(result.times[-1]) + 1e-9
+    keep = (m for m in out if m.t <= end
+            and not (m.kind == "met" and (m.task, round(m.t, 6)) in committed))
+    # stable sort: at equal times, met first (a release or commitment follows from it)
+    return tuple(sorted(keep, key=lambda m: m.t))
+
+
+def _numbered(marks) -> list[tuple[int, DecisionMark]]:
+    """(legend number, mark) of the marks that get a number (all but the tangential term)."""
+    return list(enumerate((m for m in marks if m.kind not in TANGENT_KINDS), 1))
+
+
+def _sample(result, t: float) -> int:
+    return int(np.argmin(np.abs(np.asarray(result.times) - t)))
+
+
+def _draw_decisions(ax, result, xy, extent: float) -> None:
+    """Decision markers at the robot's position (``xy(k)`` of sample k), numbered in time
+    order with one legend entry each; the tangential term switched on as a thin unnumbered
+    marker (it can toggle many times in front of one obstacle: a numbered entry per toggle
+    would push the decisions out of the legend)."""
+    marks = decision_marks(result)
+    numbered = _numbered(marks)
+    placed: list[tuple[float, float]] = []
+    for i, m in numbered:
+        marker, color, _, _ = DECISION_STYLE[m.kind]
+        k = _sample(result, m.t)
+        x, y = xy(k)
+        hollow = m.kind in ("dwell_end", "visit")
+        ax.plot(x, y, marker, color=color, mfc="none" if hollow else color, mec=color,
+                ms=9 if m.kind == "met" else 6, zorder=4, ls="none", label=f"({i}) {m.text}")
+        # numbers of marks within 3% of the path's extent of each other: side by side
+        stack = sum(1 for px, py in placed if np.hypot(px - x, py - y) <= 0.03 * extent)
+        placed.append((x, y))
+        ax.annotate(str(i), (x, y), xytext=(4 + 8 * stack, -10), textcoords="offset points",
+                    fontsize=7, fontweight="bold", zorder=5)
+    tangent = [m for m in marks if m.kind == "tangent_on"]
+    for j, m in enumerate(tangent):
+        x, y = xy(_sample(result, m.t))
+        ax.plot(x, y, "x", color="0.4", ms=4, mew=0.8, zorder=4, ls="none",
+                label="tangential term on" if j == 0 else "_nolegend_")
+
+
+def _tangent_spans(result, marks) -> list[tuple[float, float]]:
+    """Intervals during which the tangential term was on."""
+    spans, start = [], None
+    for m in marks:
+        if m.kind == "tangent_on" and start is None:
+            start = m.t
+        elif m.kind == "tangent_off" and start is not None:
+            spans.append((start, m.t))
+            start = None
+    if start is not None:
+        spans.append((start, float(result.times[-1])))
+    return spans
+
+
+def draw_decision_lines(ax, result) -> None:
+    """Vertical lines at the decisions' times on a time axis, each with its number (as on the
+    trajectory) and a short word at the top; one legend entry per kind. The tangential term
+    is a light band while it is on."""
+    marks = decision_marks(result)
+    span = float(result.times[-1] - result.times[0]) or 1.0
+    last: list[float] = []
+    for i, m in _numbered(marks):
+        _, color, words, short = DECISION_STYLE[m.kind]
+        ax.axvline(m.t, color=color, ls=":", lw=1.0, zorder=2, label=f"decision: {words}")
+        # labels of lines closer than 4% of the run stack downwards
+        stack = sum(1 for s in last if m.t - s < 0.04 * span)
+        last.append(m.t)
+        ax.annotate(f"{i} {short}", (m.t, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(2, -3 - 8 * stack), textcoords="offset points", fontsize=6,
+                    color=color, va="top", ha="left", zorder=5)
+    for j, (a, b) in enumerate(_tangent_spans(result, marks)):
+        ax.axvspan(a, b, color="0.5", alpha=0.12, lw=0,
+                   label="tangential term on" if j == 0 else "_nolegend_")
 
 
 def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks=True,
@@ -274,11 +413,8 @@ def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks
     ax.plot(pos[:, 0], pos[:, 1], lw=1.5, label=name, color=color, zorder=3)
     ax.plot(pos[0, 0], pos[0, 1], "o", color="k", ms=4, label="start", zorder=4)
     if marks:
-        for i, tname, t, k in _task_marks(result):
-            ax.plot(pos[k, 0], pos[k, 1], "*", color="k", ms=9, zorder=4,
-                    label=f"({i}) {tname} met at t = {t:g} s")
-            ax.annotate(str(i), (pos[k, 0], pos[k, 1]), xytext=(4, -10),
-                        textcoords="offset points", fontsize=7, fontweight="bold", zorder=5)
+        _draw_decisions(ax, result, lambda k: (pos[k, 0], pos[k, 1]),
+                        float(np.ptp(pos[:, :2], axis=0).max()))
     ax.set_aspect("equal")
     ax.margins(0.08)  # room for the region names written above the discs
     ax.autoscale_view()
@@ -348,11 +484,8 @@ def plot_position_time(result, ax=None, regions=None, label=None, color=None, ma
         ax.plot(result.times, values[:, j], lw=1.5, color=color, label=lab, zorder=3,
                 ls=("-", "--", ":", "-.")[j % 4])
     if marks and values.shape[1] == 1:
-        for i, tname, t, k in _task_marks(result):
-            ax.plot(result.times[k], values[k, 0], "*", color="k", ms=9, zorder=4,
-                    label=f"({i}) {tname} met at t = {t:g} s")
-            ax.annotate(str(i), (result.times[k], values[k, 0]), xytext=(4, -10),
-                        textcoords="offset points", fontsize=7, fontweight="bold")
+        _draw_decisions(ax, result, lambda k: (result.times[k], values[k, 0]),
+                        float(max(np.ptp(result.times), np.ptp(values[:, 0]))))
     _draw_intervals(ax, regions, names)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"{names[0]} [{unit}]" if len(names) == 1 else f"state [{unit}]")
@@ -375,7 +508,7 @@ def _why_no_cbf(result) -> str:
     return "(this method enforces no CBF)" if always else "(the spec has no Always task)"
 
 
-def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0):
+def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0, marks: bool = True):
     """Composed CBF b(x, t) along the run (gaps where no Always task is active); a method
     without CBF rows gets a note instead of empty axes."""
     ax = _axes(ax, (7, 3))
@@ -393,6 +526,8 @@ def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0):
     ax.plot(result.times[:-1], vals, lw=1.2, color=method_color(result.controller_name, index),
             label="b(x, t) of the active Always tasks")
     ax.axhline(0, color="k", lw=0.8, label="b = 0 (boundary of the safe set)")
+    if marks:
+        draw_decision_lines(ax, result)
     ax.grid(alpha=0.3)
     if legend:
         legend_outside(ax)
@@ -400,7 +535,7 @@ def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0):
 
 
 def plot_robustness(result, ax=None, regions=None, legend=True, index: int = 0,
-                    legend_where: str = "right"):
+                    legend_where: str = "right", marks: bool = True):
     """rho(psi_i, t) of every task (F solid, G dashed), each Eventually task's window shaded
     in the task's colour (Always windows are given in the labels)."""
     from ..stl.decompose import decompose
@@ -417,6 +552,8 @@ def plot_robustness(result, ax=None, regions=None, legend=True, index: int = 0,
             ax.axvspan(task.a, task.b, color=color, alpha=0.12, lw=0,
                        label=f"window of F {task.name}")
     ax.axhline(0, color="k", lw=0.8)
+    if marks:
+        draw_decision_lines(ax, result)
     finite = [np.nanmin(r[np.isfinite(r)]) for r in curves.values() if np.any(np.isfinite(r))]
     lo = min(-3.0, float(min(finite))) if finite else -3.0
     ax.set_ylim(max(lo, -20), None)
