@@ -79,6 +79,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "motion_states": (list, "an array of state names"),
         "solver": (str, "'ipopt' or 'sqp'"),
         "sqp": (dict, "a table of SQP options (docs/scenarios.md)"),
+        "pull_max": (_NUM, "a number >= 1 (cap of the pull that grows near a deadline)"),
     },
     "cbf_design": {
         "margin": (_NUM, "a number >= 0"),

@@ -26,7 +26,7 @@ from ..stl.ast import Formula
 from ..stl.decompose import Decomposition, UntilSemantics, decompose
 from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
-from .program import ProgramConfig, StepProgram
+from .program import ProgramConfig, StepProgram, travel_scales
 from .supervisor import CBFDesign, Supervisor, SupervisorState, branch_tasks, stay_tasks
 from .terms import TermSet, build_terms
 
@@ -140,7 +140,9 @@ class StepController:
                                      self.cbf_design, dt=self.dt, exact_until=exact_until,
                                      position_index=pos if len(pos) == 2 else None,
                                      eta=config.eta2, target=config.target,
-                                     tangent_weight=tangent_weight)
+                                     tangent_weight=tangent_weight,
+                                     pull_max=config.pull_max,
+                                     travel=travel_scales(system, np.zeros(system.n)))
 
     @property
     def settings(self) -> dict:
@@ -173,13 +175,13 @@ class StepController:
                                                    self.supervisor.measure(x), t)
         G, M = decision.gamma, decision.barrier_mask
         res = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, state.warm,
-                                 tangent=decision.tangent)
+                                 tangent=decision.tangent, pull=decision.pull)
         if state.warm is not None and (res["slack"] > 1e-3 or not res["success"]):
             # The L1 slack penalty makes the program non-convex enough for a warm start to
             # end in a local solution that uses slack (measured on stlpy-door-puzzle: slack
             # 4.35 warm, 0 cold, same state); a cold solve is tried, the better one kept.
             cold = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, None,
-                                      tangent=decision.tangent)
+                                      tangent=decision.tangent, pull=decision.pull)
             cold["solve_time_s"] += res["solve_time_s"]
             if (cold["success"], -cold["slack"], -cold["objective"]) > (
                     res["success"], -res["slack"], -res["objective"]):

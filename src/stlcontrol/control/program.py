@@ -7,11 +7,12 @@ Decision variables: the inputs ``u_0 .. u_{N-1}`` over a prediction horizon of N
 Objective::
 
     (1/N) sum_k u_k' Q u_k
-      + (K_F/N) sum_{k=1..N} 1/2 max(0, r* - rho~(x_k))^2      (attractive potential, eq. 11/14)
+      + (K_F w/N) sum_{k=1..N} 1/2 max(0, r* - rho~(x_k))^2    (attractive potential, eq. 11/14)
       + penalty * sum_k s_k
 
 where rho~ is the shifted log-sum-exp smooth minimum (eta_1) of the active Eventually terms and
-r* is the target robustness (rho(True) = 1 in the paper). The paper's eq. (15) uses |r* - rho~|,
+r* is the target robustness (rho(True) = 1 in the paper); w >= 1 is a per-step parameter, the
+supervisor's pull that grows as a deadline nears (1 unless ``pull_max > 1``). The paper's eq. (15) uses |r* - rho~|,
 whose kink at rho~ = r* gives gradient methods a non-smooth objective; the square (its eq. 11)
 is smooth, and the one-sided max stops the pull once the target is reached.
 
@@ -96,6 +97,9 @@ class ProgramConfig:
     ipopt: dict = field(default_factory=dict)
     solver: str = "ipopt"
     sqp: dict = field(default_factory=dict)  # options of the SQP path (see control/sqp.py)
+    #: Largest multiplier w of the potential the supervisor may set as a deadline nears
+    #: (docs/method.md "Defaults"); 1 keeps the potential's weight fixed at K_F.
+    pull_max: float = 1.0
 
     def __post_init__(self):
         if self.cbf not in CBF_KINDS:
@@ -122,6 +126,8 @@ class ProgramConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.01):
                 raise ConfigError(f"{name} must be a number >= 0.01, got {v!r}")
+        if not (np.isfinite(self.pull_max) and self.pull_max >= 1):
+            raise ConfigError(f"pull_max must be a number >= 1, got {self.pull_max!r}")
         if not np.isfinite(self.target):
             raise ConfigError(f"target must be a finite number, got {self.target!r}")
         q = np.atleast_1d(np.asarray(self.Q, dtype=float))
@@ -261,6 +267,7 @@ class StepProgram:
         # J below adds its residual (tests check that the two agree).
         J: ca.SX = ca.SX(0)
         res = []
+        WP = ca.SX.sym("WP")  # the pull's multiplier w (>= 1, set per step by the supervisor)
         for k in range(N):
             J += ca.sumsqr(ca.sqrt(Q) * U[:, k]) / N
             res.append(ca.sqrt(2 * Q / N) * U[:, k])
@@ -268,8 +275,8 @@ class StepProgram:
             for k in range(1, N + 1):
                 vals = objective_terms.h(xs[k]) + (1 - emask) * OFF
                 rho = smooth_min_sx(vals, config.eta1)
-                J += 0.5 * config.K_F * ca.fmax(0, config.target - rho) ** 2 / N
-                res.append(np.sqrt(config.K_F / N) * ca.fmax(0, config.target - rho))
+                J += 0.5 * config.K_F * WP * ca.fmax(0, config.target - rho) ** 2 / N
+                res.append(ca.sqrt(config.K_F * WP / N) * ca.fmax(0, config.target - rho))
         self.motion_states = motion_state_names(system, config)
         if config.K_v > 0:
             # Motion cost on the predicted speed of the motion states (by default the
@@ -284,7 +291,8 @@ class StepProgram:
         # Tangential term (the supervisor's way out of the potential/CBF deadlock in front
         # of an obstacle, docs/method.md "Deadlock"): a reward, on the scale of the
         # potential, for predicted motion of the position states along the unit direction
-        # TD (tangent to the blocking barrier), weighted by TK (0: off).
+        # TD (tangent to the blocking barrier), weighted by TK (0: off) times the pull's
+        # multiplier WP (the term keeps its size relative to the potential).
         pos = [list(system.state_names).index(n)
                for n in tuple(getattr(system, "position_names", ()) or ())]
         self.n_pos = len(pos)
@@ -295,7 +303,7 @@ class StepProgram:
         J_extra: ca.SX = ca.SX(0)
         for k in range(N):
             dp = (xs[k + 1][pos] - xs[k][pos]) / config.step_dt
-            J_extra -= config.K_F * TK * ca.dot(TD, dp) / N
+            J_extra -= config.K_F * WP * TK * ca.dot(TD, dp) / N
         J += J_extra
         if n_rows:
             J += config.slack_penalty * ca.sum1(S)
@@ -316,7 +324,7 @@ class StepProgram:
                 g_rows.append(bk1 - (1 - config.dcbf_rate) * bk + S[k])
 
         w = ca.vertcat(ca.vec(U), S)
-        p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM), TD, TK)
+        p = ca.vertcat(x0, emask, ca.vec(G0), ca.vec(G1), ca.vec(G2), ca.vec(CM), TD, TK, WP)
         g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
         # The symbolic program, kept for the SQP path (control/sqp.py builds its QP data
         # from exactly these pieces).
@@ -402,10 +410,12 @@ class StepProgram:
         return float(self._b_out[0])
 
     # -- solving ------------------------------------------------------------------------
-    def parameters(self, x0, emask, gam, gam1, gam2, cmask, tangent=None) -> np.ndarray:
+    def parameters(self, x0, emask, gam, gam1, gam2, cmask, tangent=None,
+                   pull: float = 1.0) -> np.ndarray:
         """The parameter vector p of the program from the stage data.
 
-        ``tangent``: (direction, weight) of the tangential term (None: off)."""
+        ``tangent``: (direction, weight) of the tangential term (None: off); ``pull``: the
+        potential's multiplier w (>= 1)."""
         if tangent is None:
             wp, wk = np.zeros(self.n_pos), 0.0
         else:
@@ -417,14 +427,16 @@ class StepProgram:
             np.asarray(gam1, float).ravel(order="F"),
             np.asarray(gam2, float).ravel(order="F"),
             np.asarray(cmask, float).ravel(order="F"),
-            wp, [wk],
+            wp, [wk], [float(pull)],
         ])
 
-    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None, tangent=None) -> dict:
+    def solve(self, x0, emask, gam, gam1, gam2, cmask, warm=None, tangent=None,
+              pull: float = 1.0) -> dict:
         """Solve with stage data (arrays of shape (n_c, N+1)); returns plan and statistics.
 
-        ``tangent``: (direction, weight) of the tangential term (None: off)."""
-        p = self.parameters(x0, emask, gam, gam1, gam2, cmask, tangent)
+        ``tangent``: (direction, weight) of the tangential term (None: off); ``pull``: the
+        potential's multiplier w (>= 1)."""
+        p = self.parameters(x0, emask, gam, gam1, gam2, cmask, tangent, pull)
         if self.sqp is not None:
             return self.sqp.solve(p, warm)
         assert self.solver is not None  # built in __init__ when the solver is "ipopt"
@@ -472,3 +484,31 @@ class StepProgram:
                 B = np.vstack([B[k:], np.repeat(B[-1:], k, axis=0)])
             parts.append(B.ravel())
         return np.concatenate(parts) if parts else v.copy()
+
+
+def travel_scales(system, x: np.ndarray) -> tuple[float, float]:
+    """(speed, acceleration) of the position states at full input from state x: the largest
+    ``|dp/dt|`` over the corners of the input box when the input reaches the positions
+    directly (relative degree 1; acceleration nan), else the largest ``|d2p/dt2|`` from rest
+    (speed nan). inf when an input bound is infinite; (nan, nan) without position states."""
+    names = tuple(getattr(system, "position_names", ()) or ())
+    if not names:
+        return float("nan"), float("nan")
+    pos = [list(system.state_names).index(n) for n in names]
+    lo = np.broadcast_to(np.asarray(system.u_min, float), (system.m,))
+    hi = np.broadcast_to(np.asarray(system.u_max, float), (system.m,))
+    xs = ca.SX.sym("x", system.n)
+    g = system.g_casadi(xs)
+    lglf = ca.mtimes(ca.jacobian(system.f_casadi(xs)[pos], xs), g)
+    fn = ca.Function("scales", [xs], [g[pos, :], lglf])
+    gp, a = (np.asarray(v.full()) for v in fn(np.asarray(x, float)))
+    rows, index = (gp, 0) if np.abs(gp).max() > 1e-10 else (a, 1)
+    if not np.all(np.isfinite(np.concatenate([lo, hi]))):
+        value = float("inf")
+    else:
+        corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).reshape(system.m, -1)
+        value = float(np.linalg.norm(rows @ corners, axis=0).max())
+    out = [float("nan"), float("nan")]
+    out[index] = value
+    return out[0], out[1]
+

@@ -223,6 +223,7 @@ class Decision:
     barrier_mask: np.ndarray
     record: DecisionRecord
     tangent: tuple | None = None
+    pull: float = 1.0  # multiplier w of the potential (:func:`pull_weight`)
 
 
 def stay_tasks(decomposition) -> tuple:
@@ -291,7 +292,8 @@ class Supervisor:
     def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
                  step_dt: float, cbf_design: CBFDesign, *, dt: float | None = None,
                  exact_until: bool = True, position_index=None, eta: float = 10.0,
-                 target: float = 1.0, tangent_weight: float = 0.5):
+                 target: float = 1.0, tangent_weight: float = 0.5, pull_max: float = 1.0,
+                 travel: tuple[float, float] = (float("nan"), float("nan"))):
         self.method = method
         self.decomposition = decomposition
         self.ev_terms, self.obj_terms, self.cbf_terms = ev_terms, obj_terms, cbf_terms
@@ -317,6 +319,8 @@ class Supervisor:
                         self._until[i] = k
         self.eta, self.target = float(eta), float(target)
         self.tangent_weight = float(tangent_weight)
+        # the growing pull: its cap, and the system's (speed, acceleration) at full input
+        self.pull_max, self.travel = float(pull_max), tuple(float(v) for v in travel)
         self._pos = list(position_index) if position_index is not None else None
         self._grads = None
         if position_index is not None and cbf_terms.n_terms and len(ev) and tangent_weight > 0:
@@ -398,7 +402,9 @@ class Supervisor:
                 if barrier_mask[j, 0] > 0)),
             events=tuple(events),
         )
-        decision = Decision(objective_mask, gamma, barrier_mask, record, tangent)
+        pull = max((pull_weight(-float(values.eventually[k]), windows[k][1] - t, *self.travel,
+                                self.pull_max) for k in np.flatnonzero(active)), default=1.0)
+        decision = Decision(objective_mask, gamma, barrier_mask, record, tangent, pull)
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
                                          visits, side, branch)
 
@@ -640,6 +646,32 @@ class Supervisor:
             side = 1.0 if direction @ g / gn >= -0.05 else -1.0
         weight = self.tangent_weight * max(1.0, self.target - r)
         return (side * direction, weight), side
+
+
+#: The pull starts to grow once less than this many times the full-speed travel time is
+#: left before the pursued task's deadline (docs/method.md "Defaults").
+PULL_SLACK = 2.0
+
+
+def pull_weight(distance: float, time_left: float, speed: float, accel: float,
+                pull_max: float, slack: float = PULL_SLACK) -> float:
+    """Multiplier w of the potential: ``clip(slack * T_need / T_left, 1, pull_max)``.
+
+    ``T_need`` is the time to cover ``distance`` (the pursued task's -rho, 0 once it holds) at
+    full input in a straight line: ``distance / speed`` when the input sets the velocity, else
+    ``2 sqrt(distance / accel)`` (rest to rest, bang-bang); a lower bound of the time the task
+    needs. ``T_left`` is the time to its deadline. 1 when ``pull_max`` is 1, when the task
+    holds, or when the scales are unknown (nan) or infinite.
+    """
+    if pull_max <= 1 or not distance > 0:
+        return 1.0
+    if np.isfinite(speed) and speed > 0:
+        t_need = distance / speed
+    elif np.isfinite(accel) and accel > 0:
+        t_need = 2.0 * float(np.sqrt(distance / accel))
+    else:
+        return 1.0
+    return float(np.clip(slack * t_need / max(time_left, 1e-6), 1.0, pull_max))
 
 
 def _derived_tasks(tasks, origin: str, ev_names: dict) -> dict[int, tuple[int, int]]:
