@@ -11,10 +11,11 @@ Objective::
       + penalty * sum_k s_k
 
 where rho~ is the shifted log-sum-exp smooth minimum (eta_1) of the active Eventually terms and
-r* is the target robustness (rho(True) = 1 in the paper); w >= 1 is a per-step parameter, the
-supervisor's pull that grows as a deadline nears (1 unless ``pull_max > 1``). The paper's eq. (15) uses |r* - rho~|,
-whose kink at rho~ = r* gives gradient methods a non-smooth objective; the square (its eq. 11)
-is smooth, and the one-sided max stops the pull once the target is reached.
+r* is the target robustness (rho(True) = 1 in the paper). The paper's eq. (15) uses
+|r* - rho~|, whose kink at rho~ = r* gives gradient methods a non-smooth objective; the square
+(its eq. 11) is smooth, and the one-sided max stops the pull once the target is reached.
+w in [1, ``pull_max``] is a per-step parameter set by the supervisor
+(:func:`~stlcontrol.control.supervisor.pull_weight`): a pull that grows as a deadline nears.
 
 CBF rows, on the composed b(x, t) = smoothmin_eta2(h_j(x) - gamma_j(t)) of the active terms:
 
@@ -99,7 +100,7 @@ class ProgramConfig:
     sqp: dict = field(default_factory=dict)  # options of the SQP path (see control/sqp.py)
     #: Largest multiplier w of the potential the supervisor may set as a deadline nears
     #: (docs/method.md "Defaults"); 1 keeps the potential's weight fixed at K_F.
-    pull_max: float = 1.0
+    pull_max: float = 4.0
 
     def __post_init__(self):
         if self.cbf not in CBF_KINDS:
