@@ -315,11 +315,11 @@ def decision_marks(result) -> tuple[DecisionMark, ...]:
     for t, info in zip(result.times, result.steps, strict=False):
         for event in getattr(info, "events", ()):
             out.extend(classify_event(event, float(t)))
-    # a reach-and-stay task is met when its dwell is committed: one mark, the commitment
-    committed = {(m.task, round(m.t, 6)) for m in out if m.kind == "commit"}
+    # a reach-and-stay task is drawn as its commitment and the dwell's end: the measured
+    # "met" (the region entered, possibly before the commitment margin) would be a third mark
+    committed = {m.task for m in out if m.kind == "commit"}
     end = float(result.times[-1]) + 1e-9
-    keep = (m for m in out if m.t <= end
-            and not (m.kind == "met" and (m.task, round(m.t, 6)) in committed))
+    keep = (m for m in out if m.t <= end and not (m.kind == "met" and m.task in committed))
     # stable sort: at equal times, met first (a release or commitment follows from it)
     return tuple(sorted(keep, key=lambda m: m.t))
 
@@ -348,8 +348,8 @@ def _draw_decisions(ax, result, xy, extent: float) -> None:
         hollow = m.kind in ("dwell_end", "visit")
         ax.plot(x, y, marker, color=color, mfc="none" if hollow else color, mec=color,
                 ms=9 if m.kind == "met" else 6, zorder=4, ls="none", label=f"({i}) {m.text}")
-        # numbers of marks within 3% of the path's extent of each other: side by side
-        stack = sum(1 for px, py in placed if np.hypot(px - x, py - y) <= 0.03 * extent)
+        # numbers of marks within 5% of the path's extent of each other: side by side
+        stack = sum(1 for px, py in placed if np.hypot(px - x, py - y) <= 0.05 * extent)
         placed.append((x, y))
         ax.annotate(str(i), (x, y), xytext=(4 + 8 * stack, -10), textcoords="offset points",
                     fontsize=7, fontweight="bold", zorder=5)
