@@ -320,7 +320,8 @@ class Supervisor:
         self.eta, self.target = float(eta), float(target)
         self.tangent_weight = float(tangent_weight)
         # the growing pull: its cap, and the system's (speed, acceleration) at full input
-        self.pull_max, self.travel = float(pull_max), tuple(float(v) for v in travel)
+        self.pull_max = float(pull_max)
+        self.travel = (float(travel[0]), float(travel[1]))
         self._pos = list(position_index) if position_index is not None else None
         self._grads = None
         if position_index is not None and cbf_terms.n_terms and len(ev) and tangent_weight > 0:

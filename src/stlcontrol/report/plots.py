@@ -387,9 +387,12 @@ def draw_decision_lines(ax, result) -> None:
         # labels of lines closer than 4% of the run stack downwards
         stack = sum(1 for s in last if m.t - s < 0.04 * span)
         last.append(m.t)
+        # left of its line near the end of the run (the legend starts right of the axes)
+        right = m.t - float(result.times[0]) > 0.9 * span
         ax.annotate(f"{i} {short}", (m.t, 1.0), xycoords=("data", "axes fraction"),
-                    xytext=(2, -3 - 8 * stack), textcoords="offset points", fontsize=6,
-                    color=color, va="top", ha="left", zorder=5)
+                    xytext=(-2 if right else 2, -3 - 8 * stack), textcoords="offset points",
+                    fontsize=6, color=color, va="top", ha="right" if right else "left",
+                    zorder=5)
     for j, (a, b) in enumerate(_tangent_spans(result, marks)):
         ax.axvspan(a, b, color="0.5", alpha=0.12, lw=0,
                    label="tangential term on" if j == 0 else "_nolegend_")
