@@ -131,6 +131,30 @@ def update_satisfied(tasks, satisfied_at, rho_now: np.ndarray, t: float,
     return tuple(out)
 
 
+class Event(str):
+    """One supervisor decision: its readable text (what ``StepInfo.events`` and the results
+    file's ``decisions`` carry, so it compares and serialises as a string) with what the
+    figures need as attributes.
+
+    ``kind``: ``"branch"`` (a choice pulled towards a branch), ``"commit"`` (reach-and-stay
+    committed: the dwell starts; ``end`` is when it ends), ``"visit"`` (a recurrence visit),
+    ``"chain"`` (a recurrence chain complete), ``"release"`` (an Until's barrier released),
+    ``"tangent_on"`` / ``"tangent_off"``. ``task``: the task the decision is about.
+    """
+
+    kind: str
+    task: str
+    end: float | None
+
+    def __new__(cls, kind: str, task: str, text: str, end: float | None = None):
+        self = super().__new__(cls, text)
+        self.kind, self.task, self.end = kind, task, end
+        return self
+
+    def __reduce__(self):  # pickles with its attributes (str's own would drop them)
+        return (Event, (self.kind, self.task, str(self), self.end))
+
+
 @dataclass(frozen=True)
 class TaskValues:
     """What the supervisor measures at one state.
@@ -221,6 +245,7 @@ class Decision:
     #: the pursued task has made no progress for a while: solve this step from more
     #: starting guesses than the warm start (the controller's multi-start)
     restart: bool = False
+    pull: float = 1.0  # multiplier w of the potential (:func:`pull_weight`)
 
 
 def stay_tasks(decomposition) -> tuple:
@@ -313,7 +338,9 @@ class Supervisor:
     def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
                  step_dt: float, cbf_design: CBFDesign, *, dt: float | None = None,
                  exact_until: bool = True, position_index=None, eta: float = 10.0,
-                 target: float = 1.0, tangent_weight: float = 0.5, choice_terms=None):
+                 target: float = 1.0, tangent_weight: float = 0.5, choice_terms=None,
+                 pull_max: float = 1.0,
+                 travel: tuple[float, float] = (float("nan"), float("nan"))):
         self.method = method
         self.decomposition = decomposition
         self.ev_terms, self.obj_terms, self.cbf_terms = ev_terms, obj_terms, cbf_terms
@@ -343,6 +370,9 @@ class Supervisor:
                         self._until[i] = k
         self.eta, self.target = float(eta), float(target)
         self.tangent_weight = float(tangent_weight)
+        # the growing pull: its cap, and the system's (speed, acceleration) at full input
+        self.pull_max = float(pull_max)
+        self.travel = (float(travel[0]), float(travel[1]))
         self._pos = list(position_index) if position_index is not None else None
         self._grads = None
         if position_index is not None and cbf_terms.n_terms and len(ev) and tangent_weight > 0:
@@ -436,12 +466,14 @@ class Supervisor:
         for i, k in self._until.items():
             if self.exact_until and satisfied[k] is not None and (
                     state.satisfied_at[k] is None):
-                events.append(f"{self.cbf_terms.tasks[i].name} released ("
-                              f"{tasks_e[k].name} met at {satisfied[k]:g} s)")
+                name = self.cbf_terms.tasks[i].name
+                events.append(Event("release", name, f"{name} released ("
+                                    f"{tasks_e[k].name} met at {satisfied[k]:g} s)"))
         tangent, side = self._tangent(values, gamma, barrier_mask, active, state.tangent_side)
         if side != state.tangent_side:
-            events.append("tangential term " + ("off" if side is None else
-                                                f"on, side {side:+g}"))
+            events.append(Event("tangent_off" if side is None else "tangent_on", "",
+                                "tangential term " + ("off" if side is None else
+                                                      f"on, side {side:+g}")))
         cbf_tasks = self.cbf_terms.tasks
         record = DecisionRecord(
             active=tuple(task.name for task, a in zip(tasks_e, active, strict=True) if a),
@@ -454,7 +486,9 @@ class Supervisor:
                 if barrier_mask[j, 0] > 0)),
             events=tuple(events),
         )
-        decision = Decision(objective_mask, gamma, barrier_mask, record, tangent, restart)
+        pull = max((pull_weight(-float(values.eventually[k]), windows[k][1] - t, *self.travel,
+                                self.pull_max) for k in np.flatnonzero(active)), default=1.0)
+        decision = Decision(objective_mask, gamma, barrier_mask, record, tangent, restart, pull)
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
                                          visits, side, branch, stall, choices)
 
@@ -530,7 +564,7 @@ class Supervisor:
         """Met / committed / visited Eventually tasks at t (see the module docstring)."""
         tasks_e = self.decomposition.eventually
         sat, win, com, vis = list(satisfied_at), list(windows), list(commitments), list(visits)
-        events: list[str] = []
+        events: list[Event] = []
         for k, task in enumerate(tasks_e):
             if sat[k] is not None:
                 continue
@@ -544,19 +578,21 @@ class Supervisor:
                 c = commit_dwell(task, t, vals, COMMIT_MARGIN)
                 if c is not None:
                     sat[k], com[k] = float(t), c
-                    events.append(f"{task.name} committed to branch {c.branch}: G[{c.start:g},"
-                                  f" {c.end:g}]")
+                    events.append(Event("commit", task.name, f"{task.name} committed to"
+                                        f" branch {c.branch}: G[{c.start:g}, {c.end:g}]", c.end))
             elif task.recur is not None:
                 if inside and values.eventually[k] >= 0:
                     vis[k] = vis[k] + (float(t),)
                     nxt = next_recurrence_window(task, t, self.dt)
                     if nxt is None:
                         sat[k] = float(t)
-                        events.append(f"{task.name} chain complete at {t:g} s")
+                        events.append(Event("chain", task.name,
+                                            f"{task.name} chain complete at {t:g} s"))
                     else:
                         win[k] = nxt
-                        events.append(f"{task.name} visit {len(vis[k])} at {t:g} s, next"
-                                      f" window [{nxt[0]:g}, {nxt[1]:g}]")
+                        events.append(Event("visit", task.name, f"{task.name} visit"
+                                            f" {len(vis[k])} at {t:g} s, next window"
+                                            f" [{nxt[0]:g}, {nxt[1]:g}]"))
             elif inside and values.eventually[k] >= 0:
                 sat[k] = float(t)
         return tuple(sat), tuple(win), tuple(com), tuple(vis), events
@@ -594,8 +630,9 @@ class Supervisor:
                     cost += max(0.0, -float(self.ev_terms.task_robustness(point)[nxt]))
                 costs.append(cost)
             out[k] = int(np.argmin(costs))
-            events.append(f"{task.name} pursues branch {out[k]} (predicted distances "
-                          + ", ".join(f"{c:.2f}" for c in costs) + ")")
+            events.append(Event("branch", task.name, f"{task.name} pursues branch {out[k]}"
+                                " (predicted distances " + ", ".join(f"{c:.2f}" for c in costs)
+                                + ")"))
         return tuple(out)
 
     def _best_point(self, i: int, x: np.ndarray) -> np.ndarray:
@@ -821,6 +858,32 @@ class Supervisor:
             side = 1.0 if direction @ g / gn >= -0.05 else -1.0
         weight = self.tangent_weight * max(1.0, self.target - r)
         return (side * direction, weight), side
+
+
+#: The pull starts to grow once less than this many times the full-speed travel time is
+#: left before the pursued task's deadline (docs/method.md "Defaults").
+PULL_SLACK = 2.0
+
+
+def pull_weight(distance: float, time_left: float, speed: float, accel: float,
+                pull_max: float, slack: float = PULL_SLACK) -> float:
+    """Multiplier w of the potential: ``clip(slack * T_need / T_left, 1, pull_max)``.
+
+    ``T_need`` is the time to cover ``distance`` (the pursued task's -rho, 0 once it holds) at
+    full input in a straight line: ``distance / speed`` when the input sets the velocity, else
+    ``2 sqrt(distance / accel)`` (rest to rest, bang-bang); a lower bound of the time the task
+    needs. ``T_left`` is the time to its deadline. 1 when ``pull_max`` is 1, when the task
+    holds, or when the scales are unknown (nan) or infinite.
+    """
+    if pull_max <= 1 or not distance > 0:
+        return 1.0
+    if np.isfinite(speed) and speed > 0:
+        t_need = distance / speed
+    elif np.isfinite(accel) and accel > 0:
+        t_need = 2.0 * float(np.sqrt(distance / accel))
+    else:
+        return 1.0
+    return float(np.clip(slack * t_need / max(time_left, 1e-6), 1.0, pull_max))
 
 
 def _derived_tasks(tasks, origin: str, ev_names: dict) -> dict[int, tuple[int, int]]:
