@@ -20,11 +20,11 @@ DEADLOCK = ("F[0, 20] (norm([x, y] - [10, 0]) <= 1) & "
 @pytest.mark.parametrize("system, x0", [(single_integrator(2), np.zeros(2)),
                                         (double_integrator(2), np.zeros(4))])
 def test_deadlock_in_front_of_an_obstacle_is_reported_as_a_stall(system, x0):
-    # With the supervisor's tangential term off (tangent_weight=0) the deadlock is the old
-    # one; with it on, the robot gets round (tests/test_closed_loop.py).
+    # With the supervisor's tangential term and its multi-start on a stall off, the deadlock
+    # is the old one; with them on, the robot gets round (tests/test_closed_loop.py).
     phi = sc.parse(DEADLOCK)
     ctrl = DecompositionController(system, phi, 0.1, ProgramConfig(step_dt=0.1, K_v=0.5),
-                                   tangent_weight=0.0)
+                                   tangent_weight=0.0, multi_start=False)
     res = sc.simulate(system, ctrl, x0, 20.0, 0.1)
     assert not sc.satisfied(phi, res.trace(), 0.1)
     assert res.states[-1, 0] < 3.6  # stuck in front of the obstacle (the pinned deadlock)

@@ -299,6 +299,14 @@ def test_classify_event_kinds():
     assert m.kind == "branch" and "distances" not in m.text
     (m,) = plots.classify_event("a plain string from an older run", 2.0)
     assert m.kind == "other"
+    (m,) = plots.classify_event(Event("choice", "choice 1", "choice 1: branch 0 chosen at 0 s"
+                                      " (values -0.4, -0.2)"), 0.0)
+    assert (m.kind, m.text) == ("choice", "choice 1: branch 0 chosen at 0 s")
+    # the tour's pick and a stall's extra starts are kept in the results, not drawn
+    assert plots.classify_event(Event("tour", "F1", "tour F1 -> F2 (3.00 m straight-line)"),
+                                0.0) == ()
+    assert plots.classify_event(Event("stall", "F1", "stall: F1 gained < 0.05 in 1.5 s;"
+                                      " more starting guesses"), 4.0) == ()
 
 
 def test_trajectory_marks_every_decision_at_the_robots_position(decisions_run):

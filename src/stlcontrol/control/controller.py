@@ -74,6 +74,9 @@ class StepController:
     tangent_weight : float
         Weight of the supervisor's tangential term that leaves a deadlock in front of an
         obstacle (0: off).
+    multi_start : bool
+        Solve a step from more starting guesses when the supervisor sees the pursued task
+        stall (:meth:`_multi_start`); False keeps the warm start only.
 
     Raises
     ------
@@ -85,10 +88,12 @@ class StepController:
     def __init__(self, system, spec: Formula | str | Decomposition, dt: float,
                  method: Method | str = DECOMPOSITION, config: ProgramConfig | None = None,
                  cbf_design: CBFDesign | None = None, until: str = "standard",
-                 exact_until: bool = True, tangent_weight: float = 0.5):
+                 exact_until: bool = True, tangent_weight: float = 0.5,
+                 multi_start: bool = True):
         from ..dynamics import discrete_step
 
         self.method = method_value(method)
+        self.multi_start = bool(multi_start)
         self.name = self.method.name
         self.system = system
         self.dt = check_time_step(dt, "dt", ConfigError, "StepController")
@@ -231,7 +236,7 @@ class StepController:
                 res = cold
             else:
                 res["solve_time_s"] = cold["solve_time_s"]
-        if decision.restart:
+        if decision.restart and self.multi_start:
             res = self._multi_start(res, x, decision)
         rec = decision.record
         info = StepInfo(

@@ -28,7 +28,7 @@ def DecompositionController(system, spec: Formula | str | Decomposition, dt: flo
     """The paper's method: ``StepController(..., method=DECOMPOSITION)``.
 
     Parameters as :class:`~stlcontrol.control.controller.StepController` (``options``:
-    ``exact_until``, ``tangent_weight``).
+    ``exact_until``, ``tangent_weight``, ``multi_start``).
     """
     return StepController(system, spec, dt, method=DECOMPOSITION, config=config,
                           cbf_design=cbf_design, until=until, **options)

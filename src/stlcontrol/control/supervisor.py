@@ -136,7 +136,10 @@ class Event(str):
     file's ``decisions`` carry, so it compares and serialises as a string) with what the
     figures need as attributes.
 
-    ``kind``: ``"branch"`` (a choice pulled towards a branch), ``"commit"`` (reach-and-stay
+    ``kind``: ``"branch"`` (a choice pulled towards a branch), ``"choice"`` (a choice between
+    tasks: a branch chosen, committed or failed; ``task`` is ``"choice <i>"``), ``"tour"`` (the
+    next tied task picked by the shortest tour), ``"stall"`` (more starting guesses for a
+    stalled task), ``"commit"`` (reach-and-stay
     committed: the dwell starts; ``end`` is when it ends), ``"visit"`` (a recurrence visit),
     ``"chain"`` (a recurrence chain complete), ``"release"`` (an Until's barrier released),
     ``"tangent_on"`` / ``"tangent_off"``. ``task``: the task the decision is about.
@@ -530,7 +533,7 @@ class Supervisor:
             branches = [statuses.get((c.index, j), []) for j in range(c.n_branches)]
             new, ev_c = decide(cs, branches, t, self.dt)
             out.append(new)
-            events.extend(ev_c)
+            events.extend(Event("choice", f"choice {c.index}", e) for e in ev_c)
         return tuple(out), events
 
     def _choice_values(self, values: TaskValues) -> np.ndarray:
@@ -611,8 +614,9 @@ class Supervisor:
             rows = self._branch_rows[k]
             if preferred and k in preferred:
                 out[k] = int(preferred[k])
-                events.append(f"{task.name} pursues branch {out[k]} (first task of the"
-                              " shortest tour)")
+                events.append(Event("branch", task.name,
+                                    f"{task.name} pursues branch {out[k]} (first task of the"
+                                    " shortest tour)"))
                 continue
             if values.state is None:
                 out[k] = 0
@@ -722,8 +726,8 @@ class Supervisor:
         k = tied[first]
         names = self.decomposition.eventually
         if events is not None:
-            events.append("tour " + " -> ".join(names[tied[i]].name for i, _ in order)
-                          + f" ({length:.2f} m straight-line)")
+            events.append(Event("tour", names[k].name, "tour " + " -> ".join(
+                names[tied[i]].name for i, _ in order) + f" ({length:.2f} m straight-line)"))
         return k, ({k: node} if k in self._branch_rows else {})
 
     #: stall: the pursued task's robustness rose by less than STALL_GAIN over STALL_WINDOW s
@@ -741,9 +745,9 @@ class Supervisor:
         restart = stalled and t - stall.restarted_at >= self.STALL_WINDOW - TIME_TOL
         if restart:
             stall = StallState(stall.history, stall.detour_until, stall.waypoint, float(t))
-            events.append(f"stall: {self.decomposition.eventually[pursued].name} gained"
-                          f" < {self.STALL_GAIN:g} in {self.STALL_WINDOW:g} s; more starting"
-                          " guesses")
+            name = self.decomposition.eventually[pursued].name
+            events.append(Event("stall", name, f"stall: {name} gained < {self.STALL_GAIN:g}"
+                                f" in {self.STALL_WINDOW:g} s; more starting guesses"))
         return stall, restart
 
     def _always_ramps(self, ramps, values: TaskValues, t: float):

@@ -254,6 +254,7 @@ def _title(what: str, result, note: bool) -> str:
 DECISION_STYLE = {
     "met": ("*", "#000000", "met", "met"),
     "branch": ("D", "#CC79A7", "branch chosen", "branch"),
+    "choice": ("d", "#009E73", "choice between tasks", "choice"),
     "commit": ("s", "#0072B2", "committed, dwell starts", "dwell"),
     "dwell_end": ("s", "#56B4E9", "dwell ends", "end"),
     "visit": ("o", "#E69F00", "recurrence visit", "visit"),
@@ -263,6 +264,10 @@ DECISION_STYLE = {
 }
 #: Kinds drawn without a number or legend entry of their own (see :func:`decision_marks`).
 TANGENT_KINDS = ("tangent_on", "tangent_off")
+#: Kinds not drawn (they stay in ``results.json``): the tour's pick of the next tied task
+#: happens at the step the previous one is met (its star is there already), and a stall's
+#: extra starting guesses are a solver matter.
+UNDRAWN_KINDS = ("tour", "stall")
 
 
 @dataclass(frozen=True)
@@ -285,6 +290,8 @@ def classify_event(event, t: float) -> tuple[DecisionMark, ...]:
     """
     kind = getattr(event, "kind", "other")
     task = getattr(event, "task", "")
+    if kind in UNDRAWN_KINDS:
+        return ()
     if kind not in DECISION_STYLE and kind not in TANGENT_KINDS:
         kind = "other"
     if kind == "commit":
@@ -296,6 +303,8 @@ def classify_event(event, t: float) -> tuple[DecisionMark, ...]:
         return tuple(out)
     if kind == "release":
         return (DecisionMark(kind, t, task, f"{task} released at t = {t:g} s"),)
+    if kind == "choice":
+        return (DecisionMark(kind, t, task, str(event).split(" (")[0]),)
     if kind == "branch":
         branch = str(event).split(" (")[0]  # "X pursues branch 1": the distances stay in JSON
         return (DecisionMark(kind, t, task, f"{branch} at t = {t:g} s"),)
