@@ -76,6 +76,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "k2": (_NUM, "a positive number"),
         "dcbf_rate": (_NUM, "a number in (0, 1]"),
         "slack_penalty": (_NUM, "a positive number"),
+        "cbf_rows": (str, "'composed' or 'per_term'"),
         "motion_states": (list, "an array of state names"),
         "solver": (str, "'ipopt' or 'sqp'"),
         "sqp": (dict, "a table of SQP options (docs/scenarios.md)"),

@@ -43,6 +43,9 @@ K_F_DEFAULT = 10.0
 Q_REL = 1.0e-3
 HORIZON_STEPS = 10
 LOOKAHEAD_S = (1.0, 3.0)
+#: Distance (m) from a barrier's boundary at which the second-order barrier row's speed bound
+#: touches the braking curve (the HOCBF gain rule; the CBF margin's size).
+HOCBF_TANGENT_M = 0.05
 
 
 def _position_index(system) -> list[int]:
@@ -80,6 +83,14 @@ def _degree(system, tasks) -> int:
     return int(deg.max()) if deg.size else 1
 
 
+def _hocbf_gains(degree: int, finite: np.ndarray) -> dict:
+    """k1 = k2 = sqrt(a / d_t) at relative degree 2 with acceleration bound a (else none)."""
+    if degree < 2 or not finite.size:
+        return {}
+    k = float(np.sqrt(float(finite.min()) / HOCBF_TANGENT_M))
+    return {"k1": k, "k2": k}
+
+
 def default_config(system, decomposition, x0, dt: float, **overrides) -> ProgramConfig:
     """The :class:`ProgramConfig` of the module rule for this problem, then ``overrides``.
 
@@ -109,6 +120,7 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
     Q = tuple(float(q) for q in Q_REL * K_F / u_range**2)
 
     degree = _degree(system, tasks_e)
+    finite = u_hi[np.isfinite(u_hi) & (u_hi > 0)]
     if tasks_e:
         rho0 = build_terms(tasks_e, system, "rho0").task_robustness(x0)
         dist = float(np.max(np.maximum(0.0, -rho0)))
@@ -117,7 +129,6 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
         dist, rho_max = 0.0, float("inf")
     target = float(min(1.0, 0.5 * rho_max)) if rho_max > 0 else 1.0
 
-    finite = u_hi[np.isfinite(u_hi) & (u_hi > 0)]
     if degree >= 2 and finite.size and dist > 0:
         a = float(finite.min())
         lookahead = float(np.clip(np.sqrt(dist / a), *LOOKAHEAD_S))
@@ -127,8 +138,10 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
     horizon = max(1, int(round(lookahead / step)))
     rule = {
         "K_F": K_F,
+        **_hocbf_gains(degree, finite),
         "Q": Q,
         "K_v": 0.0 if degree < 2 else 0.5 * K_F,
+        "cbf_rows": "per_term",
         "target": target,
         "horizon": horizon,
         "step_dt": step,

@@ -51,6 +51,8 @@ if TYPE_CHECKING:
 from .terms import OFF, TermSet, smooth_min_sx
 
 CBF_KINDS = ("hocbf", "dcbf", "none")
+#: HOCBF row layouts: one row per relative degree on the composed b, or one row per term.
+CBF_ROWS = ("composed", "per_term")
 #: Solvers of the per-step program: IPOPT (the reference) or the SQP real-time-iteration
 #: fast path of :mod:`stlcontrol.control.sqp`.
 SOLVERS = ("ipopt", "sqp")
@@ -90,6 +92,9 @@ class ProgramConfig:
     k2: float = 1.0
     dcbf_rate: float = 0.3
     slack_penalty: float = 1.0e4
+    #: HOCBF rows: one per relative degree on the composed b ("composed"), or one per
+    #: barrier term ("per_term").
+    cbf_rows: str = "composed"
     #: States whose predicted speed the motion cost K_v penalises; None: the system's
     #: ``position_names`` (all states when it has none).
     motion_states: tuple[str, ...] | None = None
@@ -100,6 +105,8 @@ class ProgramConfig:
     def __post_init__(self):
         if self.cbf not in CBF_KINDS:
             raise ConfigError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
+        if self.cbf_rows not in CBF_ROWS:
+            raise ConfigError(f"cbf_rows must be one of {CBF_ROWS}, got {self.cbf_rows!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         from .sqp import sqp_options
@@ -228,9 +235,13 @@ class StepProgram:
         # global order would drop u from the rows of the terms of the other degree.
         if cbf_kind == "hocbf":
             self.degrees = relative_degrees(system, cbf_terms)
-            self.groups = [np.flatnonzero(self.degrees == d) for d in (1, 2)
-                           if np.any(self.degrees == d)]
-            self.group_orders = [d for d in (1, 2) if np.any(self.degrees == d)]
+            if config.cbf_rows == "per_term":
+                self.groups = [np.array([j]) for j in range(n_c)]
+                self.group_orders = [int(d) for d in self.degrees]
+            else:
+                self.groups = [np.flatnonzero(self.degrees == d) for d in (1, 2)
+                               if np.any(self.degrees == d)]
+                self.group_orders = [d for d in (1, 2) if np.any(self.degrees == d)]
         else:
             self.degrees = np.zeros(n_c, dtype=int)
             self.groups = [np.arange(n_c)] if cbf_kind == "dcbf" else []

@@ -308,7 +308,7 @@ class Supervisor:
     """
 
     #: the tangential term switches on below this composed barrier value, off above +0.3
-    TANGENT_ON = 0.5
+    TANGENT_ON = 1.5
 
     def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
                  step_dt: float, cbf_design: CBFDesign, *, dt: float | None = None,
