@@ -140,7 +140,7 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
         "K_F": K_F,
         **_hocbf_gains(degree, finite),
         "Q": Q,
-        "K_v": 0.0 if degree < 2 else 0.5 * K_F,
+        "K_v": 0.0 if degree < 2 else 0.25 * K_F,
         "cbf_rows": "per_term",
         "target": target,
         "horizon": horizon,
