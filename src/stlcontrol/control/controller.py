@@ -85,7 +85,7 @@ class StepController:
     def __init__(self, system, spec: Formula | str | Decomposition, dt: float,
                  method: Method | str = DECOMPOSITION, config: ProgramConfig | None = None,
                  cbf_design: CBFDesign | None = None, until: str = "standard",
-                 exact_until: bool = True, tangent_weight: float = 1.0):
+                 exact_until: bool = True, tangent_weight: float = 0.5):
         from ..dynamics import discrete_step
 
         self.method = method_value(method)
