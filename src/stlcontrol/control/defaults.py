@@ -141,7 +141,7 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
         **_hocbf_gains(degree, finite),
         "Q": Q,
         "K_v": 0.0 if degree < 2 else 0.25 * K_F,
-        "cbf_rows": "per_term",
+        "cbf_rows": "per_term" if degree >= 2 else "composed",
         "target": target,
         "horizon": horizon,
         "step_dt": step,
