@@ -41,6 +41,9 @@ def test_defaults_follow_the_problem():
     cfg = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1)
     assert cfg.Q == pytest.approx((1e-3 * cfg.K_F / 0.25,) * 2)  # normalised by u_max^2
     assert cfg.K_v > 0  # relative degree 2: a damper
+    # HOCBF gains from the acceleration bound: k = sqrt(a / 0.05 m), one row per term
+    assert (cfg.k1, cfg.k2) == (pytest.approx(np.sqrt(0.5 / 0.05)),) * 2
+    assert cfg.cbf_rows == "per_term"
     # half the goal's radius as the solver sees it (its norm is smoothed by 1 cm)
     assert cfg.target == pytest.approx(0.5 * (0.75 - 0.01), abs=1e-3)
     # lookahead sqrt(d / u_max) with d the distance to the goal's boundary, cut to [1, 3] s
@@ -52,6 +55,8 @@ def test_defaults_follow_the_problem():
     uni = unicycle(v_max=10.0, v_min=0.0, omega_max=5.0)
     cfg_u = default_config(uni, dec, np.array([1.0, 2.0, 0.0]), 0.1)
     assert cfg_u.K_v == 0.0 and cfg_u.Q == pytest.approx((1e-4, 4e-4))
+    # relative degree 1: the ProgramConfig gains and the composed rows are kept
+    assert (cfg_u.k1, cfg_u.cbf_rows) == (1.0, "composed")
     assert cfg_u.horizon * cfg_u.step_dt == pytest.approx(1.0)
     # a value given is kept; a horizon in steps keeps the control period as step
     cfg_o = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1, K_v=0.25, horizon=7)
@@ -76,3 +81,14 @@ def test_multitarget_is_solved_with_the_defaults():
     assert res.metrics.solver_failures == 0
     events = [e for s in res.steps for e in s.events]
     assert any(e.startswith("tour ") for e in events)
+
+
+def test_door_puzzle_is_solved_with_the_defaults():
+    """Key1, key2, then the goal behind both doors, round five boxes, in 30 s at |u| <= 0.5:
+    it needs the HOCBF gains from the acceleration bound and the tangential term switched on
+    from b < 1.5 (with k1 = k2 = 1 and 0.5 the robot never reaches the goal)."""
+    scen = load_scenario("stlpy-door-puzzle")
+    res = run_scenario(scen)
+    assert sc.robustness(scen.formula(), res.trace(), scen.dt)[0] > 0
+    assert res.metrics.solver_failures == 0
+    assert res.metrics.violating_samples == 0
