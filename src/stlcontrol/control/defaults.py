@@ -16,8 +16,16 @@ value the caller passes overrides the rule. The rule (docs/method.md, "Defaults"
   stalls IPOPT at its iteration limit; half the attainable robustness puts the target well
   inside the region.
 * **Motion cost** ``K_v``: 0 when the position predicates have relative degree 1 (the input
-  sets the velocity: nothing to damp), ``K_F / 2`` at relative degree 2 (the potential is a
-  spring; without a damper a double integrator orbits its target).
+  sets the velocity: nothing to damp), ``K_F / 4`` at relative degree 2 (the potential is a
+  spring; without a damper a double integrator orbits its target; ``K_F / 2`` slowed stlpy's
+  DoorPuzzle enough to enter its goal only at 28.5 s of 30).
+* **HOCBF gains** at relative degree 2 with acceleration bound ``a``: ``k1 = k2 =
+  sqrt(a / d_t)``, ``d_t = 0.05 m``. With ``k1 = k2 = k`` the second-order row can be kept
+  while the approach speed is below ``a / (2k) + k d / 2``, a line tangent to the braking
+  curve ``sqrt(a d)`` at ``d = a / k^2 = d_t``: near contact the row allows the speed from
+  which half the input bound stops the robot, instead of ``d`` m/s with ``k = 1``.
+* **Barrier rows** at relative degree 2: one HOCBF row per barrier term (``per_term``), as
+  good as the composed row on DoorPuzzle and a third faster; at degree 1 the composed row.
 * **Horizon in seconds from the stopping time at full speed.** At relative degree 2 with
   acceleration bound ``a`` (the smallest finite input bound), the speed reached crossing the
   largest initial distance ``d`` with bang-bang input is ``sqrt(a d)`` and the stopping time

@@ -308,6 +308,7 @@ class Supervisor:
     """
 
     #: the tangential term switches on below this composed barrier value, off above +0.3
+    #: (0.5 let stlpy's DoorPuzzle robot brake against each box before turning; docs/method.md)
     TANGENT_ON = 1.5
 
     def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
