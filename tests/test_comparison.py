@@ -339,7 +339,9 @@ def test_pure_form_inherits_its_family_table_then_sets_k_v_to_zero():
     assert pure.config.horizon == 8 and pure.config.k1 == 2.0 and pure.config.K_v == 0.0
     assert pure.method.eventually_ramp.deadline_fraction == 0.5
     shared = build_controller(scen, "cbf_only")
-    assert shared.config.k1 == 1.0 and shared.config.K_v == 3.0
+    # the pure table's k1 = 2 does not leak: the shared k1 is the default rule's
+    default_k1 = build_controller(scen, "decomposition").config.k1
+    assert shared.config.k1 == default_k1 != 2.0 and shared.config.K_v == 3.0
     assert build_controller(scen, "decomposition", preset="paper-pure").config.horizon == 5
 
 
@@ -349,7 +351,8 @@ def test_cbf_settings_of_a_method_without_rows_are_marked_as_without_effect():
     runs = {m: SimpleNamespace(settings=build_controller(scen, m).settings)
             for m in ("decomposition", "robustness")}
     line = next(x for x in settings_differences(runs) if x.startswith("robustness:"))
-    assert "k1 = 3 (decomposition: 1) (no effect: no CBF rows)" in line
+    # decomposition: the default rule's k1 = sqrt(u_max / 0.05) = 4.47214 (control/defaults.py)
+    assert "k1 = 3 (decomposition: 4.47214) (no effect: no CBF rows)" in line
     assert "K_F = 2 (decomposition: 1);" in line  # the objective's setting does matter
 
 
@@ -395,7 +398,7 @@ K_v = 1.0
     assert "no CBF rows, by its definition" in res.output
     data = json.loads((out / "comparison.json").read_text())
     assert data["cbf_only"]["settings"]["K_v"] == 1.0
-    assert data["decomposition"]["settings"]["k1"] == 1.0
+    assert data["decomposition"]["settings"]["k1"] == pytest.approx(np.sqrt(1 / 0.05))
     res = CliRunner().invoke(main, ["compare", str(p), "--methods", "decomposition",
                                     "--preset", "paper-pure", "--out", str(out),
                                     "--no-figures"])
