@@ -359,7 +359,10 @@ def test_tangential_term_is_a_thin_unnumbered_mark_and_a_band(decisions_run):
     from stlcontrol.control.supervisor import Event
 
     res = decisions_run
-    steps = list(res.steps)
+    # the run's own tangential events (if any) removed, two placed by hand
+    steps = [replace(s, events=tuple(e for e in s.events if getattr(e, "kind", "")
+                                     not in ("tangent_on", "tangent_off")))
+             for s in res.steps]
     steps[20] = replace(steps[20], events=(Event("tangent_on", "", "tangential term on,"
                                                  " side +1"),))
     steps[30] = replace(steps[30], events=(Event("tangent_off", "", "tangential term off"),))

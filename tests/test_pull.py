@@ -73,10 +73,12 @@ def test_the_multiplier_scales_the_potential_and_its_residual():
 
 def _tight(pull_max):
     """A double integrator 8 m from a goal with 5 s to get there: the motion cost (the
-    damper, K_v = K_F / 2) slows the fixed pull too much."""
+    damper, K_v = K_F / 2, the default when this was measured; K_F / 4 now) slows the fixed
+    pull too much."""
     text = "F[0, 5] (norm([x, y] - [8, 0]) <= 0.5)"
     system = double_integrator(2)
-    cfg = default_config(system, decompose(text), np.zeros(4), 0.1, pull_max=pull_max)
+    cfg = default_config(system, decompose(text), np.zeros(4), 0.1, pull_max=pull_max,
+                         K_v=5.0)
     ctrl = DecompositionController(system, text, 0.1, cfg)
     res = sc.simulate(system, ctrl, np.zeros(4), 6.0, 0.1)
     return float(sc.robustness(sc.parse(text), res.trace(), 0.1)[0])

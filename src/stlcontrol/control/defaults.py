@@ -16,8 +16,17 @@ value the caller passes overrides the rule. The rule (docs/method.md, "Defaults"
   stalls IPOPT at its iteration limit; half the attainable robustness puts the target well
   inside the region.
 * **Motion cost** ``K_v``: 0 when the position predicates have relative degree 1 (the input
-  sets the velocity: nothing to damp), ``K_F / 2`` at relative degree 2 (the potential is a
-  spring; without a damper a double integrator orbits its target).
+  sets the velocity: nothing to damp), ``K_F / 4`` at relative degree 2 (the potential is a
+  spring; without a damper a double integrator orbits its target; ``K_F / 2`` slowed stlpy's
+  DoorPuzzle enough to enter its goal only at 28.5 s of 30).
+* **HOCBF gains** at relative degree 2 with acceleration bound ``a``: ``k1 = k2 =
+  sqrt(a / d_t)``, ``d_t = 0.05 m``. With ``k1 = k2 = k`` the second-order row can be kept
+  while the approach speed is below ``a / (2k) + k d / 2``, a line tangent to the braking
+  curve ``sqrt(a d)`` at ``d = a / k^2 = d_t``: near contact the row allows the speed from
+  which half the input bound stops the robot, instead of ``d`` m/s with ``k = 1``.
+* **Barrier rows** at relative degree 2 with IPOPT: one HOCBF row per barrier term
+  (``per_term``), as good as the composed row on DoorPuzzle and a third faster; at degree 1,
+  and for the SQP path (whose generated C grows with the rows), the composed row.
 * **Horizon in seconds from the stopping time at full speed.** At relative degree 2 with
   acceleration bound ``a`` (the smallest finite input bound), the speed reached crossing the
   largest initial distance ``d`` with bang-bang input is ``sqrt(a d)`` and the stopping time
@@ -43,6 +52,9 @@ K_F_DEFAULT = 10.0
 Q_REL = 1.0e-3
 HORIZON_STEPS = 10
 LOOKAHEAD_S = (1.0, 3.0)
+#: Distance (m) from a barrier's boundary at which the second-order barrier row's speed bound
+#: touches the braking curve (the HOCBF gain rule; the CBF margin's size).
+HOCBF_TANGENT_M = 0.05
 
 
 def _position_index(system) -> list[int]:
@@ -80,6 +92,14 @@ def _degree(system, tasks) -> int:
     return int(deg.max()) if deg.size else 1
 
 
+def _hocbf_gains(degree: int, finite: np.ndarray) -> dict:
+    """k1 = k2 = sqrt(a / d_t) at relative degree 2 with acceleration bound a (else none)."""
+    if degree < 2 or not finite.size:
+        return {}
+    k = float(np.sqrt(float(finite.min()) / HOCBF_TANGENT_M))
+    return {"k1": k, "k2": k}
+
+
 def default_config(system, decomposition, x0, dt: float, **overrides) -> ProgramConfig:
     """The :class:`ProgramConfig` of the module rule for this problem, then ``overrides``.
 
@@ -109,6 +129,7 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
     Q = tuple(float(q) for q in Q_REL * K_F / u_range**2)
 
     degree = _degree(system, tasks_e)
+    finite = u_hi[np.isfinite(u_hi) & (u_hi > 0)]
     if tasks_e:
         rho0 = build_terms(tasks_e, system, "rho0").task_robustness(x0)
         dist = float(np.max(np.maximum(0.0, -rho0)))
@@ -117,7 +138,6 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
         dist, rho_max = 0.0, float("inf")
     target = float(min(1.0, 0.5 * rho_max)) if rho_max > 0 else 1.0
 
-    finite = u_hi[np.isfinite(u_hi) & (u_hi > 0)]
     if degree >= 2 and finite.size and dist > 0:
         a = float(finite.min())
         lookahead = float(np.clip(np.sqrt(dist / a), *LOOKAHEAD_S))
@@ -127,8 +147,14 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
     horizon = max(1, int(round(lookahead / step)))
     rule = {
         "K_F": K_F,
+        **_hocbf_gains(degree, finite),
         "Q": Q,
-        "K_v": 0.0 if degree < 2 else 0.5 * K_F,
+        "K_v": 0.0 if degree < 2 else 0.25 * K_F,
+        # per-term rows only for IPOPT: the SQP path compiles its derivatives to C, and
+        # DoorPuzzle's 150 per-term rows took gcc over 5 minutes (2 composed rows per stage:
+        # seconds)
+        "cbf_rows": ("per_term" if degree >= 2 and overrides.get("solver", "ipopt") == "ipopt"
+                     else "composed"),
         "target": target,
         "horizon": horizon,
         "step_dt": step,
