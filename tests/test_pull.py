@@ -87,3 +87,30 @@ def _tight(pull_max):
 def test_growing_pull_meets_a_tight_deadline_the_fixed_pull_misses():
     assert _tight(1.0) < 0
     assert _tight(4.0) > 0
+
+
+def test_every_solve_of_a_step_uses_the_steps_pull():
+    """The warm, cold and multi-start solves of one step all get the supervisor's pull
+    (the multi-start once compared candidates solved with pull 1 against the warm one)."""
+    from dataclasses import replace
+
+    text = "F[0, 5] (norm([x, y] - [8, 0]) <= 0.5) & G[0, 5] (norm([x, y] - [4, 0]) >= 1)"
+    system = double_integrator(2)
+    ctrl = DecompositionController(system, text, 0.1, ProgramConfig(step_dt=0.1))
+    seen = []
+    solve = ctrl.program.solve
+
+    def spy(*args, **kw):
+        seen.append((args[6] is None, kw.get("pull")))
+        return solve(*args, **kw)
+
+    ctrl.program.solve = spy
+    x0 = np.zeros(4)
+    state = ctrl.init(x0)
+    sup = ctrl.supervisor
+    decision, _ = sup.step(state.supervisor, sup.measure(x0), 0.0)
+    decision = replace(decision, restart=True, pull=3.0)
+    res = ctrl._multi_start(ctrl._solve(x0, decision, None), x0, decision)
+    assert len(seen) == 1 + 3 ** system.m  # the first solve and every constant guess
+    assert {p for _, p in seen} == {3.0}
+    assert res["success"]

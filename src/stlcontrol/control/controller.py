@@ -192,47 +192,41 @@ class StepController:
         """
         import itertools
 
-        G, M = decision.gamma, decision.barrier_mask
-        prog = self.program
         lo = np.broadcast_to(np.asarray(self.system.u_min, float), (self.system.m,))
         hi = np.broadcast_to(np.asarray(self.system.u_max, float), (self.system.m,))
         levels = [np.unique([l_, 0.5 * (l_ + h_), h_]) for l_, h_ in zip(lo, hi, strict=True)]
         total = res["solve_time_s"]
         best = res
-        n_w = prog.w.numel()
         for u in itertools.product(*levels):
-            U = np.tile(np.asarray(u, float), prog.N)
+            U = np.tile(np.asarray(u, float), self.program.N)
             if not np.all(np.isfinite(U)):
                 continue
-            w0 = np.concatenate([U, np.zeros(n_w - U.size)])
-            warm = {"x": w0, "lam_x": np.zeros(n_w), "lam_g": np.zeros(prog.g.numel())}
-            if prog.sqp is not None:  # the fast path's warm start: its cold multipliers
-                warm = {"x": w0, "lam": prog.sqp._lam_cold}
-            cand = prog.solve(x, decision.objective_mask, G[0], G[1], G[2], M, warm,
-                              tangent=decision.tangent)
+            cand = self._solve(x, decision, self.program.start_from(U))
             total += cand["solve_time_s"]
-            if (cand["success"], -cand["slack"], -cand["objective"]) > (
-                    best["success"], -best["slack"], -best["objective"]):
+            if _better(cand, best):
                 best = cand
         best["solve_time_s"] = total
         return best
+
+    def _solve(self, x: np.ndarray, decision, warm) -> dict:
+        """The step's program with the supervisor's data, from ``warm`` (None: cold)."""
+        G, M = decision.gamma, decision.barrier_mask
+        return self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, warm,
+                                  tangent=decision.tangent, pull=decision.pull)
 
     def step(self, state: ControllerState, x: np.ndarray, t: float) -> StepOutput:
         x = np.asarray(x, float)
         decision, sup_state = self.supervisor.step(state.supervisor,
                                                    self.supervisor.measure(x), t)
         G, M = decision.gamma, decision.barrier_mask
-        res = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, state.warm,
-                                 tangent=decision.tangent, pull=decision.pull)
+        res = self._solve(x, decision, state.warm)
         if state.warm is not None and (res["slack"] > 1e-3 or not res["success"]):
             # The L1 slack penalty makes the program non-convex enough for a warm start to
             # end in a local solution that uses slack (measured on stlpy-door-puzzle: slack
             # 4.35 warm, 0 cold, same state); a cold solve is tried, the better one kept.
-            cold = self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, None,
-                                      tangent=decision.tangent, pull=decision.pull)
+            cold = self._solve(x, decision, None)
             cold["solve_time_s"] += res["solve_time_s"]
-            if (cold["success"], -cold["slack"], -cold["objective"]) > (
-                    res["success"], -res["slack"], -res["objective"]):
+            if _better(cold, res):
                 res = cold
             else:
                 res["solve_time_s"] = cold["solve_time_s"]
@@ -255,3 +249,9 @@ class StepController:
         )
         new_state = ControllerState(sup_state, res["warm"])
         return StepOutput(u=res["U"][0].copy(), info=info, state=new_state)
+
+
+def _better(a: dict, b: dict) -> bool:
+    """Solution a is better than b: success first, then less slack, then lower objective."""
+    return (a["success"], -a["slack"], -a["objective"]) > (
+        b["success"], -b["slack"], -b["objective"])

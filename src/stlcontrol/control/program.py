@@ -481,6 +481,17 @@ class StepProgram:
             },
         }
 
+    def start_from(self, U: np.ndarray) -> dict:
+        """A warm start (the ``warm`` argument of :meth:`solve`) from the inputs ``U``
+        (N x m, stage-major) with zero slacks and zero multipliers, for either solver."""
+        n_w = int(self.w.numel())
+        w0 = np.zeros(n_w)
+        w0[:U.size] = np.asarray(U, float).ravel()
+        w0 = np.clip(w0, self.lbw, self.ubw)
+        if self.sqp is not None:
+            return {"x": w0, "lam": np.zeros_like(self.sqp._lam_cold)}
+        return {"x": w0, "lam_x": np.zeros(n_w), "lam_g": np.zeros(int(self.g.numel()))}
+
     def _shift(self, v: np.ndarray, n_u: int) -> np.ndarray:
         """Receding-horizon warm start of a vector laid out as [N x n_u stage blocks, N x
         n_groups stage blocks] (the decision vector and its bound multipliers) or, with

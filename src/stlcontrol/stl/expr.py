@@ -391,6 +391,15 @@ def _apply(op: str, a, b):
     return a / b
 
 
+def _apply_broadcast(op: str, a, b, n: int):
+    """``_apply`` element-wise when either side is a vector (a list of n), a scalar repeated."""
+    if isinstance(a, list) or isinstance(b, list):
+        aa = a if isinstance(a, list) else [a] * n
+        bb = b if isinstance(b, list) else [b] * n
+        return [_apply(op, x, y) for x, y in zip(aa, bb, strict=True)]
+    return _apply(op, a, b)
+
+
 def _check_operand(e, where: str) -> Expr:
     if not isinstance(e, Expr):
         raise ExprError(f"{where}: expected an expression, got {type(e).__name__}: {e!r}")
@@ -423,14 +432,8 @@ class BinOp(Expr):
         return max(self.left.size, self.right.size)
 
     def _eval(self, env, be):
-        a = self.left._eval(env, be)
-        b = self.right._eval(env, be)
-        if isinstance(a, list) or isinstance(b, list):
-            n = self.size
-            aa = a if isinstance(a, list) else [a] * n
-            bb = b if isinstance(b, list) else [b] * n
-            return [_apply(self.op, x, y) for x, y in zip(aa, bb, strict=True)]
-        return _apply(self.op, a, b)
+        return _apply_broadcast(self.op, self.left._eval(env, be), self.right._eval(env, be),
+                                self.size)
 
     def signals(self) -> frozenset[str]:
         return self.left.signals() | self.right.signals()
@@ -597,14 +600,8 @@ def _eval_smooth(e: Expr, env, be, eps: float, sign: int):
             sl, sr = sign * _sgn(e.right.value), 0
         else:
             sl = sr = 0
-        a = _eval_smooth(e.left, env, be, eps, sl)
-        b = _eval_smooth(e.right, env, be, eps, sr)
-        if isinstance(a, list) or isinstance(b, list):
-            n = e.size
-            aa = a if isinstance(a, list) else [a] * n
-            bb = b if isinstance(b, list) else [b] * n
-            return [_apply(e.op, x, y) for x, y in zip(aa, bb, strict=True)]
-        return _apply(e.op, a, b)
+        return _apply_broadcast(e.op, _eval_smooth(e.left, env, be, eps, sl),
+                                _eval_smooth(e.right, env, be, eps, sr), e.size)
     return e._eval(env, be)  # Const, Var: no norm below
 
 
