@@ -1,12 +1,15 @@
 """Sweep throughput and a noise study on `paper` (a benchmark, not a test).
 
-Three parts, each printed as a table (``--json PATH`` writes them all):
+Four parts, each printed as a table (``--json PATH`` writes them all):
 
 1. throughput: runs per second of the same runs (``paper``, jittered start, no noise) in this
    process, on a Dask LocalCluster of 1 worker and of 2 workers; the ratio to serial;
 2. engine overhead: seconds per run of a run that does nothing, serial and on 2 workers;
 3. noise study: ``paper`` with Gaussian process noise at several levels, N runs each, success
-   rate with its 95% Wilson interval (also drawn to ``--figure``).
+   rate with its 95% Wilson interval (also drawn to ``--figure``);
+4. malloc: seconds per run of the same runs in a fresh process, with glibc's adaptive trim
+   threshold and with ``MALLOC_TRIM_THRESHOLD_=65536`` (what Dask's nanny sets for its workers
+   unless told otherwise; see ``stlcontrol.sweeps.engine.LOCAL_WORKER_CONFIG``).
 
     python benchmarks/sweep.py --runs 200 --levels 0,0.05,0.1,0.2 --json out/sweep_bench.json
 """
@@ -90,6 +93,44 @@ def overhead(runs: int) -> list[dict]:
     return out
 
 
+def per_run_in_child(runs: int, env: dict[str, str | None]) -> float:
+    """Seconds per run of ``runs`` runs of run_job in a fresh Python process with ``env``
+    changed (None unsets a variable); the first run (which builds the controller) is not
+    counted."""
+    import subprocess
+    import sys
+
+    child_env = dict(os.environ)
+    for k, v in env.items():
+        child_env.pop(k, None)
+        if v is not None:
+            child_env[k] = v
+    out = subprocess.run([sys.executable, __file__, "--child-runs", str(runs)], env=child_env,
+                         capture_output=True, text=True, check=True).stdout
+    return float(out.split()[-1])
+
+
+def child_runs(runs: int) -> None:
+    from stlcontrol.sweeps.run import run_job
+
+    data, _, spec = load_sweep(paper_table(None, runs + 1))
+    jobs = plan_jobs(data, spec, runs + 1)
+    run_job(jobs[0])
+    t0 = time.perf_counter()
+    for job in jobs[1:]:
+        run_job(job)
+    print((time.perf_counter() - t0) / runs)
+
+
+def malloc(runs: int) -> list[dict]:
+    rows = [{"malloc_trim_threshold": label, "runs": runs,
+             "s_per_run": per_run_in_child(runs, {"MALLOC_TRIM_THRESHOLD_": value})}
+            for label, value in (("glibc adaptive", None), ("65536 (Dask nanny)", "65536"))]
+    for r in rows:
+        r["ratio_to_adaptive"] = r["s_per_run"] / rows[0]["s_per_run"]
+    return rows
+
+
 def noise_study(levels: list[float], runs: int, workers: int) -> list[dict]:
     rows = []
     for level in levels:
@@ -144,13 +185,18 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=200, help="runs per noise level")
     ap.add_argument("--levels", default="0,0.05,0.1,0.2")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--malloc-runs", type=int, default=6)
     ap.add_argument("--skip", default="", help="comma list of parts to skip: "
-                    "throughput,overhead,noise")
+                    "throughput,overhead,noise,malloc")
+    ap.add_argument("--child-runs", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--solver", default=None, choices=["ipopt", "sqp"],
                     help="per-step solver of every run (default: the scenario's, IPOPT)")
     ap.add_argument("--json", default=None)
     ap.add_argument("--figure", default="sweep_noise.png")
     args = ap.parse_args()
+    if args.child_runs is not None:
+        child_runs(args.child_runs)
+        return
     global SOLVER
     SOLVER = args.solver
     skip = set(filter(None, args.skip.split(",")))
@@ -164,6 +210,9 @@ def main() -> None:
     if "overhead" not in skip:
         report["overhead"] = overhead(args.overhead_runs)
         table("engine overhead per run (a run that does nothing)", report["overhead"])
+    if "malloc" not in skip:
+        report["malloc"] = malloc(args.malloc_runs)
+        table("seconds per run in one process, by glibc trim threshold", report["malloc"])
     if "noise" not in skip:
         levels = [float(v) for v in args.levels.split(",")]
         report["noise"] = noise_study(levels, args.runs, args.workers)

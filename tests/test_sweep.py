@@ -266,3 +266,33 @@ def test_rows_have_one_schema_and_the_file_is_readable_by_others(tmp_path):
         assert col in df.columns
     mode = (out / "runs.parquet").stat().st_mode & 0o777
     assert mode & 0o044 == 0o044 & ~os.umask(os.umask(0))
+
+
+def test_our_local_cluster_starts_workers_without_dask_malloc_trim_or_profiler(tmp_path):
+    """Dask's nanny would start each worker with MALLOC_TRIM_THRESHOLD_=65536 (25% slower
+    runs, benchmarks/sweep.py) and a stack profiler; our own cluster turns both off, and the
+    caller's environment and config are left as they were."""
+    import dask
+
+    from stlcontrol.sweeps.engine import execute_dask
+
+    data, _, spec = load_sweep(write(tmp_path))
+    jobs = plan_jobs(data, spec, 2)
+    rows = []
+
+    def probe(job):  # runs on the worker (pickled by value: a local function)
+        import os
+
+        import dask
+
+        return {"key": job.key, "trim": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+                "profile": dask.config.get("distributed.worker.profile.enabled")}
+
+    before_env = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    before_profile = dask.config.get("distributed.worker.profile.enabled")
+    execute_dask(jobs, rows.append, workers=1, fn=probe)
+    assert len(rows) == 2
+    assert all(r["trim"] == before_env for r in rows), rows
+    assert not any(r["profile"] for r in rows), rows
+    assert os.environ.get("MALLOC_TRIM_THRESHOLD_") == before_env
+    assert dask.config.get("distributed.worker.profile.enabled") == before_profile

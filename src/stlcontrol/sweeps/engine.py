@@ -17,6 +17,19 @@ from .. import interrupt
 from ..errors import STLError
 from .run import Job, run_job
 
+#: Dask settings of the workers of our own LocalCluster (read when the workers start).
+LOCAL_WORKER_CONFIG = {
+    # The nanny starts every worker with MALLOC_TRIM_THRESHOLD_=65536, so that glibc hands
+    # freed memory back to the OS at once. Our runs allocate and free many small CasADi and
+    # numpy objects; with that setting a run of `paper` took 3.48 s instead of 2.79 s (25%
+    # slower; ``python benchmarks/sweep.py --skip throughput,overhead,noise``). None unsets
+    # it: glibc's own adaptive threshold applies, as in a serial run.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    # A worker's statistical profiler samples every thread's stack every 10 ms and takes the
+    # GIL to do it: measured 12% slower runs on one worker. The profile is not needed.
+    "distributed.worker.profile.enabled": False,
+}
+
 
 class SweepError(STLError):
     """A sweep cannot run (no scheduler at the address, a missing extra)."""
@@ -60,12 +73,9 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
             # Quiet: a cancelled task or a restarted worker is reported by the rows, not by
             # Dask's log warnings.
             logging.getLogger("distributed").setLevel(logging.ERROR)
-            # A worker's statistical profiler samples every thread's stack every 10 ms and
-            # takes the GIL to do it: measured 12% slower runs on one worker. Our runs are
-            # pure Python + CasADi; the profile is not needed.
-            dask.config.set({"distributed.worker.profile.enabled": False})
-            own_cluster = LocalCluster(n_workers=workers or 1, threads_per_worker=1,
-                                       processes=True, dashboard_address=None)
+            with dask.config.set(LOCAL_WORKER_CONFIG):
+                own_cluster = LocalCluster(n_workers=workers or 1, threads_per_worker=1,
+                                           processes=True, dashboard_address=None)
             client = own_client = Client(own_cluster)
     try:
         by_key = {}
