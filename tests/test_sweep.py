@@ -269,7 +269,7 @@ def test_rows_have_one_schema_and_the_file_is_readable_by_others(tmp_path):
 
 
 def test_our_local_cluster_starts_workers_without_dask_malloc_trim_or_profiler(tmp_path):
-    """Dask's nanny would start each worker with MALLOC_TRIM_THRESHOLD_=65536 (25% slower
+    """Dask's nanny would start each worker with MALLOC_TRIM_THRESHOLD_=65536 (2-28% slower
     runs, benchmarks/sweep.py) and a stack profiler; our own cluster turns both off, and the
     caller's environment and config are left as they were."""
     import dask

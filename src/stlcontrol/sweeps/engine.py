@@ -21,9 +21,10 @@ from .run import Job, run_job
 LOCAL_WORKER_CONFIG = {
     # The nanny starts every worker with MALLOC_TRIM_THRESHOLD_=65536, so that glibc hands
     # freed memory back to the OS at once. Our runs allocate and free many small CasADi and
-    # numpy objects; with that setting a run of `paper` took 3.48 s instead of 2.79 s (25%
-    # slower; ``python benchmarks/sweep.py --skip throughput,overhead,noise``). None unsets
-    # it: glibc's own adaptive threshold applies, as in a serial run.
+    # numpy objects; with that setting a run of `paper` was 2-28% slower in five
+    # measurements (``python benchmarks/sweep.py --skip throughput,overhead,noise``, table in
+    # docs/sweeps.md). None unsets it: glibc's own adaptive threshold applies, as in a serial
+    # run.
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     # A worker's statistical profiler samples every thread's stack every 10 ms and takes the
     # GIL to do it: measured 12% slower runs on one worker. The profile is not needed.
