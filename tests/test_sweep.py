@@ -185,6 +185,14 @@ def test_cli_sweep_command(tmp_path):
     assert res.exit_code == 0, res.output
     assert "success rate" in res.output
     assert pq.read_table(tmp_path / "c" / "runs.parquet").num_rows == 2
+    # a longer sweep into the same directory: 2 rows resumed, and the bar says its count of
+    # unsatisfied runs covers only the new ones
+    more = CliRunner().invoke(main, ["sweep", str(write(tmp_path)), "--workers", "0",
+                                     "--samples", "3", "--out", str(tmp_path / "c"),
+                                     "--no-figures"], env={"COLUMNS": "300"})
+    assert more.exit_code == 0, more.output
+    assert "2 resumed, 0 of the new not satisfied" in more.output, more.output
+    assert "over the 1 runs made now (2 resumed)" in more.output, more.output
     bad = CliRunner().invoke(main, ["sweep", str(write(tmp_path)), "--samples", "0"])
     assert bad.exit_code == 2
 

@@ -45,17 +45,25 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         sys.exit(2)
     progress = Progress(TextColumn("{task.description}"), BarColumn(),
                         TextColumn("{task.completed}/{task.total} runs"),
-                        TextColumn("{task.fields[failed]} not satisfied"),
+                        TextColumn("{task.fields[failed_text]}"),
                         TimeElapsedColumn(), console=out_console)
-    state: dict = {"task": None, "failed": 0}
+    state: dict = {"task": None, "failed": 0, "resumed": 0}
+
+    def failed_text() -> str:
+        # The bar sees only the rows made by this call; resumed rows are counted in the
+        # summary line printed at the end.
+        if state["resumed"]:
+            return f"{state['resumed']} resumed, {state['failed']} of the new not satisfied"
+        return f"{state['failed']} not satisfied"
 
     def on_start(done, total):
+        state["resumed"] = done
         state["task"] = progress.add_task(f"sweep {scenario}", total=total, completed=done,
-                                          failed=0)
+                                          failed_text=failed_text())
 
     def on_row(row, finished, total):
         state["failed"] += not row.get("satisfied")
-        progress.update(state["task"], completed=finished, failed=state["failed"])
+        progress.update(state["task"], completed=finished, failed_text=failed_text())
 
     try:
         with progress:
