@@ -81,12 +81,26 @@ def _tight(pull_max):
                          K_v=5.0)
     ctrl = DecompositionController(system, text, 0.1, cfg)
     res = sc.simulate(system, ctrl, np.zeros(4), 6.0, 0.1)
-    return float(sc.robustness(sc.parse(text), res.trace(), 0.1)[0])
+    return float(sc.robustness(sc.parse(text), res.trace(), 0.1)[0]), res
 
 
 def test_growing_pull_meets_a_tight_deadline_the_fixed_pull_misses():
-    assert _tight(1.0) < 0
-    assert _tight(4.0) > 0
+    assert _tight(1.0)[0] < 0
+    assert _tight(4.0)[0] > 0
+
+
+def test_each_steps_pull_is_recorded_in_the_result_and_the_csv(tmp_path):
+    _, fixed = _tight(1.0)
+    assert np.all(fixed.pulls() == 1.0)
+    _, grown = _tight(4.0)
+    w = grown.pulls()
+    assert w.shape == (len(grown.steps),)
+    assert np.all((w >= 1.0) & (w <= 4.0))
+    assert w.max() > 1.5  # the tight deadline makes it grow
+    grown.to_csv(tmp_path / "t.csv")
+    rows = np.genfromtxt(tmp_path / "t.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(rows["pull"][:-1], w, rtol=1e-3)
+    assert np.isnan(rows["pull"][-1])  # the last row holds only the final state
 
 
 def test_every_solve_of_a_step_uses_the_steps_pull():

@@ -47,6 +47,10 @@ class StepInfo:
     events : tuple of str
         Other supervisor decisions at this step (branch commitments, Until releases,
         recurrence visits, the tangential term switched on or off).
+    pull : float
+        The multiplier w of the attractive potential at this step, as the supervisor set it
+        (1 when the pull does not grow or no Eventually task is pursued; nan for a controller
+        without a potential, such as the MILP).
     """
 
     success: bool
@@ -61,6 +65,7 @@ class StepInfo:
     switched_on: tuple[str, ...] = ()
     barrier_on: tuple[str, ...] = ()
     events: tuple[str, ...] = ()
+    pull: float = float("nan")
 
 
 @dataclass(frozen=True)

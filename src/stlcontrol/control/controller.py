@@ -246,6 +246,7 @@ class StepController:
             switched_on=rec.switched_on,
             barrier_on=rec.barrier_on,
             events=rec.events,
+            pull=float(decision.pull),
         )
         new_state = ControllerState(sup_state, res["warm"])
         return StepOutput(u=res["U"][0].copy(), info=info, state=new_state)

@@ -85,6 +85,10 @@ class SimulationResult:
     def cbf_values(self) -> np.ndarray:
         return np.array([s.cbf_value for s in self.steps])
 
+    def pulls(self) -> np.ndarray:
+        """The potential's multiplier w at every control step (nan without a potential)."""
+        return np.array([s.pull for s in self.steps])
+
     def solver_failures_detail(self) -> list[dict]:
         """Every failed control step: its time [s], the solver's status string, iterations
         and largest CBF slack, in time order."""
@@ -135,7 +139,7 @@ class SimulationResult:
         names = list(self.system.state_names)
         inputs = list(self.system.input_names)
         header = ["t", *names, *inputs, "success", "iterations", "slack", "solve_time_ms",
-                  "cbf_value"]
+                  "cbf_value", "pull"]
         rows = [",".join(header)]
         for k, t in enumerate(self.times):
             xs = [f"{v:.9g}" for v in self.states[k]]
@@ -143,10 +147,11 @@ class SimulationResult:
                 s = self.steps[k]
                 us = [f"{v:.9g}" for v in self.inputs[k]]
                 extra = [str(int(s.success)), str(s.iterations), f"{s.slack:.3g}",
-                         f"{s.solve_time_s * 1e3:.4g}", f"{s.cbf_value:.6g}"]
+                         f"{s.solve_time_s * 1e3:.4g}", f"{s.cbf_value:.6g}",
+                         f"{s.pull:.4g}"]
             else:
                 us = [""] * len(inputs)
-                extra = [""] * 5
+                extra = [""] * 6
             rows.append(",".join([f"{t:.6g}", *xs, *us, *extra]))
         write_text(path, "\n".join(rows) + "\n")
 
