@@ -193,6 +193,14 @@ def test_cli_sweep_command(tmp_path):
     assert more.exit_code == 0, more.output
     assert "2 resumed, 0 of the new not satisfied" in more.output, more.output
     assert "over the 1 runs made now (2 resumed)" in more.output, more.output
+    # the same sweep again: nothing to run, so no throughput (null in summary.json, not 0)
+    again = CliRunner().invoke(main, ["sweep", str(write(tmp_path)), "--workers", "0",
+                                      "--samples", "3", "--out", str(tmp_path / "c"),
+                                      "--no-figures"], env={"COLUMNS": "300"})
+    assert again.exit_code == 0, again.output
+    assert "no runs made now (3 resumed)" in again.output, again.output
+    timing = json.loads((tmp_path / "c" / "summary.json").read_text())["timing"]
+    assert timing["runs_executed"] == 0 and timing["runs_per_s"] is None
     bad = CliRunner().invoke(main, ["sweep", str(write(tmp_path)), "--samples", "0"])
     assert bad.exit_code == 2
 

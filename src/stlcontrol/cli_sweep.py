@@ -88,11 +88,12 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
 
     s = json.loads((Path(out) / "summary.json").read_text())
     lo, hi = s["success_rate_wilson95"]
+    made = s["timing"]["runs_executed"]
     out_console.print(
         f"{s['runs']} runs: success rate {s['success_rate']:.3f} (95% Wilson interval "
         f"{lo:.3f}-{hi:.3f}), {s['errors']} errors, "
         f"{s['violations']['runs_with_violations']} runs with violating samples; "
-        f"{s['timing']['runs_per_s']:.3g} runs/s over the {s['timing']['runs_executed']} runs"
-        f" made now ({s['resumed_runs']} resumed)", highlight=False)
+        + (f"{s['timing']['runs_per_s']:.3g} runs/s over the {made} runs made now"
+           if made else "no runs made now") + f" ({s['resumed_runs']} resumed)", highlight=False)
     written = ", ".join(["runs.parquet", "summary.json", *s.get("figures", [])])
     out_console.print(f"wrote {escape(written)} to {escape(out)}/", highlight=False)

@@ -104,6 +104,7 @@ def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any,
     viol = [int(r.get("violating_samples") or 0) for r in ok]
     times = sorted(float(r["total_time_s"]) for r in ok if r.get("total_time_s") is not None)
     med = times[len(times) // 2] if times else float("nan")
+    made = n if executed is None else executed
     return {
         "runs": n,
         "satisfied": sat,
@@ -116,9 +117,9 @@ def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any,
             "mean_violating_samples": (sum(viol) / len(viol)) if viol else float("nan"),
             "max_violating_samples": max(viol) if viol else 0,
         },
-        "timing": {"wall_s": wall_s, "runs_executed": n if executed is None else executed,
-                   "runs_per_s": ((n if executed is None else executed) / wall_s
-                                  if wall_s > 0 else float("nan")),
+        "timing": {"wall_s": wall_s, "runs_executed": made,
+                   # no throughput when nothing ran (a sweep wholly resumed): null, not 0
+                   "runs_per_s": made / wall_s if made and wall_s > 0 else float("nan"),
                    "run_total_s_median": med, "workers": workers},
         "design": spec.design,
         "parameters": [p.name for p in spec.parameters],
