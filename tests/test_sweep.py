@@ -312,3 +312,53 @@ def test_our_local_cluster_starts_workers_without_dask_malloc_trim_or_profiler(t
     assert not any(r["profile"] for r in rows), rows
     assert os.environ.get("MALLOC_TRIM_THRESHOLD_") == before_env
     assert dask.config.get("distributed.worker.profile.enabled") == before_profile
+
+
+FAR_AND_NEAR = """
+name = "di"
+[system]
+kind = "double_integrator"
+[simulation]
+x0 = [1.0, 0.0, 0.0, 0.0]
+t_final = 4.0
+dt = 0.1
+[spec]
+text = "F[0, 4] (norm([x, y] - [2, 0]) <= 0.5)"
+[sweep]
+design = "grid"
+seed = 7
+time_limit = 60.0
+[sweep.vary]
+"x0.x" = {values = [-6.0, 1.0]}
+"""
+
+
+def test_a_runs_row_does_not_depend_on_what_its_process_ran_before(tmp_path):
+    """The program settings are chosen from x0 (the horizon, the step, the target) and
+    from the [methods.*] tables; a controller cached by the raw tables once served a run
+    a program chosen for another start (robustness 0.049 fresh, 0.083 after a far start)."""
+    from stlcontrol.sweeps import run as run_mod
+    from stlcontrol.sweeps.run import run_job
+
+    data, _, spec = load_sweep(write(tmp_path, FAR_AND_NEAR, "di.toml"))
+    jobs = plan_jobs(data, spec, 2)
+    near = next(j for j in jobs if j.params["x0.x"] == 1.0)
+    far = next(j for j in jobs if j.params["x0.x"] == -6.0)
+    run_mod._CACHE.clear()
+    fresh = run_job(near)
+    run_mod._CACHE.clear()
+    run_job(far)
+    after = run_job(near)
+    assert fresh["error"] is None and after["error"] is None
+    assert after["robustness"] == fresh["robustness"]
+    assert after["distance"] == fresh["distance"]
+    # a [methods.decomposition] table shapes the program too
+    with_k = TINY.replace("[controller]\n", "[methods.decomposition]\nK_F = 20.0\n[controller]\n")
+    d1, _, s1 = load_sweep(write(tmp_path, TINY))
+    d2, _, s2 = load_sweep(write(tmp_path, with_k, "k.toml"))
+    j1, j2 = plan_jobs(d1, s1, 1)[0], plan_jobs(d2, s2, 1)[0]
+    run_mod._CACHE.clear()
+    fresh_k = run_job(j2)
+    run_mod._CACHE.clear()
+    run_job(j1)
+    assert run_job(j2)["robustness"] == fresh_k["robustness"]

@@ -40,21 +40,30 @@ def build_controller(scenario: Scenario, method: str = "decomposition",
     them read [cbf_design]. ``milp`` reads [milp] (then
     ``overrides``).
     """
+    return build_from_recipe(scenario, controller_recipe(scenario, method, preset, **overrides))
+
+
+def controller_recipe(scenario: Scenario, method: str = "decomposition",
+                      preset: str = "shared", **overrides) -> dict:
+    """Everything :func:`build_controller` builds the controller from, resolved: two
+    scenarios whose recipes print the same get the same controller (a sweep's cache key).
+
+    The program settings depend on the start (``default_config`` picks the horizon, the
+    step and the target from x0) and on the ``[methods.*]`` tables, so they are resolved
+    here rather than keyed by the raw tables.
+    """
     if method not in METHODS and method not in NLP_METHODS:
         known = dict.fromkeys([*METHODS, *NLP_METHODS])
         raise ScenarioError(f"unknown method {method!r}; known methods: {', '.join(known)}")
     if preset not in PRESETS:
         raise ScenarioError(f"unknown preset {preset!r}; known presets:"
                             f" {', '.join(PRESETS)}")
+    common = {"system": scenario.system_spec, "spec": scenario.spec_text,
+              "until": scenario.until, "dt": scenario.dt}
     if method == "milp":
-        from .control.milp import MILPController
-
         # Predicates are imposed between grid points at the simulation step by default.
         params = {"sample_dt": scenario.dt, **scenario.milp, **overrides}
-        return MILPController(scenario.system(), scenario.formula(), scenario.t_final,
-                              **params)
-    from .control.controller import StepController
-
+        return {**common, "method": "milp", "t_final": scenario.t_final, "milp": params}
     value = method_value(method, preset)
     # A pure form reads its family's table too ([methods.cbf_only] for cbf_only_pure), so a
     # preset never drops a scenario's per-method setting; StepController then applies the
@@ -63,8 +72,21 @@ def build_controller(scenario: Scenario, method: str = "decomposition",
     if rules:
         value = value.with_rules(**rules)
     config = scenario.program_config(method=value.name, family=value.family, **overrides)
-    return StepController(scenario.system(), scenario.formula(), scenario.dt, method=value,
-                          config=config, cbf_design=scenario.cbf(), until=scenario.until)
+    return {**common, "method": value, "config": config, "cbf_design": scenario.cbf()}
+
+
+def build_from_recipe(scenario: Scenario, recipe: dict):
+    """The controller of a recipe made by :func:`controller_recipe` for ``scenario``."""
+    if recipe["method"] == "milp":
+        from .control.milp import MILPController
+
+        return MILPController(scenario.system(), scenario.formula(), scenario.t_final,
+                              **recipe["milp"])
+    from .control.controller import StepController
+
+    return StepController(scenario.system(), scenario.formula(), scenario.dt,
+                          method=recipe["method"], config=recipe["config"],
+                          cbf_design=recipe["cbf_design"], until=scenario.until)
 
 
 def run_scenario(scenario: Scenario, method: str = "decomposition", progress=None,

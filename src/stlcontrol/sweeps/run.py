@@ -3,9 +3,9 @@
 A job carries the scenario's raw table (as read from TOML), the run's parameter values and
 its seed; :func:`run_job` applies the values, simulates, and returns one row (a flat dict).
 Any exception, and a run past its time limit, becomes a row with ``error`` set: a run is never
-a missing row. Controllers are cached per worker process by everything that shapes them
-(system, spec text, controller and CBF tables, method), so runs that differ only in x0 or
-noise reuse one built program.
+a missing row. Controllers are cached per worker process by their resolved recipe
+(``runner.controller_recipe``): runs that differ only in x0 or noise, and whose program
+settings as chosen from that x0 agree, reuse one built program.
 """
 
 from __future__ import annotations
@@ -151,16 +151,22 @@ _CACHE: dict[str, Any] = {}
 
 
 def _controller(scenario, method: str):
-    shape = json.dumps({"system": scenario.system_spec, "spec": scenario.spec_text,
-                        "until": scenario.until, "controller": scenario.controller,
-                        "cbf": scenario.cbf_design, "dt": scenario.dt, "method": method},
-                       sort_keys=True, default=str)
-    if shape not in _CACHE:
-        from ..runner import build_controller
+    """The run's controller, built once per process for every distinct recipe.
 
+    The key is the resolved recipe (``runner.controller_recipe``: the program settings as
+    ``default_config`` chooses them from this run's x0, the ``[methods.*]`` tables, the CBF
+    design, ...), not the raw tables: a run's outcome must not depend on which runs its
+    worker did before. Runs whose recipes agree (``paper``'s jittered starts all give one
+    program) share the build.
+    """
+    from ..runner import build_from_recipe, controller_recipe
+
+    recipe = controller_recipe(scenario, method)
+    shape = repr(recipe)
+    if shape not in _CACHE:
         if len(_CACHE) > 8:
             _CACHE.clear()
-        _CACHE[shape] = build_controller(scenario, method)
+        _CACHE[shape] = build_from_recipe(scenario, recipe)
     return _CACHE[shape]
 
 
