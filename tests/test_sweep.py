@@ -362,3 +362,16 @@ def test_a_runs_row_does_not_depend_on_what_its_process_ran_before(tmp_path):
     run_mod._CACHE.clear()
     run_job(j1)
     assert run_job(j2)["robustness"] == fresh_k["robustness"]
+
+
+def test_a_spec_parameter_sets_the_binding_not_a_commented_out_one(tmp_path):
+    text = "# earlier layout: let c = [9, 9];\nlet c = [1.5, 0];\nF[0,1] x1>=0"
+    data = {"simulation": {"x0": [0.0, 0.0]}, "spec": {"text": text}}
+    out, _ = apply_params(data, {"spec.c": (-1.5, 0.0)}, seed=1)
+    assert out["spec"]["text"] == ("# earlier layout: let c = [9, 9];\nlet c = [-1.5, 0.0];\n"
+                                   "F[0,1] x1>=0")
+    # a name bound only inside a comment is no parameter of the spec
+    only_comment = TINY.replace('text = "F[0, 3]', 'text = "# let r = 1;\\nF[0, 3]').replace(
+        '"x0.y" = {uniform = [-0.2, 0.2]}', '"spec.r" = {values = [1.0, 2.0]}')
+    with pytest.raises(ScenarioError, match="let bindings of the spec text: none"):
+        load_sweep(write(tmp_path, only_comment))

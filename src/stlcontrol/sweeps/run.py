@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..sim.uncertainty import Uncertainty
+from .spec import mask_comments
 
 #: Positions kept per row for the overlay figure: every n-th sample.
 TRACE_STRIDE = 5
@@ -100,16 +101,14 @@ def apply_params(data: dict, params: dict, seed: int, fixed: tuple = (),
             data["simulation"]["x0"] = x0
         elif head == "spec":
             text = data["spec"]["text"]
-            pattern = re.compile(rf"(\blet\s+{re.escape(rest)}\s*=\s*)([^;]*)(;)")
-            if not pattern.search(text):
+            pattern = re.compile(rf"\blet\s+{re.escape(rest)}\s*=\s*([^;]*);")
+            # searched in the text without its comments, at the same offsets
+            found = pattern.search(mask_comments(text))
+            if found is None:
                 raise ScenarioError(f"sweep parameter {name!r}: no `let {rest} = ...;` in the"
                                     " spec text")
-            new_value = _format_value(value)
-
-            def put(mm: re.Match, v: str = new_value) -> str:
-                return mm.group(1) + v + mm.group(3)
-
-            data["spec"]["text"] = pattern.sub(put, text, count=1)
+            a, b = found.span(1)
+            data["spec"]["text"] = text[:a] + _format_value(value) + text[b:]
         elif head in ("controller", "cbf_design"):
             table = data.setdefault(head, {})
             table[rest] = (_own_value(head, rest, table) + value) if add else value

@@ -133,7 +133,7 @@ def parse_sweep(table: dict, source: str, state_names, controller_keys,
     if not isinstance(vary, dict):
         bad("vary", vary, "must be a table of parameter = distribution")
     params = []
-    lets = set(re.findall(r"\blet\s+([A-Za-z_]\w*)\s*=", spec_text))
+    lets = set(re.findall(r"\blet\s+([A-Za-z_]\w*)\s*=", mask_comments(spec_text)))
     for name, dist in vary.items():
         _check_name(name, source, state_names, controller_keys, cbf_keys, lets)
         params.append(_parse_distribution(name, dist, source, design))
@@ -146,6 +146,14 @@ def parse_sweep(table: dict, source: str, state_names, controller_keys,
                                 f" {', '.join(FIXED_UNCERTAINTY)}")
     return SweepSpec(int(samples), int(seed), design, float(limit), method, tuple(params),
                      tuple(sorted(fixed.items())))
+
+
+def mask_comments(text: str) -> str:
+    """``text`` with every comment (``#`` to the end of the line, as in grammar.lark)
+    replaced by spaces of the same length: a search in it finds only code, at the same
+    offsets as in ``text`` (a commented-out ``let c = ...;`` must not be the one a sweep
+    varies)."""
+    return re.sub(r"#[^\n]*", lambda m: " " * len(m.group(0)), text)
 
 
 def _check_name(name, source, state_names, controller_keys, cbf_keys, lets) -> None:
