@@ -375,3 +375,26 @@ def test_a_spec_parameter_sets_the_binding_not_a_commented_out_one(tmp_path):
         '"x0.y" = {uniform = [-0.2, 0.2]}', '"spec.r" = {values = [1.0, 2.0]}')
     with pytest.raises(ScenarioError, match="let bindings of the spec text: none"):
         load_sweep(write(tmp_path, only_comment))
+
+
+@pytest.mark.parametrize("fixed, message", [
+    ('drag = "abc"', r"sweep\.uncertainty\.drag = 'abc': must be a table of state = damping"),
+    ("drag = {x = \"a\"}", r"sweep\.uncertainty\.drag = .*the rate of 'x' must be a number"),
+    ("drag = {q = 0.1}", r"sweep\.uncertainty\.drag = .*unknown state 'q'; states: x, y"),
+    ("process_noise = [0.1, 0.1, 0.1]", r"sweep\.uncertainty: .*process_noise"),
+    ('process_noise = "big"', r"sweep\.uncertainty\.process_noise = 'big': must be a number"),
+])
+def test_a_bad_fixed_uncertainty_is_named_as_such(tmp_path, fixed, message):
+    text = TINY.replace("[sweep.vary]", f"[sweep.uncertainty]\n{fixed}\n[sweep.vary]")
+    with pytest.raises(ScenarioError, match=message) as info:
+        load_sweep(write(tmp_path, text))
+    assert "sweep.vary" not in str(info.value)
+
+
+def test_a_normal_that_reaches_outside_the_keys_range_is_refused(tmp_path):
+    text = TINY.replace('"uncertainty.process_noise" = {values = [0.0, 0.05]}',
+                        '"uncertainty.process_noise" = {normal = [0.02, 0.05]}')
+    with pytest.raises(ScenarioError, match=r"process_noise.*= -0\.13.*mean - 3 std"):
+        load_sweep(write(tmp_path, text))
+    ok = text.replace("{normal = [0.02, 0.05]}", "{normal = [0.2, 0.05]}")
+    assert load_sweep(write(tmp_path, ok))[2].parameters[1].distribution == "normal"

@@ -39,16 +39,29 @@ def load_sweep(scenario: str | Path | dict) -> tuple[dict, str, SweepSpec]:
     return data, source, spec
 
 
-def _candidates(p: Parameter) -> list:
-    """Values that stand for a distribution when the sweep's values are checked: every
-    listed value; both ends and the middle of a uniform range (the middle is not an integer
-    where the ends are, which an integer key refuses); the mean of a normal."""
+#: A normal distribution is checked at its mean and this many standard deviations either
+#: side: a draw outside the key's range would be an error row, counted as a failure.
+NORMAL_CHECK_STDS = 3.0
+
+
+def _candidates(p: Parameter) -> list[tuple[Any, str]]:
+    """Values that stand for a distribution when the sweep's values are checked, each with
+    a note for the error message: every listed value; both ends and the middle of a uniform
+    range (the middle is not an integer where the ends are, which an integer key refuses);
+    the mean of a normal and 3 standard deviations either side of it."""
     if p.distribution == "values":
-        return list(p.args)
+        return [(v, "") for v in p.args]
     if p.distribution == "uniform":
         lo, hi = p.args
-        return [lo, hi, 0.5 * (lo + hi)]
-    return [p.args[0]]
+        return [(lo, ""), (hi, ""), (0.5 * (lo + hi), "")]
+    mean, std = p.args
+    k = NORMAL_CHECK_STDS
+
+    def note(sign: str) -> str:
+        return (f" (the normal's mean {sign} {k:g} std: a draw this far out would be an error"
+                " row; use a uniform range or a smaller std)")
+
+    return [(mean, ""), (mean - k * std, note("-")), (mean + k * std, note("+"))]
 
 
 def check_values(data: dict, source: str, spec: SweepSpec) -> None:
@@ -62,10 +75,10 @@ def check_values(data: dict, source: str, spec: SweepSpec) -> None:
     adds = tuple(p.name for p in spec.parameters if p.add)
     # each value alone (the others keep the scenario's own values), so that an error names
     # the value that causes it; then the fixed uncertainty with no value applied
-    checks: list[tuple[str, dict]] = [
-        (f"sweep.vary.{p.name!r} = {v!r}", {p.name: v})
-        for p in spec.parameters for v in _candidates(p)]
-    checks.append(("sweep.uncertainty", {}))
+    # the fixed uncertainty first, with no value applied, so that its error names it
+    checks: list[tuple[str, dict]] = [("sweep.uncertainty", {})]
+    checks += [(f"sweep.vary.{p.name!r} = {v!r}{note}", {p.name: v})
+               for p in spec.parameters for v, note in _candidates(p)]
     for where, params in checks:
         try:
             table, unc = apply_params(data, params, 0, spec.uncertainty, adds)

@@ -140,12 +140,35 @@ def parse_sweep(table: dict, source: str, state_names, controller_keys,
     fixed = table.get("uncertainty", {})
     if not isinstance(fixed, dict):
         bad("uncertainty", fixed, "must be a table")
-    for key in fixed:
+    for key, value in fixed.items():
         if key not in FIXED_UNCERTAINTY:
             raise ScenarioError(f"{source}: unknown key sweep.uncertainty.{key!r}; known keys:"
                                 f" {', '.join(FIXED_UNCERTAINTY)}")
+        _check_fixed(key, value, source, state_names)
     return SweepSpec(int(samples), int(seed), design, float(limit), method, tuple(params),
                      tuple(sorted(fixed.items())))
+
+
+def _check_fixed(key: str, value, source: str, state_names: tuple[str, ...]) -> None:
+    """The shape of one ``[sweep.uncertainty]`` value (its range is checked by
+    ``Uncertainty`` itself when the values are tried, under the name of this key)."""
+    where = f"{source}: sweep.uncertainty.{key} = {value!r}"
+    if key == "drag":
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{where}: must be a table of state = damping rate, e.g."
+                                f" {{ {state_names[0]} = 0.1 }}")
+        for state, rate in value.items():
+            if state not in state_names:
+                raise ScenarioError(f"{where}: unknown state {state!r}; states:"
+                                    f" {', '.join(state_names)}")
+            if not _is_num(rate):
+                raise ScenarioError(f"{where}: the rate of {state!r} must be a number")
+    elif key == "process_noise_kind":
+        if not isinstance(value, str):
+            raise ScenarioError(f"{where}: must be a string")
+    elif not (_is_num(value) or (isinstance(value, list) and value
+                                 and all(_is_num(v) for v in value))):
+        raise ScenarioError(f"{where}: must be a number or an array of numbers")
 
 
 def mask_comments(text: str) -> str:
