@@ -398,3 +398,22 @@ def test_a_normal_that_reaches_outside_the_keys_range_is_refused(tmp_path):
         load_sweep(write(tmp_path, text))
     ok = text.replace("{normal = [0.02, 0.05]}", "{normal = [0.2, 0.05]}")
     assert load_sweep(write(tmp_path, ok))[2].parameters[1].distribution == "normal"
+
+
+def test_run_seeds_are_distinct_over_a_large_sweep():
+    """32-bit seeds gave two of 100 000 runs the same noise (indices 2983 and 68855)."""
+    from stlcontrol.sweeps.run import run_seed
+
+    seeds = [run_seed(0, i) for i in range(100_000)]
+    assert len(set(seeds)) == len(seeds)
+    assert run_seed(0, 2983) != run_seed(0, 68855)
+    assert all(0 <= s < 2**63 for s in seeds)  # a Parquet int64
+
+
+def test_summary_median_of_an_even_count_is_the_mean_of_the_middle_two(tmp_path):
+    from stlcontrol.sweeps.api import summarise
+
+    _, _, spec = load_sweep(write(tmp_path))
+    rows = [{"key": str(i), "satisfied": True, "total_time_s": t, "violating_samples": 0}
+            for i, t in enumerate([1.0, 2.0, 3.0, 10.0])]
+    assert summarise(rows, spec, 1.0, "serial")["timing"]["run_total_s_median"] == 2.5

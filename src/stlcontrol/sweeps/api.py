@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import statistics
 import tempfile
 import time
 from collections.abc import Callable
@@ -115,8 +116,8 @@ def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any,
     sat = sum(bool(r.get("satisfied")) for r in rows)
     lo, hi = wilson_interval(sat, n)
     viol = [int(r.get("violating_samples") or 0) for r in ok]
-    times = sorted(float(r["total_time_s"]) for r in ok if r.get("total_time_s") is not None)
-    med = times[len(times) // 2] if times else float("nan")
+    times = [float(r["total_time_s"]) for r in ok if r.get("total_time_s") is not None]
+    med = statistics.median(times) if times else float("nan")
     made = n if executed is None else executed
     return {
         "runs": n,

@@ -63,8 +63,12 @@ def run_key(data: dict, params: dict, seed: int, method: str, fixed: tuple = (),
 
 
 def run_seed(sweep_seed: int, index: int) -> int:
-    """The noise seed of run ``index`` (independent streams per run)."""
-    return int(np.random.SeedSequence([sweep_seed, index]).generate_state(1)[0])
+    """The noise seed of run ``index`` (independent streams per run): 63 bits of
+    ``SeedSequence([sweep_seed, index])``, so that it fits Parquet's int64. 32 bits (the
+    first version) gave two runs of a 100 000-run sweep the same noise; with 63 bits the
+    chance of any repeat among a million runs is about 5e-8."""
+    return int(np.random.SeedSequence([sweep_seed, index]).generate_state(1, np.uint64)[0]
+               >> np.uint64(1))
 
 
 def _format_value(v) -> str:
