@@ -60,6 +60,8 @@ def test_state_names_of_the_tiny_system_are_what_the_table_uses(tmp_path):
     ('samples = 6', 'samples = 0'),
     ('seed = 1', 'seeds = 1'),
     ('time_limit = 60.0', 'time_limit = -1.0'),
+    ('"x0.y" = {uniform = [-0.2, 0.2]}',
+     '"x0.y" = {uniform = [-0.2, 0.2]}\n"x0[1]" = {values = [0.1]}'),
 ])
 def test_bad_sweep_tables_name_the_key(tmp_path, patch, fragment):
     text = TINY.replace(patch, fragment)
@@ -168,9 +170,12 @@ def test_killed_worker_loses_no_row_and_duplicates_none(tmp_path):
                 os.kill(int(row["worker_pid"]), signal.SIGKILL)
                 killed.append(row["worker_pid"])
 
+        # workers=0 with a client: the client runs them (and the summary says so)
         df = sc.sweep(write(tmp_path), out=tmp_path / "o", client=client, samples=8,
-                      figures=False, on_row=kill_one)
+                      workers=0, figures=False, on_row=kill_one)
     assert killed
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["timing"]["workers"] == "client"
     assert len(df) == 8 and df["key"].is_unique
     assert sorted(df["index"]) == list(range(8))
     assert df["error"].isna().all(), df["error"].tolist()

@@ -205,14 +205,15 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
         if on_row is not None:
             on_row(row, finished, total)
 
-    mode: Any = "serial" if workers == 0 else (
-        scheduler or ("client" if client is not None else (workers or 2)))
+    serial = workers == 0 and client is None and scheduler is None
+    mode: Any = ("serial" if serial else "client" if client is not None
+                 else scheduler or (workers or 2))
     t0 = time.perf_counter()
     try:
         with interrupt.deferred_sigint():
             if not todo:
                 pass
-            elif workers == 0 and client is None and scheduler is None:
+            elif serial:
                 execute_serial(todo, record)
             else:
                 execute_dask(todo, record, workers=workers or 2, scheduler=scheduler,

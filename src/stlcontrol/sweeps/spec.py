@@ -134,9 +134,17 @@ def parse_sweep(table: dict, source: str, state_names, controller_keys,
         bad("vary", vary, "must be a table of parameter = distribution")
     params = []
     lets = set(re.findall(r"\blet\s+([A-Za-z_]\w*)\s*=", mask_comments(spec_text)))
+    x0_entries: dict[int, str] = {}
     for name, dist in vary.items():
         _check_name(name, source, state_names, controller_keys, cbf_keys, lets)
         params.append(_parse_distribution(name, dist, source, design))
+        entry = _x0_entry(name, state_names)
+        if entry is not None:
+            if entry in x0_entries:  # x0.y and x0[1]: one would overwrite the other
+                raise ScenarioError(f"{source}: sweep.vary keys {x0_entries[entry]!r} and"
+                                    f" {name!r} both set x0 entry {entry}"
+                                    f" ({state_names[entry]}); keep one")
+            x0_entries[entry] = name
     fixed = table.get("uncertainty", {})
     if not isinstance(fixed, dict):
         bad("uncertainty", fixed, "must be a table")
@@ -147,6 +155,15 @@ def parse_sweep(table: dict, source: str, state_names, controller_keys,
         _check_fixed(key, value, source, state_names)
     return SweepSpec(int(samples), int(seed), design, float(limit), method, tuple(params),
                      tuple(sorted(fixed.items())))
+
+
+def _x0_entry(name: str, state_names: tuple[str, ...]) -> int | None:
+    """The index of the x0 entry a checked ``sweep.vary`` name sets (None: not an x0)."""
+    m = re.fullmatch(r"x0\[(\d+)\]", name)
+    if m:
+        return int(m.group(1))
+    head, _, rest = name.partition(".")
+    return state_names.index(rest) if head == "x0" else None
 
 
 def _check_fixed(key: str, value, source: str, state_names: tuple[str, ...]) -> None:
