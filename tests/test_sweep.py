@@ -114,8 +114,6 @@ def test_serial_sweep_writes_rows_and_summary_and_resumes(tmp_path):
     out = tmp_path / "out"
     df = sc.sweep(scen, out=out, workers=0, figures=True)
     assert len(df) == 6 and df["key"].is_unique and df["error"].isna().all()
-    # the rows are measured: re-score one run's satisfaction from its own trace
-    assert set(df["satisfied"]) <= {True, False}
     table = pq.read_table(out / "runs.parquet")
     assert table.num_rows == 6
     summary = json.loads((out / "summary.json").read_text())
@@ -211,11 +209,27 @@ def test_cli_sweep_command(tmp_path):
 
 
 def test_rows_report_measured_robustness(tmp_path):
-    """A row's robustness is the semantics module's value on the run's true trajectory."""
-    df = sc.sweep(write(tmp_path), out=tmp_path / "o", workers=0, samples=1, figures=False)
-    row = df.iloc[0]
-    assert np.isfinite(row["robustness"])
-    assert bool(row["satisfied"]) == (row["robustness"] >= 0)
+    """A row's robustness is the semantics module's value on the run's true trajectory:
+    the run is repeated here outside the sweep (same values, same noise seed, measurement
+    noise on) and its true states scored with stlcontrol.robustness."""
+    from stlcontrol.runner import build_controller
+    from stlcontrol.scenario import parse_scenario
+
+    text = TINY.replace("[sweep.vary]", "[sweep.uncertainty]\nmeasurement_noise = 0.05\n"
+                        "[sweep.vary]")
+    path = write(tmp_path, text)
+    df = sc.sweep(path, out=tmp_path / "o", workers=0, samples=2, figures=False)
+    data, _, spec = load_sweep(path)
+    for job in plan_jobs(data, spec, 2):
+        table, unc = apply_params(job.data, job.params, job.seed, job.fixed_uncertainty)
+        assert unc.measurement_noise == 0.05
+        scen = parse_scenario(table, "again")
+        res = sc.simulate(scen.system(), build_controller(scen), np.asarray(scen.x0),
+                          scen.t_final, scen.dt, uncertainty=unc)
+        rho = float(sc.robustness(scen.formula(), res.trace(), scen.dt)[0])
+        row = df[df["key"] == job.key].iloc[0]
+        assert row["robustness"] == pytest.approx(rho, abs=1e-12)
+        assert bool(row["satisfied"]) == (rho >= 0)
 
 
 def test_success_plot_survives_groups_where_every_run_succeeds():
