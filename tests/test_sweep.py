@@ -436,3 +436,34 @@ def test_summary_median_of_an_even_count_is_the_mean_of_the_middle_two(tmp_path)
     rows = [{"key": str(i), "satisfied": True, "total_time_s": t, "violating_samples": 0}
             for i, t in enumerate([1.0, 2.0, 3.0, 10.0])]
     assert summarise(rows, spec, 1.0, "serial")["timing"]["run_total_s_median"] == 2.5
+
+
+def test_the_overlay_draws_box_and_halfplane_regions_as_the_run_figures_do(tmp_path):
+    from matplotlib.patches import Circle, Polygon, Rectangle
+
+    from stlcontrol.report.sweep_plots import plot_overlay
+    from stlcontrol.scenario import parse_scenario
+
+    regions = """
+[[regions]]
+name = "goal"
+center = [1.5, 0.0]
+radius = 0.5
+[[regions]]
+name = "wall"
+shape = "box"
+bounds = [0.5, 1.0, 0.6, 1.2]
+kind = "obstacle"
+[[regions]]
+name = "ceiling"
+shape = "halfplane"
+a = [0.0, 1.0]
+b = 1.0
+kind = "obstacle"
+"""
+    data, _, _ = load_sweep(write(tmp_path, TINY + regions))
+    scen = parse_scenario(data, "tiny")
+    rows = [{"trace_x": [0.0, 1.5], "trace_y": [0.0, 0.0], "satisfied": True}]
+    ax = plot_overlay(rows, scen.regions)
+    drawn = [type(p) for p in ax.patches] + [type(a) for a in ax.artists]
+    assert Circle in drawn and Rectangle in drawn and Polygon in drawn

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
 
 from ..stats import wilson_interval
+from .plots import draw_regions, fit_halfplanes, label_halfplanes
 
 SUCCESS, FAILURE = "#1b9e77", "#d95f02"  # colour-blind-safe pair (ColorBrewer Dark2)
 
@@ -22,14 +22,8 @@ def plot_overlay(rows: list[dict], regions=(), ax=None):
     """Every run's path on the layout, coloured by whether it met the spec."""
     if ax is None:
         ax = Figure(figsize=(7, 6)).add_subplot()
-    for reg in regions:
-        centre, radius = getattr(reg, "center", None), getattr(reg, "radius", None)
-        if centre is None or radius is None or len(centre) != 2:
-            continue
-        target = reg.kind == "target"
-        ax.add_patch(Circle(centre, radius, facecolor="#a6d96a" if target else "#f4a582",
-                            edgecolor="#1a9641" if target else "#ca0020", alpha=0.5, zorder=1))
-        ax.annotate(reg.name, centre, ha="center", va="center", fontsize=8, zorder=4)
+    # the run figures' own drawing: balls, boxes and half-planes alike
+    draw_regions(ax, regions)
     n_ok = n_bad = 0
     for r in rows:
         xs, ys = r.get("trace_x"), r.get("trace_y")
@@ -42,6 +36,9 @@ def plot_overlay(rows: list[dict], regions=(), ax=None):
     ax.plot([], [], color=SUCCESS, label=f"satisfied ({n_ok})")
     ax.plot([], [], color=FAILURE, label=f"not satisfied or failed ({n_bad})")
     ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    fit_halfplanes(ax, regions)
+    label_halfplanes(ax, regions)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"{len(rows)} runs")
