@@ -204,7 +204,7 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
                 execute_dask(todo, record, workers=workers or 2, scheduler=scheduler,
                              client=client)
     finally:
-        table = store.consolidate()  # a valid runs.parquet of what finished, also on Ctrl-C
+        table = store.consolidate({j.key for j in jobs})  # valid also on Ctrl-C
     wall = time.perf_counter() - t0
     keys = {j.key for j in jobs}
     rows = [r for r in table.to_pylist() if r.get("key") in keys]

@@ -4,18 +4,20 @@
 Rows come back to the calling process, which writes each one as it arrives (so the store
 has a single writer). Dask reschedules the tasks of a worker that dies; a task that keeps
 killing workers (``KilledWorker`` after Dask's allowed failures) becomes a row with its
-error. The first Ctrl-C (see :mod:`stlcontrol.interrupt`) cancels what has not finished.
+error. The first Ctrl-C (see :mod:`stlcontrol.interrupt`) keeps the rows already finished
+and cancels what has not finished.
 """
 
 from __future__ import annotations
 
 import logging
 import time
+import traceback
 from collections.abc import Callable, Iterable
 
 from .. import interrupt
 from ..errors import STLError
-from .run import Job, run_job
+from .run import METRIC_COLUMNS, Job, _cell, run_job
 
 #: Dask settings of the workers of our own LocalCluster (read when the workers start).
 LOCAL_WORKER_CONFIG = {
@@ -37,9 +39,16 @@ class SweepError(STLError):
 
 
 def _error_row(job: Job, exc: BaseException) -> dict:
-    return {"key": job.key, "index": job.index, "seed": job.seed, "method": job.method,
-            **{f"param:{k}": v for k, v in job.params.items()}, "satisfied": False,
-            "error": f"{type(exc).__name__}: {exc}"}
+    """The row of a run that returned no row (its worker died: ``KilledWorker``), with the
+    cells and formats of :func:`run_job`'s rows: every metric column (None), no worker
+    process id (the run never finished anywhere), array values as JSON text."""
+    row: dict = {"key": job.key, "index": job.index, "seed": job.seed, "method": job.method,
+                 "worker_pid": None}
+    row.update({f"param:{k}": _cell(v) for k, v in job.params.items()})
+    row.update(dict.fromkeys(METRIC_COLUMNS))
+    row.update({"satisfied": False, "error": f"{type(exc).__name__}: {exc}",
+                "error_traceback": "".join(traceback.format_exception(exc))[-2000:]})
+    return row
 
 
 def execute_serial(jobs: Iterable[Job], on_row: Callable[[dict], None],
@@ -85,10 +94,8 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
                                 retries=1)
             by_key[fut.key] = (fut, job)
         pending = as_completed([fut for fut, _ in by_key.values()])
-        while not pending.is_empty():
-            done = pending.next_batch(block=False)
-            if not done:
-                time.sleep(0.05)
+
+        def take(done) -> None:
             for fut in done:
                 job = by_key[fut.key][1]
                 try:
@@ -96,7 +103,15 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
                 except Exception as exc:  # KilledWorker, a worker-side crash
                     row = _error_row(job, exc)
                 on_row(row)
+
+        while not pending.is_empty():
+            done = pending.next_batch(block=False)
+            if not done:
+                time.sleep(0.05)
+            take(done)
             if interrupt.requested():
+                # rows that finished since the last batch are kept, not dropped
+                take(pending.next_batch(block=False))
                 raise KeyboardInterrupt
     except KeyboardInterrupt:
         if own_cluster is None:  # someone else's workers: cancel what is queued there
