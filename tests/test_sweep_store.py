@@ -254,3 +254,36 @@ def test_ctrl_c_on_dask_keeps_the_rows_that_finished_meanwhile(tmp_path):
     finally:
         interrupt.clear()
     assert sorted(r["index"] for r in rows) == [0, 1, 2]
+
+
+def test_a_task_that_kills_every_worker_it_runs_on_is_a_row_of_the_usual_format(tmp_path):
+    """Past Dask's allowed failures (0 here) a dead worker's task is a KilledWorker error:
+    its row has run_job's columns, in its order, and array values as JSON text."""
+    import dask
+    import distributed  # noqa: F401  (its config defaults, before we set one of them)
+
+    data, _, spec = load_sweep(write(tmp_path, TINY_CENTRE))
+    jobs = plan_jobs(data, spec, 3, time_limit=1e-9)
+    victim = jobs[0].key
+
+    def run(job):
+        import os
+        import signal
+
+        if job.key == victim:  # every attempt
+            os.kill(os.getpid(), signal.SIGKILL)
+        return {"key": job.key, "index": job.index, "error": None}
+
+    rows = []
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster, client = _cluster()
+    with cluster, client:
+        execute_dask(jobs, rows.append, client=client, fn=run)
+    assert sorted(r["index"] for r in rows) == [0, 1, 2]
+    (killed,) = [r for r in rows if r["key"] == victim]
+    assert killed["error"].startswith("KilledWorker"), killed["error"]
+    ran = run_job(jobs[0])  # the same job as a failed run (past its time limit), here
+    assert list(killed) == list(ran)
+    assert killed["worker_pid"] is None
+    assert killed["param:spec.c"] == ran["param:spec.c"]
+    assert json.loads(killed["param:spec.c"]) == list(jobs[0].params["spec.c"])
