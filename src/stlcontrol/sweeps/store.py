@@ -113,8 +113,9 @@ def _array(name: str, values: list, keys: list) -> pa.Array:
             return pa.array(values)
         except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed kinds: text
             return pa.array([None if v is None else str(v) for v in values], type=pa.string())
-    convert = _param_text if name.startswith(PARAM_PREFIX) and typ == pa.string() \
-        else _CONVERT[typ]
+    convert = _CONVERT[typ]
+    if name.startswith(PARAM_PREFIX) and typ == pa.string():
+        convert = _param_text  # arrays as JSON text, as run_job writes them
     out = []
     for v, key in zip(values, keys, strict=True):
         try:
