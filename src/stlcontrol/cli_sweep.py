@@ -95,5 +95,6 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         f"{s['violations']['runs_with_violations']} runs with violating samples; "
         + (f"{s['timing']['runs_per_s']:.3g} runs/s over the {made} runs made now"
            if made else "no runs made now") + f" ({s['resumed_runs']} resumed)", highlight=False)
-    written = ", ".join(["runs.parquet", "summary.json", *s.get("figures", [])])
+    kept = ["other_runs.parquet"] if (Path(out) / "other_runs.parquet").exists() else []
+    written = ", ".join(["runs.parquet", *kept, "summary.json", *s.get("figures", [])])
     out_console.print(f"wrote {escape(written)} to {escape(out)}/", highlight=False)
