@@ -82,9 +82,15 @@ def overhead(runs: int) -> list[dict]:
     total = time.perf_counter() - t0
     out.append({"mode": "2 workers (incl. cluster start)", "runs": runs,
                 "s_per_run": total / runs})
+    import dask
     from dask.distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, \
+    from stlcontrol.sweeps.engine import LOCAL_WORKER_CONFIG
+
+    # our workers' settings: a nanny without them would also leave Dask's trim threshold in
+    # this process's environment for the clusters started after it
+    with dask.config.set(LOCAL_WORKER_CONFIG), \
+            LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         t0 = time.perf_counter()
         execute_dask(jobs, lambda r: None, client=client, fn=noop)

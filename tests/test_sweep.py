@@ -303,11 +303,13 @@ def test_rows_have_one_schema_and_the_file_is_readable_by_others(tmp_path):
     assert mode & 0o044 == 0o044 & ~os.umask(os.umask(0))
 
 
-def test_our_local_cluster_starts_workers_without_dask_malloc_trim_or_profiler(tmp_path):
+def test_our_local_cluster_starts_workers_without_dask_malloc_trim_or_profiler(tmp_path,
+                                                                              monkeypatch):
     """Dask's nanny would start each worker with MALLOC_TRIM_THRESHOLD_=65536 (2-28% slower
     runs, benchmarks/sweep.py) and a stack profiler; our own cluster turns both off, and the
-    caller's environment and config are left as they were."""
+    caller's Dask config is left as it was."""
     import dask
+    import dask.distributed  # noqa: F401  (registers the distributed.* config)
 
     from stlcontrol.sweeps.engine import execute_dask
 
@@ -323,13 +325,15 @@ def test_our_local_cluster_starts_workers_without_dask_malloc_trim_or_profiler(t
         return {"key": job.key, "trim": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
                 "profile": dask.config.get("distributed.worker.profile.enabled")}
 
-    before_env = os.environ.get("MALLOC_TRIM_THRESHOLD_")
     before_profile = dask.config.get("distributed.worker.profile.enabled")
+    # what an earlier nanny in this process (a LocalCluster started without our settings,
+    # as the killed-worker test does) leaves in os.environ for every later spawn to inherit
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
     execute_dask(jobs, rows.append, workers=1, fn=probe)
     assert len(rows) == 2
-    assert all(r["trim"] == before_env for r in rows), rows
+    assert all(r["trim"] is None for r in rows), rows
     assert not any(r["profile"] for r in rows), rows
-    assert os.environ.get("MALLOC_TRIM_THRESHOLD_") == before_env
+    assert "MALLOC_TRIM_THRESHOLD_" not in os.environ  # Dask's value taken back
     assert dask.config.get("distributed.worker.profile.enabled") == before_profile
 
 

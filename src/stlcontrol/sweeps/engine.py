@@ -11,6 +11,7 @@ and cancels what has not finished.
 from __future__ import annotations
 
 import logging
+import os
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -32,6 +33,25 @@ LOCAL_WORKER_CONFIG = {
     # GIL to do it: measured 12% slower runs on one worker. The profile is not needed.
     "distributed.worker.profile.enabled": False,
 }
+
+_TRIM = "MALLOC_TRIM_THRESHOLD_"
+
+
+def _undo_nanny_environment(dask) -> None:
+    """Take back what an earlier Dask nanny of this process wrote into ``os.environ``.
+
+    A nanny copies its ``pre-spawn-environ`` into the environment of the process that runs
+    it, and every process spawned later inherits it. So one LocalCluster started without our
+    settings (someone's own, or a test's) would give our workers the slow trim threshold
+    after all: measured in benchmarks/sweep.py, whose overhead part started such a cluster
+    before the noise study. The variable is removed when it holds exactly Dask's configured
+    value (a value of your own, any other number, is kept). Whether it was there when this
+    process started cannot be told reliably, since a nanny may have run before stlcontrol
+    was imported.
+    """
+    nanny_value = (dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {}).get(_TRIM)
+    if nanny_value is not None and os.environ.get(_TRIM) == str(nanny_value):
+        del os.environ[_TRIM]
 
 
 class SweepError(STLError):
@@ -83,6 +103,7 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
             # Quiet: a cancelled task or a restarted worker is reported by the rows, not by
             # Dask's log warnings.
             logging.getLogger("distributed").setLevel(logging.ERROR)
+            _undo_nanny_environment(dask)
             with dask.config.set(LOCAL_WORKER_CONFIG):
                 own_cluster = LocalCluster(n_workers=workers or 1, threads_per_worker=1,
                                            processes=True, dashboard_address=None)
