@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import textwrap
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -17,35 +16,7 @@ from stlcontrol import interrupt
 from stlcontrol.errors import ScenarioError
 from stlcontrol.sweeps import load_sweep, plan_jobs, wilson_interval
 from stlcontrol.sweeps.run import apply_params
-
-TINY = """
-name = "tiny"
-[system]
-kind = "single_integrator"
-n = 2
-u_max = 1.0
-[simulation]
-x0 = [0.0, 0.0]
-t_final = 3.0
-dt = 0.1
-[spec]
-text = "F[0, 3] (norm([x, y] - [1.5, 0]) <= 0.5) & G[0, 3] (y <= 1)"
-[controller]
-horizon = 3
-[sweep]
-samples = 6
-seed = 1
-time_limit = 60.0
-[sweep.vary]
-"x0.y" = {uniform = [-0.2, 0.2]}
-"uncertainty.process_noise" = {values = [0.0, 0.05]}
-"""
-
-
-def write(tmp_path, text=TINY, name="tiny.toml"):
-    p = tmp_path / name
-    p.write_text(textwrap.dedent(text))
-    return p
+from sweep_cases import TINY, write  # tests/sweep_cases.py (tests/ is on sys.path)
 
 
 def test_state_names_of_the_tiny_system_are_what_the_table_uses(tmp_path):

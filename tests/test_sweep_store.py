@@ -5,7 +5,6 @@ the Ctrl-C drain on Dask."""
 from __future__ import annotations
 
 import json
-import textwrap
 import time
 from types import SimpleNamespace
 
@@ -18,30 +17,7 @@ from stlcontrol.sweeps import load_sweep, plan_jobs
 from stlcontrol.sweeps.engine import _error_row, execute_dask
 from stlcontrol.sweeps.run import run_job
 from stlcontrol.sweeps.store import RunStore
-
-# the tiny scenario of tests/test_sweep.py (copied: a test module is not a library)
-TINY = """
-name = "tiny"
-[system]
-kind = "single_integrator"
-n = 2
-u_max = 1.0
-[simulation]
-x0 = [0.0, 0.0]
-t_final = 3.0
-dt = 0.1
-[spec]
-text = "F[0, 3] (norm([x, y] - [1.5, 0]) <= 0.5) & G[0, 3] (y <= 1)"
-[controller]
-horizon = 3
-[sweep]
-samples = 6
-seed = 1
-time_limit = 60.0
-[sweep.vary]
-"x0.y" = {uniform = [-0.2, 0.2]}
-"uncertainty.process_noise" = {values = [0.0, 0.05]}
-"""
+from sweep_cases import TINY, write  # tests/sweep_cases.py (tests/ is on sys.path)
 
 # the same with the goal's centre a swept array (a `spec.<name>` parameter)
 TINY_CENTRE = TINY.replace(
@@ -59,12 +35,6 @@ EXPECTED_TYPES = {
     "trace_x": pa.list_(pa.float64()), "trace_y": pa.list_(pa.float64()),
     "param:x0.y": pa.float64(), "param:uncertainty.process_noise": pa.float64(),
 }
-
-
-def write(tmp_path, text=TINY, name="tiny.toml"):
-    p = tmp_path / name
-    p.write_text(textwrap.dedent(text))
-    return p
 
 
 def _types(schema: pa.Schema) -> dict[str, pa.DataType]:
@@ -287,3 +257,11 @@ def test_a_task_that_kills_every_worker_it_runs_on_is_a_row_of_the_usual_format(
     assert killed["worker_pid"] is None
     assert killed["param:spec.c"] == ran["param:spec.c"]
     assert json.loads(killed["param:spec.c"]) == list(jobs[0].params["spec.c"])
+
+
+def test_every_fixed_column_of_a_run_row_has_a_stored_type():
+    """A new metric column in run.py needs its Arrow type in store.FIXED_TYPES."""
+    from stlcontrol.sweeps.run import METRIC_COLUMNS
+    from stlcontrol.sweeps.store import _HEAD, FIXED_TYPES
+
+    assert set(FIXED_TYPES) == {*_HEAD, *METRIC_COLUMNS}

@@ -13,12 +13,11 @@ from __future__ import annotations
 import logging
 import os
 import time
-import traceback
 from collections.abc import Callable, Iterable
 
 from .. import interrupt
 from ..errors import STLError
-from .run import METRIC_COLUMNS, Job, _cell, run_job
+from .run import Job, blank_row, error_cells, run_job
 
 #: Dask settings of the workers of our own LocalCluster (read when the workers start).
 LOCAL_WORKER_CONFIG = {
@@ -60,15 +59,9 @@ class SweepError(STLError):
 
 def _error_row(job: Job, exc: BaseException) -> dict:
     """The row of a run that returned no row (its worker died: ``KilledWorker``), with the
-    cells and formats of :func:`run_job`'s rows: every metric column (None), no worker
-    process id (the run never finished anywhere), array values as JSON text."""
-    row: dict = {"key": job.key, "index": job.index, "seed": job.seed, "method": job.method,
-                 "worker_pid": None}
-    row.update({f"param:{k}": _cell(v) for k, v in job.params.items()})
-    row.update(dict.fromkeys(METRIC_COLUMNS))
-    row.update({"satisfied": False, "error": f"{type(exc).__name__}: {exc}",
-                "error_traceback": "".join(traceback.format_exception(exc))[-2000:]})
-    return row
+    cells and formats of :func:`run_job`'s rows and no worker process id (the run never
+    finished anywhere)."""
+    return {**blank_row(job, None), **error_cells(exc)}
 
 
 def execute_serial(jobs: Iterable[Job], on_row: Callable[[dict], None],

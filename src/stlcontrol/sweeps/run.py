@@ -150,6 +150,25 @@ METRIC_COLUMNS = ("satisfied", "robustness", "violating_samples", "distance",
                   "solve_ms_median", "solve_ms_p99", "solver_failures", "total_time_s",
                   "error", "error_traceback", "trace_x", "trace_y")
 
+
+
+def blank_row(job: Job, worker_pid: int | None) -> dict[str, Any]:
+    """A run's row before its outcome: who it is, its values (arrays as JSON text) and every
+    metric column, None. Every row starts from this, so every row has the same cells."""
+    row: dict[str, Any] = {"key": job.key, "index": job.index, "seed": job.seed,
+                           "method": job.method, "worker_pid": worker_pid}
+    row.update({f"param:{k}": _cell(v) for k, v in job.params.items()})
+    row.update(dict.fromkeys(METRIC_COLUMNS))
+    return row
+
+
+def error_cells(exc: BaseException, kind: str | None = None) -> dict[str, Any]:
+    """The cells of a failed run: not satisfied, the error (``kind``, default the exception's
+    class name) and the end of its traceback."""
+    return {"satisfied": False, "error": f"{kind or type(exc).__name__}: {exc}",
+            "error_traceback": "".join(traceback.format_exception(exc))[-2000:]}
+
+
 _CACHE: dict[str, Any] = {}
 
 
@@ -178,10 +197,7 @@ def run_job(job: Job) -> dict:
     from ..scenario import parse_scenario
     from ..sim.simulate import simulate
 
-    row: dict[str, Any] = {"key": job.key, "index": job.index, "seed": job.seed,
-                           "method": job.method, "worker_pid": os.getpid()}
-    row.update({f"param:{k}": _cell(v) for k, v in job.params.items()})
-    row.update(dict.fromkeys(METRIC_COLUMNS))
+    row = blank_row(job, os.getpid())
     t0 = time.perf_counter()
     try:
         data, unc = apply_params(job.data, job.params, job.seed, job.fixed_uncertainty,
@@ -225,9 +241,7 @@ def run_job(job: Job) -> dict:
         raise
     except Exception as exc:  # a failed run is a row, never a missing one
         kind = "timeout" if isinstance(exc, RunTimeout) else type(exc).__name__
-        row.update({"satisfied": False, "error": f"{kind}: {exc}",
-                    "error_traceback": "".join(traceback.format_exception(exc))[-2000:],
-                    "total_time_s": time.perf_counter() - t0})
+        row.update(error_cells(exc, kind), total_time_s=time.perf_counter() - t0)
     return row
 
 

@@ -44,8 +44,6 @@ FIXED_TYPES: dict[str, pa.DataType] = {
 }
 #: The columns before the ``param:*`` ones.
 _HEAD = ("key", "index", "seed", "method", "worker_pid")
-# run.py's metric columns and these types must agree (a new metric column needs its type)
-assert set(FIXED_TYPES) == {*_HEAD, *METRIC_COLUMNS}, "FIXED_TYPES and METRIC_COLUMNS differ"
 
 PARAM_PREFIX = "param:"
 TASK_TIME_PREFIX = "t_satisfied:"
