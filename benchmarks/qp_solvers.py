@@ -37,7 +37,7 @@ def record_qps(scenario) -> tuple[list[dict], int, int, list]:
     """Run the SQP closed loop and record every QP (as DAQP saw it) and every step's
     ``(p, warm)`` arguments."""
     ctrl = build_controller(scenario, solver="sqp")
-    sqp = ctrl.program.sqp
+    sqp = ctrl.program.backend
     daqp_mod = sqp._daqp
     qps = []
     calls = []
@@ -81,7 +81,7 @@ def step_breakdown(sqp, calls, repeat: int = 5) -> dict:
         return float(min(times)) * 1e6
 
     def data(p, warm):
-        sqp._args[0][:] = warm["x"]
+        sqp._args[0][:] = warm.w
         sqp._args[1][:] = p
         sqp._call()
 

@@ -11,6 +11,7 @@ import pytest
 
 import stlcontrol as sc
 from stlcontrol.control.decomposition import DecompositionController
+from stlcontrol.control.problem import StepParameters
 from stlcontrol.control.program import ProgramConfig
 from stlcontrol.dynamics import double_integrator, single_integrator
 from stlcontrol.runner import run_scenario
@@ -145,9 +146,9 @@ def test_failed_solve_applies_the_solver_iterate():
     # The same solve again (deterministic) gives the iterate; the controller applied it.
     sup = ctrl.supervisor
     decision, _ = sup.step(state.supervisor, sup.measure(np.zeros(4)), 0.0)
-    G, M = decision.gamma, decision.barrier_mask
-    again = ctrl.program.solve(np.zeros(4), decision.objective_mask, G[0], G[1], G[2], M)
-    assert np.array_equal(out.u, again["U"][0])
+    again = ctrl.program.solve(StepParameters(np.zeros(4), decision.objective_mask,
+                                              decision.gamma, decision.barrier_mask))
+    assert np.array_equal(out.u, again.U[0])
     assert np.any(out.u != 0)
 
 

@@ -158,11 +158,12 @@ def test_mixed_relative_degrees_get_a_row_each():
     assert relative_degrees(system, terms).tolist() == [2, 1]
     prog = StepProgram(system, build_terms((), system, "e"), terms,
                        ProgramConfig(horizon=2, step_dt=0.1), discrete_step(system, 0.1).F)
-    assert prog.group_orders == [1, 2] and prog.n_rows == 4
+    assert prog.problem.group_orders == [1, 2] and prog.n_rows == 4
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u", 2)
-    for order, members in zip(prog.group_orders, prog.groups, strict=True):
-        row = prog._hocbf_row_fn(order, members)(x, u, 0, 0, 0, 1)
+    prob = prog.problem
+    for order, members in zip(prob.group_orders, prob.groups, strict=True):
+        row = prob._hocbf_row_fn(order, members)(x, u, 0, 0, 0, 1)
         assert ca.depends_on(row, u), f"row of order {order} must contain u"
 
 
@@ -186,8 +187,8 @@ def test_hocbf_row_matches_closed_form_for_double_integrator():
     cfg = ProgramConfig(horizon=1, step_dt=0.1, k1=k1, k2=k2, eta2=10.0)
     empty = build_terms((), system, "e")
     prog = StepProgram(system, empty, terms, cfg, discrete_step(system, 0.1).F)
-    assert prog.group_orders == [2]
-    row = prog._hocbf_row_fn(2, np.array([0]))
+    assert prog.problem.group_orders == [2]
+    row = prog.problem._hocbf_row_fn(2, np.array([0]))
     rng = np.random.default_rng(1)
     for _ in range(20):
         p, v, u = rng.normal(size=2) * 4, rng.normal(size=2), rng.normal(size=2)

@@ -8,6 +8,7 @@ import pytest
 import stlcontrol as sc
 from stlcontrol.control.decomposition import DecompositionController
 from stlcontrol.control.defaults import default_config
+from stlcontrol.control.problem import StepParameters
 from stlcontrol.control.program import ProgramConfig, travel_scales
 from stlcontrol.control.supervisor import PULL_SLACK, pull_weight
 from stlcontrol.dynamics.models import double_integrator, single_integrator, unicycle
@@ -51,23 +52,24 @@ def test_the_multiplier_scales_the_potential_and_its_residual():
     spec = "F[0, 5] (norm([x, y] - [3, 0]) <= 0.5)"
     ctrl = DecompositionController(double_integrator(2), spec, 0.1,
                                    ProgramConfig(horizon=4, K_F=2.0))
-    prog = ctrl.program
+    prog = ctrl.program.problem
     f = ca.Function("j", [prog.w, prog.p], [prog.J, 0.5 * ca.sumsqr(prog.residuals)])
     rng = np.random.default_rng(0)
     w = rng.normal(size=prog.w.numel())
-    z = np.zeros((prog.n_c, prog.N + 1))
+    z = np.zeros((3, prog.n_c, prog.N + 1))
     x0 = np.zeros(4)
 
+    def params(mask, pull):
+        return prog.pack(StepParameters(x0, mask, z, z[0], None, pull))
+
     def j(pull):
-        p = prog.parameters(x0, np.ones(prog.n_e), z, z, z, z, None, pull)
-        return [float(v) for v in f(w, p)]
+        return [float(v) for v in f(w, params(np.ones(prog.n_e), pull))]
 
     j1, r1 = j(1.0)
     j3, r3 = j(3.0)
     assert j1 == pytest.approx(r1) and j3 == pytest.approx(r3)
     # only the potential grows: J(3) - J(1) = 2 * potential(1) = 2 * (J(1) - input cost)
-    p0 = prog.parameters(x0, np.zeros(prog.n_e), z, z, z, z, None, 1.0)
-    j_no_pull = float(f(w, p0)[0])
+    j_no_pull = float(f(w, params(np.zeros(prog.n_e), 1.0))[0])
     assert j3 - j1 == pytest.approx(2.0 * (j1 - j_no_pull), rel=1e-9)
 
 
@@ -114,9 +116,9 @@ def test_every_solve_of_a_step_uses_the_steps_pull():
     seen = []
     solve = ctrl.program.solve
 
-    def spy(*args, **kw):
-        seen.append((args[6] is None, kw.get("pull")))
-        return solve(*args, **kw)
+    def spy(params, start=None):
+        seen.append(params.pull)
+        return solve(params, start)
 
     ctrl.program.solve = spy
     x0 = np.zeros(4)
@@ -124,7 +126,8 @@ def test_every_solve_of_a_step_uses_the_steps_pull():
     sup = ctrl.supervisor
     decision, _ = sup.step(state.supervisor, sup.measure(x0), 0.0)
     decision = replace(decision, restart=True, pull=3.0)
-    res = ctrl._multi_start(ctrl._solve(x0, decision, None), x0, decision)
+    step = ctrl.solve_step(x0, decision, None)
     assert len(seen) == 1 + 3 ** system.m  # the first solve and every constant guess
-    assert {p for _, p in seen} == {3.0}
-    assert res["success"]
+    assert set(seen) == {3.0}
+    assert [a.start for a in step.attempts] == ["cold"] + ["multi-start"] * 3 ** system.m
+    assert step.result.success

@@ -24,6 +24,7 @@ from stlcontrol.control.codegen import (
     library_path,
 )
 from stlcontrol.control.decomposition import DecompositionController
+from stlcontrol.control.problem import StepParameters
 from stlcontrol.control.program import ProgramConfig
 from stlcontrol.dynamics import double_integrator, unicycle
 from stlcontrol.errors import ScenarioError
@@ -96,7 +97,7 @@ def test_objective_is_the_least_squares_form_the_sqp_uses():
     for cbf in ("hocbf", "dcbf"):
         ctrl = DecompositionController(double_integrator(2), SPEC, DT,
                                        replace(_config("ipopt"), cbf=cbf))
-        prog = ctrl.program
+        prog = ctrl.program.problem
         f = ca.Function("chk", [prog.w, prog.p],
                         [prog.J, 0.5 * ca.sumsqr(prog.residuals)
                          + ca.dot(ca.DM(prog.linear_cost), prog.w) + prog.J_extra])
@@ -118,12 +119,12 @@ def test_qp_iteration_limit_is_recorded_as_a_failure():
 
 def test_nonfinite_qp_data_is_a_failure_not_a_silent_input():
     _, ctrl = _run("sqp", t_final=0.1)
-    prog = ctrl.program
-    n_c = prog.n_c
-    z = np.zeros((n_c, prog.N + 1))
-    out = prog.solve(np.array([np.nan, 0, 0, 0]), np.ones(prog.n_e), z, z, z, z + 1)
-    assert out["success"] is False
-    assert "non-finite" in out["status"]
+    prob = ctrl.program.problem
+    z = np.zeros((3, prob.n_c, prob.N + 1))
+    out = ctrl.program.solve(StepParameters(np.array([np.nan, 0, 0, 0]), np.ones(prob.n_e),
+                                            z, z[0] + 1))
+    assert out.success is False
+    assert "non-finite" in out.status
 
 
 def test_sqp_options_are_checked():
@@ -231,7 +232,7 @@ def test_codegen_falls_back_to_the_interpreted_function(tmp_path, monkeypatch):
     np.testing.assert_allclose(out, _expected(x, p), rtol=1e-14)
     # The whole controller runs on the fallback and still meets the spec.
     res, ctrl = _run("sqp", t_final=24.0)
-    assert ctrl.program.sqp.codegen_note.startswith("interpreted")
+    assert ctrl.program.backend.codegen_note.startswith("interpreted")
     assert sc.satisfied(sc.parse(SPEC), res.trace(), DT)
     assert not any(f.suffix == ".so" for f in (tmp_path / "cache").rglob("*"))
     assert os.environ["CC"] == str(broken)

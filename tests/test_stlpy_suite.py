@@ -1,5 +1,7 @@
 """stlpy's benchmark suite as shipped scenarios, and the problem-derived defaults."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -44,9 +46,9 @@ def test_defaults_follow_the_problem():
     # HOCBF gains from the acceleration bound: k = sqrt(a / 0.05 m), one row per term
     assert (cfg.k1, cfg.k2) == (pytest.approx(np.sqrt(0.5 / 0.05)),) * 2
     assert cfg.cbf_rows == "per_term"
-    # the SQP path compiles its rows to C: it keeps the composed row
-    assert default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1,
-                          solver="sqp").cbf_rows == "composed"
+    # the rule does not depend on the backend: both solve the same program
+    sqp = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1, solver="sqp")
+    assert replace(sqp, solver="ipopt") == cfg
     # half the goal's radius as the solver sees it (its norm is smoothed by 1 cm)
     assert cfg.target == pytest.approx(0.5 * (0.75 - 0.01), abs=1e-3)
     # lookahead sqrt(d / u_max) with d the distance to the goal's boundary, cut to [1, 3] s

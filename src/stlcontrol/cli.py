@@ -367,6 +367,11 @@ def run_warnings(result, shown: int = 5) -> list[str]:
                   for f in fails[:shown]]
         if len(fails) > shown:
             lines.append(f"  ... {len(fails) - shown} more")
+    retries = result.solver_retries_detail()
+    if retries:
+        rescued = sum(r["rescued"] for r in retries)
+        lines.append(f"{len(retries)} steps retried from a cold start, {rescued} of them a"
+                     " success only by the retry (solver_retries_detail in results.json)")
     for s in result.diagnostics.stalls:
         lines.append(f"stall: task {s.task} made no progress from t={s.t_start:g} s to"
                      f" t={s.t_end:g} s (rho {s.rho:.3g}) as its deadline neared")

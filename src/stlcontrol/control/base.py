@@ -51,6 +51,15 @@ class StepInfo:
         The multiplier w of the attractive potential at this step, as the supervisor set it
         (1 when the pull does not grow or no Eventually task is pursued; nan for a controller
         without a potential, such as the MILP).
+    attempts : tuple of Attempt
+        Every solve the step made (:mod:`~stlcontrol.control.attempts`): how it was started
+        (``warm``, ``cold``, ``multi-start``) and what it returned; empty for a controller
+        that does not record them (the MILP).
+    kept : int
+        Index in ``attempts`` of the solve whose input was applied.
+    retry_reason : str or None
+        Why the first attempt was retried from a cold start (None: it was not). ``success``
+        and ``status`` are the kept attempt's; ``first_status`` the first attempt's.
     """
 
     success: bool
@@ -66,6 +75,25 @@ class StepInfo:
     barrier_on: tuple[str, ...] = ()
     events: tuple[str, ...] = ()
     pull: float = float("nan")
+    attempts: tuple = ()
+    kept: int = 0
+    retry_reason: str | None = None
+
+    @property
+    def retried(self) -> bool:
+        """The first attempt failed or used slack, and the step was solved again."""
+        return self.retry_reason is not None
+
+    @property
+    def first_status(self) -> str:
+        """Status of the step's first attempt (``status`` when none is recorded)."""
+        return self.attempts[0].status if self.attempts else self.status
+
+    @property
+    def rescued(self) -> bool:
+        """The first attempt failed and the attempt kept succeeded: a success only by a
+        retry."""
+        return bool(self.attempts) and not self.attempts[0].success and self.success
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,13 @@ library is cached under ``$STLCONTROL_CACHE_DIR`` or ``$XDG_CACHE_HOME/stlcontro
 compiler command and the CasADi version: the same program compiles once per machine. When
 no compiler works (none installed, compile error, unwritable cache) the interpreted function
 is used and the returned note says why; results are the same, only slower.
+
+:class:`BackgroundCompiled` does not wait for the compiler: a function not yet in the cache
+is evaluated interpreted while the compiler runs in a process of its own, and the compiled
+library is swapped in (same buffers, same results) at the first :meth:`~BackgroundCompiled.
+refresh` after the compiler finished. The compiler process outlives the run that started it,
+so a long compile (seconds to minutes for a program with many barrier rows) still fills the
+cache for the next run.
 """
 
 from __future__ import annotations
@@ -144,3 +151,111 @@ def buffered_function(fn: ca.Function, compile_: bool = True, compiler: str | No
         holder[1]()
 
     return evaluate, args, out, note
+
+
+class BackgroundCompiled:
+    """A CasADi function called through buffers: interpreted until its compiled library is
+    in the cache, compiled from then on (see the module docstring).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        Dense vector inputs, one dense output.
+    compile_ : bool or "wait"
+        False: interpreted only. True: compile in the background. ``"wait"``: compile first
+        (as :func:`buffered_function`).
+
+    Attributes
+    ----------
+    args : list of ndarray
+        One preallocated input array per input; write into them in place.
+    out : ndarray
+        The preallocated output (overwritten by each call).
+    note : str
+        ``"compiled: ..."``, ``"interpreted: ..."``, or ``"interpreted until ..."`` while the
+        compiler runs.
+    """
+
+    def __init__(self, fn: ca.Function, compile_: bool | str = True, compiler: str | None = None,
+                 directory: Path | None = None):
+        self.fn = fn
+        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.out = np.zeros(fn.nnz_out(0))
+        self._proc: subprocess.Popen | None = None
+        self._lib: Path | None = None
+        self._bind(fn)
+        if not compile_:
+            self.note = "interpreted: code generation not asked for"
+            return
+        if compile_ == "wait":
+            try:
+                self._bind(compile_function(fn, compiler, directory))
+                self.note = f"compiled: {fn.name()} from the codegen cache"
+            except (RuntimeError, OSError) as exc:
+                self.note = f"interpreted: code generation unavailable ({exc})"
+            return
+        try:
+            self._start(compiler, directory)
+        except (RuntimeError, OSError) as exc:
+            self.note = f"interpreted: code generation unavailable ({exc})"
+
+    def _bind(self, fn: ca.Function) -> None:
+        buf, call = fn.buffer()
+        for i, a in enumerate(self.args):
+            buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
+        buf.set_res(0, memoryview(self.out))  # type: ignore[call-arg, arg-type]
+        self._holder = (buf, call, fn)  # the buffer must outlive the callable
+        self.call = call
+
+    def _start(self, compiler: str | None, directory: Path | None) -> None:
+        compiler = compiler or find_compiler()
+        if compiler is None:
+            raise RuntimeError("no C compiler found ($CC, cc, gcc, clang)")
+        directory = Path(directory) if directory is not None else cache_dir()
+        source = generated_source(self.fn)
+        lib = library_path(self.fn, source, compiler, directory)
+        if lib.exists():
+            try:
+                self._bind(ca.external(self.fn.name(), str(lib)))
+                self.note = f"compiled: {self.fn.name()} from the codegen cache"
+                return
+            except RuntimeError:  # damaged: compile again
+                lib.unlink(missing_ok=True)
+        directory.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix="stlcontrol-cg-", dir=directory))
+        src = tmp / f"{self.fn.name()}.c"
+        src.write_text(source)
+        out = tmp / lib.name
+        # compile, then move into place atomically (a reader sees the whole library or
+        # none), then remove the work folder; in a session of its own, so that neither the
+        # end of this run nor a Ctrl-C to its process group stops it
+        script = ('"$0" "$@" && mv -f "$OUT" "$LIB"; status=$?; rm -rf "$TMP"; exit $status')
+        self._proc = subprocess.Popen(
+            ["sh", "-c", script, compiler, *CFLAGS, "-o", str(out), str(src), "-lm"],
+            env={**os.environ, "OUT": str(out), "LIB": str(lib), "TMP": str(tmp)},
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        self._lib = lib
+        self.note = (f"interpreted until compiled: {compiler} is building {lib.name} in the"
+                     " background")
+
+    @property
+    def pending(self) -> bool:
+        """The compiler is still running for this function."""
+        return self._proc is not None
+
+    def refresh(self) -> bool:
+        """Swap in the compiled library if the compiler has finished; True when it did."""
+        if self._proc is None or self._proc.poll() is None:
+            return False
+        code, self._proc = self._proc.returncode, None
+        lib = self._lib
+        if code == 0 and lib is not None and lib.exists():
+            try:
+                self._bind(ca.external(self.fn.name(), str(lib)))
+                self.note = f"compiled: {self.fn.name()} (built in the background)"
+                return True
+            except RuntimeError as exc:
+                self.note = f"interpreted: the compiled library did not load ({exc})"
+                return False
+        self.note = f"interpreted: the compiler failed (exit {code})"
+        return False

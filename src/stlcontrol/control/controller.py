@@ -6,17 +6,17 @@
 
     values = supervisor.measure(x)                   # task robustness, barrier-term values
     decision, sup_state = supervisor.step(sup_state, values, t)
-    plan = program.solve(x, decision.objective_mask, *decision.gamma,
-                         decision.barrier_mask, warm)
+    step = attempts.run(solve, warm, decision.restart, guesses)   # warm, cold, multi-start
+    u = step.result.U[0]
 
 The controller owns no rule about tasks (those are in
-:class:`~stlcontrol.control.supervisor.Supervisor`) and the program knows nothing of the
-formula.
+:class:`~stlcontrol.control.supervisor.Supervisor`), the program knows nothing of the
+formula, and which solves a step makes is the :class:`~.attempts.AttemptPolicy`'s rule.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import cast
 
 import numpy as np
@@ -24,8 +24,10 @@ import numpy as np
 from ..errors import ConfigError, ControllerError, check_time_step
 from ..stl.ast import Formula
 from ..stl.decompose import Decomposition, UntilSemantics, decompose
+from .attempts import AttemptPolicy, StepSolve, constant_input_guesses
 from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
+from .problem import StepParameters, WarmStart
 from .program import ProgramConfig, StepProgram, travel_scales
 from .supervisor import CBFDesign, Supervisor, SupervisorState, branch_tasks, stay_tasks
 from .terms import TermSet, build_terms
@@ -36,7 +38,7 @@ class ControllerState:
     """Explicit state: the supervisor's task state and the solver's warm start."""
 
     supervisor: SupervisorState
-    warm: dict | None = field(default=None, compare=False)
+    warm: WarmStart | None = field(default=None, compare=False)
 
     @property
     def ramps(self):
@@ -76,7 +78,11 @@ class StepController:
         obstacle (0: off).
     multi_start : bool
         Solve a step from more starting guesses when the supervisor sees the pursued task
-        stall (:meth:`_multi_start`); False keeps the warm start only.
+        stall; False keeps the warm (and cold retry) attempts only. Ignored when
+        ``attempts`` is given.
+    attempts : AttemptPolicy, optional
+        Which solves a step makes and which it keeps (:mod:`~.attempts`); default
+        ``AttemptPolicy(multi_start=multi_start)``.
 
     Raises
     ------
@@ -89,11 +95,11 @@ class StepController:
                  method: Method | str = DECOMPOSITION, config: ProgramConfig | None = None,
                  cbf_design: CBFDesign | None = None, until: str = "standard",
                  exact_until: bool = True, tangent_weight: float = 0.5,
-                 multi_start: bool = True):
+                 multi_start: bool = True, attempts: AttemptPolicy | None = None):
         from ..dynamics import discrete_step
 
         self.method = method_value(method)
-        self.multi_start = bool(multi_start)
+        self.attempts = attempts or AttemptPolicy(multi_start=bool(multi_start))
         self.name = self.method.name
         self.system = system
         self.dt = check_time_step(dt, "dt", ConfigError, "StepController")
@@ -168,6 +174,7 @@ class StepController:
             out["motion_states"] = list(self.program.motion_states)
         for f in fields(CBFDesign):
             out[f.name] = getattr(self.cbf_design, f.name)
+        out["attempts"] = asdict(self.attempts)
         out.update(self.method.assignment())
         return out
 
@@ -179,80 +186,48 @@ class StepController:
                                   f" {x0.tolist()}")
         return ControllerState(self.supervisor.init(self.supervisor.measure(x0), t0), None)
 
-    def _multi_start(self, res: dict, x: np.ndarray, decision) -> dict:
-        """Re-solve a stalled step from more starting guesses; keep the best solution.
+    def _solve(self, x: np.ndarray, decision, start: WarmStart | None):
+        """The step's program with the supervisor's data, from ``start`` (None: cold)."""
+        G = decision.gamma
+        params = StepParameters(x, decision.objective_mask, G, decision.barrier_mask,
+                                decision.tangent, decision.pull)
+        return self.program.solve(params, start)
 
-        The per-step program is non-convex (the barrier rows of a box, the smooth minimum)
-        and the warm start can sit in a local solution where the robot stands still in front
-        of a corner (measured on stlpy-door-puzzle at (2.72, 3.01): warm 107.0 with u = 0,
-        from a constant (0.2, 0.5) guess 98.8). Guesses: no input, and every constant input
-        with each entry at its lower bound, midpoint or upper bound. The solution kept is
-        the best by (success, least slack, least objective), so the result is never worse
-        for the program than the warm one; the time of every solve is counted.
-        """
-        import itertools
-
+    def _guesses(self) -> list[WarmStart]:
         lo = np.broadcast_to(np.asarray(self.system.u_min, float), (self.system.m,))
         hi = np.broadcast_to(np.asarray(self.system.u_max, float), (self.system.m,))
-        levels = [np.unique([l_, 0.5 * (l_ + h_), h_]) for l_, h_ in zip(lo, hi, strict=True)]
-        total = res["solve_time_s"]
-        best = res
-        for u in itertools.product(*levels):
-            U = np.tile(np.asarray(u, float), self.program.N)
-            if not np.all(np.isfinite(U)):
-                continue
-            cand = self._solve(x, decision, self.program.start_from(U))
-            total += cand["solve_time_s"]
-            if _better(cand, best):
-                best = cand
-        best["solve_time_s"] = total
-        return best
+        return constant_input_guesses(self.program.problem, lo, hi)
 
-    def _solve(self, x: np.ndarray, decision, warm) -> dict:
-        """The step's program with the supervisor's data, from ``warm`` (None: cold)."""
-        G, M = decision.gamma, decision.barrier_mask
-        return self.program.solve(x, decision.objective_mask, G[0], G[1], G[2], M, warm,
-                                  tangent=decision.tangent, pull=decision.pull)
+    def solve_step(self, x: np.ndarray, decision, warm: WarmStart | None) -> StepSolve:
+        """Every attempt of one step (:class:`~.attempts.AttemptPolicy`), and the one kept."""
+        return self.attempts.run(lambda start: self._solve(x, decision, start), warm,
+                                 bool(decision.restart), self._guesses)
 
     def step(self, state: ControllerState, x: np.ndarray, t: float) -> StepOutput:
         x = np.asarray(x, float)
         decision, sup_state = self.supervisor.step(state.supervisor,
                                                    self.supervisor.measure(x), t)
         G, M = decision.gamma, decision.barrier_mask
-        res = self._solve(x, decision, state.warm)
-        if state.warm is not None and (res["slack"] > 1e-3 or not res["success"]):
-            # The L1 slack penalty makes the program non-convex enough for a warm start to
-            # end in a local solution that uses slack (measured on stlpy-door-puzzle: slack
-            # 4.35 warm, 0 cold, same state); a cold solve is tried, the better one kept.
-            cold = self._solve(x, decision, None)
-            cold["solve_time_s"] += res["solve_time_s"]
-            if _better(cold, res):
-                res = cold
-            else:
-                res["solve_time_s"] = cold["solve_time_s"]
-        if decision.restart and self.multi_start:
-            res = self._multi_start(res, x, decision)
+        solved = self.solve_step(x, decision, state.warm)
+        res = solved.result
         rec = decision.record
         info = StepInfo(
-            success=res["success"],
-            status=res["status"],
-            iterations=res["iterations"],
-            slack=res["slack"],
-            solve_time_s=res["solve_time_s"],
+            success=res.success,
+            status=res.status,
+            iterations=res.iterations,
+            slack=res.slack,
+            solve_time_s=solved.solve_time_s,
             cbf_value=self.program.cbf_value(x, G[0][:, 0], M[:, 0]),
-            objective=res["objective"],
+            objective=res.objective,
             active=rec.active,
             met=rec.met,
             switched_on=rec.switched_on,
             barrier_on=rec.barrier_on,
             events=rec.events,
             pull=float(decision.pull),
+            attempts=solved.attempts,
+            kept=solved.kept,
+            retry_reason=solved.retry_reason,
         )
-        new_state = ControllerState(sup_state, res["warm"])
-        return StepOutput(u=res["U"][0].copy(), info=info, state=new_state)
-
-
-def _better(a: dict, b: dict) -> bool:
-    """Solution a is better than b: success first, then less slack, then lower objective."""
-    return (a["success"], -a["slack"], -a["objective"]) > (
-        b["success"], -b["slack"], -b["objective"])
+        new_state = ControllerState(sup_state, res.warm)
+        return StepOutput(u=res.U[0].copy(), info=info, state=new_state)

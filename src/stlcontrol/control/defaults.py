@@ -24,9 +24,12 @@ value the caller passes overrides the rule. The rule (docs/method.md, "Defaults"
   while the approach speed is below ``a / (2k) + k d / 2``, a line tangent to the braking
   curve ``sqrt(a d)`` at ``d = a / k^2 = d_t``: near contact the row allows the speed from
   which half the input bound stops the robot, instead of ``d`` m/s with ``k = 1``.
-* **Barrier rows** at relative degree 2 with IPOPT: one HOCBF row per barrier term
-  (``per_term``), as good as the composed row on DoorPuzzle and a third faster; at degree 1,
-  and for the SQP path (whose generated C grows with the rows), the composed row.
+* **Barrier rows** at relative degree 2: one HOCBF row per barrier term (``per_term``); at
+  degree 1 the composed row. Per-term rows keep each term's own second-order condition
+  (the composed b's second derivative mixes the terms' curvatures through the smooth
+  minimum) and solved stlpy's DoorPuzzle with more margin and in less time than the composed
+  row with either backend. The rule is the same for both backends: they solve the same
+  program.
 * **Horizon in seconds from the stopping time at full speed.** At relative degree 2 with
   acceleration bound ``a`` (the smallest finite input bound), the speed reached crossing the
   largest initial distance ``d`` with bang-bang input is ``sqrt(a d)`` and the stopping time
@@ -45,7 +48,8 @@ from dataclasses import fields
 import casadi as ca
 import numpy as np
 
-from .program import ProgramConfig, relative_degrees
+from .config import ProgramConfig
+from .degree import relative_degrees
 from .terms import build_terms
 
 K_F_DEFAULT = 10.0
@@ -150,11 +154,7 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
         **_hocbf_gains(degree, finite),
         "Q": Q,
         "K_v": 0.0 if degree < 2 else 0.25 * K_F,
-        # per-term rows only for IPOPT: the SQP path compiles its derivatives to C, and
-        # DoorPuzzle's 150 per-term rows took gcc over 5 minutes (2 composed rows per stage:
-        # seconds)
-        "cbf_rows": ("per_term" if degree >= 2 and overrides.get("solver", "ipopt") == "ipopt"
-                     else "composed"),
+        "cbf_rows": "per_term" if degree >= 2 else "composed",
         "target": target,
         "horizon": horizon,
         "step_dt": step,

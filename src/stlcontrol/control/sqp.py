@@ -1,10 +1,10 @@
 """The real-time fast path: sequential quadratic programming on the per-step program.
 
-:class:`SQPSolver` solves the NLP that :class:`~stlcontrol.control.program.StepProgram`
-builds (the same decision vector ``w = [U; S]``, parameters ``p``, objective ``J``, CBF rows
-``g >= 0`` and bounds) in the real-time-iteration style of Diehl et al.: at each control step
-the program is linearised once around the shifted previous plan ``w_bar`` (the warm start)
-and one quadratic program in the step ``d = w - w_bar`` is solved::
+:class:`SQPBackend` solves the :class:`~stlcontrol.control.problem.StepProblem` that IPOPT
+solves (the same decision vector ``w = [U; S]``, parameters ``p``, objective ``J``, CBF rows
+``g >= 0`` and bounds, built once for both) in the real-time-iteration style of Diehl et
+al.: at each control step the program is linearised once around the shifted previous plan
+``w_bar`` (the warm start) and one quadratic program in the step ``d = w - w_bar`` is solved::
 
     minimise    1/2 d' H d + (grad J(w_bar))' d
     subject to  lbw - w_bar <= d <= ubw - w_bar            (input bounds, slacks >= 0)
@@ -31,11 +31,17 @@ soon as ``|d|_inf <= tol``. A QP that DAQP does not solve (infeasible, iteration
 cycling, ...) makes the step a failure: ``success`` False and the status names DAQP's exit
 flag; the input applied is then what DAQP returned, as with IPOPT's last iterate.
 
+The result reports J and the rows g at the plan returned (one evaluation of the problem's
+``evaluate`` function after the last QP), not at the last linearisation point: the rows
+of the returned plan may be violated by the linearisation error, which ``row_violation``
+shows and the attempt policy ranks by.
+
 Options (``ProgramConfig.sqp``, the scenario's ``[controller] sqp`` table):
 
 ``max_iter`` (3), ``max_iter_cold`` (20), ``tol`` (1e-6), ``qp_iter_limit`` (1000),
-``hessian_regularization`` (1e-6), ``codegen`` (True: compile the data function with the
-system compiler and cache it; False: the interpreted CasADi function).
+``hessian_regularization`` (1e-6), ``codegen`` (True: compile the data functions with the
+system compiler in the background, interpreted until the library is in the cache;
+``"wait"``: compile before the first step; False: the interpreted CasADi functions).
 """
 
 from __future__ import annotations
@@ -47,6 +53,8 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ControllerError
+from .backends import SolveResult
+from .problem import WarmStart
 
 DEFAULT_SQP = {
     # Up to 3 QPs per step (it stops earlier once the step is below tol): with 1, the
@@ -92,8 +100,8 @@ def sqp_options(options: dict | None) -> dict:
         if isinstance(v, bool) or not isinstance(v, int | float) or not (
                 np.isfinite(v) and v > 0):
             raise ControllerError(f"sqp option {key} must be a positive number, got {v!r}")
-    if not isinstance(out["codegen"], bool):
-        raise ControllerError(f"sqp option codegen must be true or false, got "
+    if not (isinstance(out["codegen"], bool) or out["codegen"] == "wait"):
+        raise ControllerError(f"sqp option codegen must be true, false or \"wait\", got "
                               f"{out['codegen']!r}")
     return out
 
@@ -119,21 +127,24 @@ def qp_data_function(program, regularization: float) -> ca.Function:
     return ca.Function("stl_qp_data", [w, p], [data])
 
 
-class SQPSolver:
-    """Real-time-iteration SQP on a :class:`StepProgram` (see the module docstring).
+class SQPBackend:
+    """Real-time-iteration SQP on a :class:`~.problem.StepProblem` (module docstring).
 
     Parameters
     ----------
-    program : StepProgram
-        The program whose ``w, p, residuals, g, linear_cost`` and bounds are solved.
+    program : StepProblem
+        The problem whose ``w, p, residuals, g, linear_cost`` and bounds are solved.
     options : dict, optional
         SQP options (module docstring).
     """
 
+    name = "sqp"
+
     def __init__(self, program, options: dict | None = None):
         import daqp
 
-        from .codegen import buffered_function
+        from .backends import PlanEvaluator
+        from .codegen import BackgroundCompiled
 
         self._daqp = daqp
         self.program = program
@@ -142,10 +153,8 @@ class SQPSolver:
         self.n_rows = nr = program.g.numel()
         self.n_u = program.m * program.N
         fn = qp_data_function(program, self.options["hessian_regularization"])
-        self._call, self._args, self._out, self.codegen_note = buffered_function(
-            fn, compile_=self.options["codegen"])
-        if not self.options["codegen"]:
-            self.codegen_note = "interpreted: sqp option codegen = false"
+        self._data = BackgroundCompiled(fn, self.options["codegen"])
+        self._args, self._out = self._data.args, self._data.out
         out = self._out
         o = 0
         self._H = out[o:o + n * n].reshape(n, n)
@@ -174,22 +183,34 @@ class SQPSolver:
         self._lam_cold = np.zeros(n + nr)
         # The receding-horizon shift of the plan and of the QP multipliers as one fancy
         # index each (StepProgram._shift applied to the positions).
-        self._shift_w = program._shift(np.arange(n), program.m).astype(np.intp)
+        self._shift_w = program.shift(np.arange(n), program.m).astype(np.intp)
         self._shift_lam = np.concatenate([self._shift_w,
-                                          n + program._shift(np.arange(nr), 0).astype(np.intp)])
+                                          n + program.shift(np.arange(nr), 0).astype(np.intp)])
         self._qp_iter_limit = int(self.options["qp_iter_limit"])
+        self._evaluate = PlanEvaluator(program, compile_=self.options["codegen"])
 
-    def solve(self, p: np.ndarray, warm: dict | None = None) -> dict:
-        """One control step: QPs from the warm start; the dict of ``StepProgram.solve``."""
+    @property
+    def codegen_note(self) -> str:
+        """How the QP data function is evaluated (compiled, interpreted, or interpreted until
+        the background compile is done)."""
+        if not self.options["codegen"]:
+            return "interpreted: sqp option codegen = false"
+        return self._data.note
+
+    def solve(self, p: np.ndarray, start: WarmStart | None = None) -> SolveResult:
+        """One control step: QPs from ``start`` (None: cold, ``max_iter_cold`` QPs)."""
         t0 = time.perf_counter()
+        if self._data.pending:  # the compiled data function may have become ready
+            self._data.refresh()
+            self._evaluate.refresh()
         opts = self.options
-        if warm is None:
+        if start is None:
             w = self._w_cold
             lam = self._lam_cold
             max_iter = opts["max_iter_cold"]
         else:
-            w = warm["x"]
-            lam = warm["lam"]
+            w = start.w
+            lam = start.duals.get("lam", self._lam_cold)
             max_iter = opts["max_iter"]
         w_arg, p_arg = self._args
         p_arg[:] = p
@@ -198,7 +219,7 @@ class SQPSolver:
         success, status, qp_iters, it = True, "", 0, 0
         for it in range(1, max_iter + 1):  # noqa: B007 (it is read after the loop)
             w_arg[:] = w
-            self._call()
+            self._data.call()
             # One sum is NaN or inf when any entry is (cheaper than isfinite on each).
             if not math.isfinite(out.sum()):
                 success = False
@@ -227,17 +248,9 @@ class SQPSolver:
             status = ("RTI: 1 QP, DAQP optimal" if max_iter == 1
                       else f"{'converged' if it < max_iter else 'iteration limit'}: {it} QPs,"
                            " DAQP optimal")
-        S = w[self.n_u:]
-        slack = float(S.max()) if S.size else 0.0
-        result = {
-            "U": w[: self.n_u].reshape(self.program.N, self.program.m),
-            "slack": slack if slack > 0.0 else 0.0,
-            "success": success,
-            "status": status,
-            "iterations": qp_iters,
-            # J at the last linearisation point (the data function returns it for free)
-            "objective": float(self._J[0]),
-            "warm": {"x": w[self._shift_w], "lam": lam[self._shift_lam]},
-        }
-        result["solve_time_s"] = time.perf_counter() - t0
-        return result
+        objective, slack, violation = self._evaluate(w, p)
+        return SolveResult(
+            U=w[: self.n_u].reshape(self.program.N, self.program.m), success=success,
+            status=status, iterations=qp_iters, solve_time_s=time.perf_counter() - t0,
+            objective=objective, slack=slack, row_violation=violation,
+            warm=WarmStart(w[self._shift_w], {"lam": lam[self._shift_lam]}), w=w)

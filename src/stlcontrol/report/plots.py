@@ -520,6 +520,29 @@ def _why_no_cbf(result) -> str:
     return "(this method enforces no CBF)" if always else "(the spec has no Always task)"
 
 
+def draw_solver_marks(ax, result) -> None:
+    """Mark on a time axis the control steps whose solve failed (red crosses) and those
+    whose first solve was retried (orange triangles; filled when the step is a success only
+    by the retry), along the bottom edge of the axes."""
+    steps = getattr(result, "steps", ())
+    times = np.asarray(result.times)[:len(steps)]
+    groups = (
+        ([not s.success for s in steps], dict(marker="x", color="#D55E00", ls="none", ms=6),
+         "solver failure"),
+        ([bool(getattr(s, "rescued", False)) for s in steps],
+         dict(marker="^", color="#E69F00", ls="none", ms=6), "success only by a cold retry"),
+        ([bool(getattr(s, "retry_reason", None)) and not getattr(s, "rescued", False)
+          and s.success for s in steps],
+         dict(marker="^", mfc="none", color="#E69F00", ls="none", ms=6),
+         "warm solve retried (slack)"),
+    )
+    for mask, style, label in groups:
+        hit = np.flatnonzero(mask)
+        if hit.size:
+            ax.plot(times[hit], np.full(hit.size, 0.03), transform=ax.get_xaxis_transform(),
+                    clip_on=False, label=f"{label} ({hit.size} steps)", **style)
+
+
 def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0, marks: bool = True):
     """Composed CBF b(x, t) along the run (gaps where no Always task is active); a method
     without CBF rows gets a note instead of empty axes."""
@@ -540,6 +563,7 @@ def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0, marks: 
     ax.axhline(0, color="k", lw=0.8, label="b = 0 (boundary of the safe set)")
     if marks:
         draw_decision_lines(ax, result)
+        draw_solver_marks(ax, result)
     ax.grid(alpha=0.3)
     if legend:
         legend_outside(ax)
@@ -566,6 +590,7 @@ def plot_robustness(result, ax=None, regions=None, legend=True, index: int = 0,
     ax.axhline(0, color="k", lw=0.8)
     if marks:
         draw_decision_lines(ax, result)
+        draw_solver_marks(ax, result)
     finite = [np.nanmin(r[np.isfinite(r)]) for r in curves.values() if np.any(np.isfinite(r))]
     lo = min(-3.0, float(min(finite))) if finite else -3.0
     ax.set_ylim(max(lo, -20), None)

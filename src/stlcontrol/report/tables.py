@@ -61,6 +61,7 @@ _METRIC_ROWS: tuple[tuple[str, str, Callable, str, str], ...] = (
      ".2f", ".4g"),
     ("total time [s]", "total_time_s", _total_time, ".2f", ".4g"),
     ("solver failures", "solver_failures", lambda r: r.metrics.solver_failures, "d", "d"),
+    ("solver retries", "solver_retries", lambda r: r.metrics.solver_retries, "d", "d"),
     ("max CBF slack", "max_slack", lambda r: max(r.metrics.max_slack, 0.0), ".2g", ".4g"),
 )
 

@@ -45,6 +45,7 @@ class Metrics:
     task_times: dict
     solve_time_ms: dict
     solver_failures: int
+    solver_retries: int
     max_slack: float
     total_time_s: float
 
@@ -186,6 +187,7 @@ def compute_metrics(result) -> Metrics:
         task_times=times,
         solve_time_ms=solve_time_summary(np.array([s.solve_time_s for s in steps])),
         solver_failures=int(sum(not s.success for s in steps)),
+        solver_retries=int(sum(bool(getattr(s, "retry_reason", None)) for s in steps)),
         max_slack=float(max((s.slack for s in steps), default=0.0)),
         total_time_s=float(result.wall_time_s + result.setup_time_s),
     )

@@ -96,6 +96,27 @@ class SimulationResult:
                  "slack": float(s.slack)}
                 for k, s in enumerate(self.steps) if not s.success]
 
+    def solver_retries_detail(self) -> list[dict]:
+        """Every control step whose first solve was retried (it failed, or used more slack
+        than the attempt policy allows), in time order: its time [s], why, the first
+        attempt's status, the kept attempt's start and status, whether the kept attempt
+        succeeded only by the retry (``rescued``), and every attempt."""
+        out = []
+        for k, s in enumerate(self.steps):
+            if not getattr(s, "retry_reason", None):
+                continue
+            kept = s.attempts[s.kept] if s.attempts else None
+            out.append({"t": float(self.times[k]), "reason": s.retry_reason,
+                        "first_status": s.first_status, "kept_status": s.status,
+                        "kept_start": kept.start if kept else None,
+                        "rescued": bool(s.rescued),
+                        "attempts": [a.to_dict() for a in s.attempts]})
+        return out
+
+    def retried_mask(self) -> np.ndarray:
+        """Per control step: was its first solve retried?"""
+        return np.array([bool(getattr(s, "retry_reason", None)) for s in self.steps])
+
     @cached_property
     def diagnostics(self):
         """Facts found on the finished trajectory (:func:`stlcontrol.sim.diagnostics.diagnose`):
@@ -108,6 +129,7 @@ class SimulationResult:
         out = {"controller": self.controller_name, "dt": self.dt,
                "spec": str(self.spec), **self.metrics.to_dict(),
                "solver_failures_detail": self.solver_failures_detail(),
+               "solver_retries_detail": self.solver_retries_detail(),
                "diagnostics": self.diagnostics.to_dict()}
         if self.solver_info:
             out["solver_info"] = dict(self.solver_info)
@@ -139,7 +161,7 @@ class SimulationResult:
         names = list(self.system.state_names)
         inputs = list(self.system.input_names)
         header = ["t", *names, *inputs, "success", "iterations", "slack", "solve_time_ms",
-                  "cbf_value", "pull"]
+                  "cbf_value", "pull", "attempts", "retried"]
         rows = [",".join(header)]
         for k, t in enumerate(self.times):
             xs = [f"{v:.9g}" for v in self.states[k]]
@@ -148,10 +170,11 @@ class SimulationResult:
                 us = [f"{v:.9g}" for v in self.inputs[k]]
                 extra = [str(int(s.success)), str(s.iterations), f"{s.slack:.3g}",
                          f"{s.solve_time_s * 1e3:.4g}", f"{s.cbf_value:.6g}",
-                         f"{s.pull:.4g}"]
+                         f"{s.pull:.4g}", str(len(getattr(s, "attempts", ()))),
+                         str(int(bool(getattr(s, "retry_reason", None))))]
             else:
                 us = [""] * len(inputs)
-                extra = [""] * 6
+                extra = [""] * 8
             rows.append(",".join([f"{t:.6g}", *xs, *us, *extra]))
         write_text(path, "\n".join(rows) + "\n")
 

@@ -1,0 +1,125 @@
+"""Settings of the per-step program (:class:`ProgramConfig`), shared by both backends.
+
+Every field means the same whichever backend solves the program: IPOPT (``solver =
+"ipopt"``, the reference) or the SQP real-time iteration (``solver = "sqp"``). The defaults
+chosen from the problem are in :mod:`~stlcontrol.control.defaults`; they do not depend on the
+backend.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConfigError, ControllerError
+
+CBF_KINDS = ("hocbf", "dcbf", "none")
+#: HOCBF row layouts: one row per relative degree on the composed b, or one row per term.
+CBF_ROWS = ("composed", "per_term")
+#: Solvers of the per-step program: IPOPT (the reference) or the SQP real-time-iteration
+#: fast path of :mod:`stlcontrol.control.sqp`.
+SOLVERS = ("ipopt", "sqp")
+
+DEFAULT_IPOPT = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+    "ipopt.max_iter": 200,
+    "ipopt.tol": 1e-6,
+    "ipopt.acceptable_tol": 1e-4,
+    "ipopt.acceptable_iter": 5,
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+    "ipopt.mu_init": 1e-3,
+    # Measured on `paper`: half the iterations of the monotone strategy after a warm start
+    # (1.2 against 2.3 per step), the same trajectory.
+    "ipopt.mu_strategy": "adaptive",
+}
+
+
+@dataclass(frozen=True)
+class ProgramConfig:
+    """Numbers of the per-step program (see the module docstring for their roles)."""
+
+    horizon: int = 10
+    step_dt: float | None = None  # None: the controller's control period dt
+    cbf: str = "hocbf"
+    K_F: float = 1.0
+    K_v: float = 1.0
+    eta1: float = 10.0
+    eta2: float = 10.0
+    Q: tuple[float, ...] = (1.0,)
+    target: float = 1.0
+    k1: float = 1.0
+    k2: float = 1.0
+    dcbf_rate: float = 0.3
+    slack_penalty: float = 1.0e4
+    #: HOCBF rows: one per relative degree on the composed b ("composed"), or one per
+    #: barrier term ("per_term").
+    cbf_rows: str = "composed"
+    #: States whose predicted speed the motion cost K_v penalises; None: the system's
+    #: ``position_names`` (all states when it has none).
+    motion_states: tuple[str, ...] | None = None
+    ipopt: dict = field(default_factory=dict)
+    solver: str = "ipopt"
+    sqp: dict = field(default_factory=dict)  # options of the SQP path (see control/sqp.py)
+    #: Largest multiplier w of the potential the supervisor may set as a deadline nears
+    #: (docs/method.md "Defaults"); 1 keeps the potential's weight fixed at K_F.
+    pull_max: float = 4.0
+
+    def __post_init__(self):
+        if self.cbf not in CBF_KINDS:
+            raise ConfigError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
+        if self.cbf_rows not in CBF_ROWS:
+            raise ConfigError(f"cbf_rows must be one of {CBF_ROWS}, got {self.cbf_rows!r}")
+        if self.solver not in SOLVERS:
+            raise ConfigError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        from .sqp import sqp_options
+
+        sqp_options(self.sqp)  # checked whichever solver is chosen: a typo fails early
+        if (isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer)
+                or self.horizon < 1):
+            raise ConfigError(f"horizon must be a positive integer, got {self.horizon!r}")
+        if not (np.isfinite(self.K_v) and self.K_v >= 0):
+            raise ConfigError(f"K_v must be a number >= 0, got {self.K_v!r}")
+        for name in ("step_dt", "K_F", "k1", "k2", "slack_penalty"):
+            v = getattr(self, name)
+            if name == "step_dt" and v is None:
+                continue
+            if not (np.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be a positive number, got {v!r}")
+        for name in ("eta1", "eta2"):
+            # A switched-off term sits OFF = 1e4 above the others; eta * OFF must be large
+            # for it to drop out of the smooth minimum (exp(-100) ~ 4e-44).
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0.01):
+                raise ConfigError(f"{name} must be a number >= 0.01, got {v!r}")
+        if not (np.isfinite(self.pull_max) and self.pull_max >= 1):
+            raise ConfigError(f"pull_max must be a number >= 1, got {self.pull_max!r}")
+        if not np.isfinite(self.target):
+            raise ConfigError(f"target must be a finite number, got {self.target!r}")
+        q = np.atleast_1d(np.asarray(self.Q, dtype=float))
+        if q.ndim != 1 or q.size < 1 or not np.all(np.isfinite(q)) or not np.all(q > 0):
+            raise ConfigError(f"Q must be positive numbers (the diagonal of Q), got {self.Q!r}")
+        if not (0 < self.dcbf_rate <= 1):
+            raise ConfigError(f"dcbf_rate must lie in (0, 1], got {self.dcbf_rate!r}")
+        if self.motion_states is not None:
+            names = self.motion_states
+            if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+                raise ConfigError(f"motion_states must be a list of state names, got {names!r}")
+            object.__setattr__(self, "motion_states", tuple(names))
+
+
+def motion_state_names(system, config: ProgramConfig) -> tuple[str, ...]:
+    """The states of the motion cost: ``config.motion_states``, else the system's
+    ``position_names``, else every state. An unknown name is a ControllerError."""
+    names = config.motion_states
+    if names is None:
+        names = tuple(getattr(system, "position_names", ()) or ()) or tuple(system.state_names)
+    unknown = [n for n in names if n not in system.state_names]
+    if unknown:
+        raise ControllerError(f"motion_states {list(unknown)} are not states of system"
+                              f" {system.name!r}; its states are {list(system.state_names)}")
+    return tuple(names)
