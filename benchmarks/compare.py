@@ -26,6 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
+import _report  # noqa: E402
 from stlcontrol.report.tables import settings_differences  # noqa: E402
 from stlcontrol.runner import METHODS, PRESET_NAMES, method_label, run_scenario  # noqa: E402
 from stlcontrol.scenario import load_scenario  # noqa: E402
@@ -39,6 +40,9 @@ def main(argv=None) -> int:
                     help="override the scenario's [milp] time_limit (s)")
     ap.add_argument("--preset", choices=PRESET_NAMES, default="shared")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--markdown", type=Path, default=None,
+                    help="write the table and the settings as a markdown file"
+                         " (e.g. docs/tables/compare_paper.md)")
     args = ap.parse_args(argv)
 
     scen = load_scenario(args.scenario)
@@ -95,7 +99,35 @@ def main(argv=None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.markdown:
+        _report.write_markdown(args.markdown, _report.command(__file__, argv),
+                               markdown(rows, ref),
+                               notes=["Task times: the first sample at which each task is met;"
+                                      " total s: set-up plus closed loop (the MILP: encoding,"
+                                      " solve to its time limit, replay); x decomp: total time"
+                                      " over the decomposition's, same run. Settings in which"
+                                      " a method differs from the decomposition:",
+                                      "\n".join(f"- {line}" for line in
+                                                settings_differences(results))])
     return 0
+
+
+def markdown(rows: list[dict], ref: float | None) -> str:
+    """The comparison as a markdown table, one column per task time."""
+    tasks = list(dict.fromkeys(k for r in rows for k in r["task_times"]))
+    titles = ["method", *(f"t({k}) s" for k in tasks), "satisfied", "rho", "violating",
+              "distance", "median step ms", "total s", "x decomp"]
+    body = []
+    for r in rows:
+        ratio = r["total_time_s"] / ref if ref else None
+        body.append([r["method"], *(_report.cell(r["task_times"].get(k), "{:g}")
+                                    for k in tasks),
+                     _report.cell(r["satisfied"]), _report.cell(r["robustness"], "{:.4f}"),
+                     _report.cell(r["violating_samples"]), _report.cell(r["distance"], "{:.2f}"),
+                     _report.cell(r["median_step_ms"], "{:.2f}"),
+                     _report.cell(r["total_time_s"], "{:.2f}"), _report.cell(ratio, "{:.2f}")])
+    n = len(tasks)
+    return _report.markdown_table(titles, body, right=[*range(1, n + 1), *range(n + 2, n + 8)])
 
 
 if __name__ == "__main__":

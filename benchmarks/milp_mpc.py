@@ -29,6 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
+import _report  # noqa: E402
 from stlcontrol.runner import run_scenario  # noqa: E402
 from stlcontrol.scenario import load_scenario  # noqa: E402
 
@@ -69,6 +70,8 @@ def main(argv=None) -> int:
     ap.add_argument("--also-open-loop", action="store_true",
                     help="also run the open-loop plan (one whole-horizon solve)")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--markdown", type=Path, default=None,
+                    help="write the table as a markdown file (e.g. docs/tables/milp_mpc.md)")
     args = ap.parse_args(argv)
 
     scen = load_scenario(args.scenario)
@@ -98,6 +101,19 @@ def main(argv=None) -> int:
         args.json.write_text(json.dumps({"args": vars(args) | {"json": str(args.json)},
                                          "rows": rows}, indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.markdown:
+        cols = [("mode", "mode", "{}"), ("satisfied", "satisfied", "{}"),
+                ("rho", "robustness", "{:.3f}"), ("violating", "violating_samples", "{}"),
+                ("distance", "distance", "{:.2f}"), ("solves", "solves", "{}"),
+                ("without solution", "solves_without_solution", "{}"),
+                ("median solve s", "solve_s_median", "{:.2f}"),
+                ("max solve s", "solve_s_max", "{:.2f}"), ("sum solve s", "solve_s_sum", "{:.2f}"),
+                ("total s", "total_time_s", "{:.2f}")]
+        _report.write_markdown(
+            args.markdown, _report.command(__file__, argv),
+            _report.table_from_columns(cols, rows, right=range(2, 11)),
+            notes=[f"Scenario {scen.name}; solve times are HiGHS's per re-solve; total s is"
+                   " set-up plus the closed loop."])
     return 0
 
 

@@ -174,6 +174,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget", type=float, default=20.0,
                     help="seconds after which a case is not repeated and its family stops")
     ap.add_argument("--json", type=Path, help="also write the results to this JSON file")
+    ap.add_argument("--markdown", type=Path,
+                    help="write the table as a markdown file (e.g. docs/tables/parse.md)")
     args = ap.parse_args(argv)
     if args.repeat < 1 or args.budget <= 0:
         ap.error("--repeat must be >= 1 and --budget > 0")
@@ -188,6 +190,22 @@ def main(argv: list[str] | None = None) -> int:
                       cpus=os.cpu_count(), repeat=args.repeat, budget=args.budget)
         args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")
+    if args.markdown:
+        import _report
+
+        titles = ["case", "chars", *(f"{_LABELS[p]} ms" for p in parsers), "outcome"]
+        body = []
+        for row in result["rows"]:
+            times = [_report.cell(None if row[p] is None else row[p]["seconds"] * 1e3, "{:.2f}")
+                     for p in parsers]
+            outcome = next((row[p]["outcome"] for p in parsers if row[p] is not None),
+                           "skipped")
+            body.append([row["case"], str(row["chars"]), *times, _report.cell(outcome)])
+        _report.write_markdown(
+            args.markdown, _report.command(__file__, argv),
+            _report.markdown_table(titles, body, right=range(1, 2 + len(parsers))),
+            notes=[f"Best of {args.repeat} runs of the whole `parse` per case, parse cache"
+                   f" cleared; building the parser (once per process): {builds}."])
     return 0
 
 

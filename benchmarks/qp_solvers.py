@@ -26,6 +26,7 @@ import time
 import casadi as ca
 import numpy as np
 
+import _report
 from stlcontrol.runner import build_controller
 from stlcontrol.scenario import load_scenario
 from stlcontrol.sim.simulate import simulate
@@ -241,14 +242,19 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default="paper")
     ap.add_argument("--solvers", nargs="+", default=list(CANDIDATES), choices=list(CANDIDATES))
+    ap.add_argument("--markdown", metavar="PATH",
+                    help="write the table as a markdown file (e.g. docs/tables/qp_solvers.md)")
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
     qps, n, nr, (sqp, calls) = record_qps(scenario)
     print(f"scenario {scenario.name}: {len(qps)} QPs, {n} variables, {nr} rows;"
           f" QP data function {sqp.codegen_note}")
     b = step_breakdown(sqp, calls)
-    print(f"SQP step (median over the warm-started steps, best of 5 passes): {b['step']:.1f} us"
-          f" = data function {b['data']:.1f} + DAQP {b['qp']:.1f} + Python {b['python']:.1f}")
+    split = (f"SQP step (median over the warm-started steps, best of 5 passes): {b['step']:.1f}"
+             f" us = data function {b['data']:.1f} + DAQP {b['qp']:.1f} + Python"
+             f" {b['python']:.1f}")
+    print(split)
+    md_rows = []
     ref = None
     rows = []
     for name in args.solvers:
@@ -256,6 +262,8 @@ def main(argv=None) -> int:
             res = CANDIDATES[name](qps, n, nr)
         except Exception as exc:  # a solver that cannot run is a row, not the end
             rows.append((name, f"ERROR {type(exc).__name__}: {exc}"))
+            md_rows.append([name, f"ERROR {type(exc).__name__}: {exc}".splitlines()[0][:120],
+                            "-", "-", "-"])
             continue
         t = np.array([r[0] for r in res]) * 1e6
         fails = sum(not r[1] for r in res)
@@ -265,9 +273,20 @@ def main(argv=None) -> int:
         dist = float(np.max(np.abs(xs - ref))) if ref is not None else float("nan")
         rows.append((name, f"{np.median(t):9.1f} {np.percentile(t, 99):9.1f} {fails:6d}"
                            f" {dist:12.2e}"))
+        md_rows.append([name, f"{np.median(t):.1f}", f"{np.percentile(t, 99):.1f}", str(fails),
+                        f"{dist:.1e}"])
     print(f"{'solver':16s} {'median us':>9s} {'p99 us':>9s} {'fails':>6s} {'max |x - daqp|':>12s}")
     for name, text in rows:
         print(f"{name:16s} {text}")
+    if args.markdown:
+        titles = ["solver", "median us", "p99 us", "not solved", "max distance to DAQP's x"]
+        _report.write_markdown(
+            args.markdown, _report.command(__file__, argv),
+            _report.markdown_table(titles, md_rows, right=[1, 2, 3, 4]),
+            notes=[f"Scenario {scenario.name}: {len(qps)} QPs of {n} variables and {nr} rows,"
+                   " recorded from one closed-loop SQP run; each solver warm started the way"
+                   " it allows, CasADi's plugins called through `Function.buffer`. 'not"
+                   " solved': answers failing the feasibility check (1e-5).", split + "."])
     return 0
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
+import _report  # noqa: E402
 from stlcontrol.errors import STLError  # noqa: E402
 from stlcontrol.runner import METHODS, run_scenario  # noqa: E402
 from stlcontrol.scenario import load_scenario, shipped_scenarios  # noqa: E402
@@ -69,6 +70,32 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+MD_COLUMNS = [
+    ("scenario", "scenario", "{}"),
+    ("method", "method", "{}"),
+    ("satisfied", "satisfied", "{}"),
+    ("rho", "robustness", "{:.3f}"),
+    ("violating", "violating_samples", "{}"),
+    ("distance", "distance", "{:.2f}"),
+    ("failures", "solver_failures", "{}"),
+    ("total s", "total_time_s", "{:.2f}"),
+]
+
+
+def markdown(rows: list[dict]) -> str:
+    """The table as markdown; a refusal is a row whose outcome cells say why."""
+    shown = [r if "skipped" not in r else
+             {"scenario": r["scenario"], "method": r["method"],
+              "satisfied": f"skipped: {r['skipped']}"} for r in rows]
+    return _report.table_from_columns(MD_COLUMNS, shown, right=[3, 4, 5, 6, 7])
+
+
+LEGEND = ("rho: standard robustness of the spec on the simulated trajectory; violating:"
+          " samples violating an Always task; failures: steps whose solve failed; total s:"
+          " set-up plus closed loop. A skipped row is a method refusing the scenario, with"
+          " its reason.")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", default=",".join(SUITE))
@@ -76,6 +103,8 @@ def main(argv=None) -> int:
     ap.add_argument("--milp-time-limit", type=float, default=None,
                     help="override each scenario's [milp] time_limit (s)")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--markdown", type=Path, default=None,
+                    help="write the table as a markdown file (e.g. docs/tables/stlpy_suite.md)")
     args = ap.parse_args(argv)
     names = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -92,6 +121,9 @@ def main(argv=None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.markdown:
+        _report.write_markdown(args.markdown, _report.command(__file__, argv), markdown(rows),
+                               notes=[LEGEND])
     return 0
 
 

@@ -24,6 +24,7 @@ import platform
 import tempfile
 import time
 
+import _report
 from stlcontrol.scenario import read_scenario_table
 from stlcontrol.sweeps import sweep, wilson_interval
 from stlcontrol.sweeps.api import load_sweep, plan_jobs
@@ -165,6 +166,24 @@ def table(title: str, rows: list[dict]) -> None:
                          for c in cols))
 
 
+TITLES = {
+    "throughput": "Throughput (paper, jittered start, no noise, each mode from a cold start)",
+    "overhead": "Engine overhead per run (a run that does nothing)",
+    "malloc": "Seconds per run in one fresh process, by glibc's trim threshold",
+    "noise": "paper under Gaussian process noise",
+}
+
+
+def markdown(rows: list[dict]) -> str:
+    """A part's rows as a markdown table (columns: the rows' keys)."""
+    if not rows:
+        return "(no rows)"
+    cols = list(rows[0])
+    body = [[_report.cell(r[c], "{:.4g}") for c in cols] for r in rows]
+    right = [i for i, c in enumerate(cols) if isinstance(rows[0][c], (int, float))]
+    return _report.markdown_table(cols, body, right)
+
+
 def figure(rows: list[dict], path: str) -> None:
     from matplotlib.figure import Figure
 
@@ -198,6 +217,8 @@ def main() -> None:
     ap.add_argument("--solver", default=None, choices=["ipopt", "sqp"],
                     help="per-step solver of every run (default: the scenario's, IPOPT)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--markdown", default=None,
+                    help="write the parts' tables as a markdown file (e.g. docs/tables/sweep.md)")
     ap.add_argument("--figure", default="sweep_noise.png")
     args = ap.parse_args()
     if args.child_runs is not None:
@@ -228,6 +249,11 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(report, fh, indent=2)
+    if args.markdown:
+        tables = [f"**{TITLES[part]}**\n\n" + markdown(rows) for part, rows in report.items()]
+        _report.write_markdown(args.markdown, _report.command(__file__), *tables,
+                               notes=[f"Per-step solver: {SOLVER or 'the scenario own (ipopt)'};"
+                                      f" noise study on {args.workers} workers."])
 
 
 if __name__ == "__main__":
