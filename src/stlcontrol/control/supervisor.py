@@ -24,7 +24,7 @@ It decides (the paper is silent on all of these; docs/method.md gives the reason
 * which objective terms are on: pursued Eventually tasks, and Always tasks given to the
   objective (the robustness method) while t is in [a, b].
 
-Rules beyond the paper's fragment (issue 9; the pure rules are in
+Rules beyond the paper's fragment (the pure rules are in
 :mod:`~stlcontrol.control.task_rules`, whose tests check their soundness):
 
 * ties: among Eventually tasks with the same earliest deadline, one at a time, the closest
