@@ -3,7 +3,7 @@
 A choice is a top-level conjunct ``B_0 | B_1 | ...`` whose branches are conjunctions of
 tasks (:class:`~stlcontrol.stl.decompose.Choice`). The supervisor pursues and enforces the
 tasks of one branch per choice, the *chosen* one; the tasks of the other branches are neither
-pulled towards nor kept by barriers. Rule (docs/method.md, "Choices between tasks"):
+pulled towards nor kept by barriers. Rule (docs/supervisor.md):
 
 * **Value of a task** at time t (:func:`task_value`): the robustness its conjunction has now
   divided by the time left to the moment it must hold, ``rho / max(T - t, floor)``: for an

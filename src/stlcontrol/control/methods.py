@@ -49,8 +49,8 @@ class EventuallyRamp:
 
     The default 0 asks for the region by the window's opening (or ``min_ramp`` after t_on
     if that is later): as early as the window allows, which is what a CBF designer wanting
-    the task met would ask for, and the setting that gave CBF-only its best task times on
-    every scenario measured (docs/method.md, "The comparison on `paper`"). A scenario sets
+    the task met would ask for, and CBF-only's best showing (docs/method.md, "Baselines";
+    tests/test_comparison.py). A scenario sets
     it per method: ``[methods.cbf_only] deadline_fraction = 0.5``.
     """
 

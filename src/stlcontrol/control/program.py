@@ -301,7 +301,7 @@ class StepProgram:
                 J += config.K_v * ca.sumsqr(dp) / N
                 res.append(np.sqrt(2 * config.K_v / N) * dp)
         # Tangential term (the supervisor's way out of the potential/CBF deadlock in front
-        # of an obstacle, docs/method.md "Deadlock"): a reward, on the scale of the
+        # of an obstacle, docs/supervisor.md): a reward, on the scale of the
         # potential, for predicted motion of the position states along the unit direction
         # TD (tangent to the blocking barrier), weighted by TK (0: off) times the pull's
         # multiplier WP (the term keeps its size relative to the potential).

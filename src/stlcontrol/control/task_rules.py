@@ -1,8 +1,8 @@
 """Run-time task rules beyond the paper's fragment, as pure functions on explicit state.
 
 The supervisor calls these; each returns new values and never mutates its arguments. Every
-rule is sound: the tasks it commits to imply the original formula (docs/method.md, "Run-time
-rules", and tests/test_supervisor_rules.py, which checks it with the semantics module).
+rule is sound: the tasks it commits to imply the original formula (docs/supervisor.md,
+and tests/test_supervisor_rules.py, which checks it with the semantics module).
 
 * **Reach and stay** (``F[a,b] G[c,d] p``, task window ``[a+c, b+c]``, ``dwell = d - c``):
   when ``p`` first holds inside the window at ``t*`` with at least ``commit_margin`` of

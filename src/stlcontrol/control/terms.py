@@ -4,9 +4,9 @@ A *term* is one top-level conjunct of one task i: a predicate function h_ij when
 is a literal (a task's conjunction contributes one term per predicate, as in the paper), or
 the composed value of a Boolean tree (:func:`compose`) when it has a disjunction in it.
 
-Composition along the tree (docs/method.md, "General STL"): a conjunction of k values is the
-smooth minimum :func:`smooth_min_sx`, a disjunction the *under-approximating* smooth maximum
-:func:`smooth_max_under_sx`, both with the same eta. With ``L = ln(k) / eta``::
+Composition along the tree (docs/method.md, "Beyond the paper's fragment"): a conjunction of
+k values is the smooth minimum :func:`smooth_min_sx`, a disjunction the *under-approximating*
+smooth maximum :func:`smooth_max_under_sx`, both with the same eta. With ``L = ln(k) / eta``::
 
     min(v) - L <= smooth_min(v)       <= min(v)
     max(v) - L <= smooth_max_under(v) <= max(v)
