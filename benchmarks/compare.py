@@ -108,7 +108,11 @@ def main(argv=None) -> int:
                                       " over the decomposition's, same run. Settings in which"
                                       " a method differs from the decomposition:",
                                       "\n".join(f"- {line}" for line in
-                                                settings_differences(results))])
+                                                settings_differences(results)),
+                                      *(f"{r['method']}: first plan whose replay satisfies"
+                                        f" the spec after {r['time_to_first_plan_s']:.2f} s"
+                                        " (`time_to_first_plan_s`)." for r in rows
+                                        if r["time_to_first_plan_s"] is not None)])
     return 0
 
 
@@ -124,7 +128,8 @@ def markdown(rows: list[dict], ref: float | None) -> str:
                                     for k in tasks),
                      _report.cell(r["satisfied"]), _report.cell(r["robustness"], "{:.4f}"),
                      _report.cell(r["violating_samples"]), _report.cell(r["distance"], "{:.2f}"),
-                     _report.cell(r["median_step_ms"], "{:.2f}"),
+                     _report.cell(None if r["method"] == "milp" else r["median_step_ms"],
+                                  "{:.2f}"),
                      _report.cell(r["total_time_s"], "{:.2f}"), _report.cell(ratio, "{:.2f}")])
     n = len(tasks)
     return _report.markdown_table(titles, body, right=[*range(1, n + 1), *range(n + 2, n + 8)])
