@@ -123,3 +123,42 @@ def test_command_is_relative_to_the_repository():
     cmd = _report.command(str(ROOT / "benchmarks" / "controller.py"),
                           ["--markdown", "docs/tables/a b.md"])
     assert cmd == "python benchmarks/controller.py --markdown 'docs/tables/a b.md'"
+
+
+def _controller_benchmark():
+    sys.modules.setdefault("_report", _report)  # benchmarks/controller.py imports it by name
+    return _load("controller")
+
+
+def _row(ip_settings: dict, sq_settings: dict) -> dict:
+    run = {"error": None, "satisfied": True, "robustness": 0.1, "distance": 1.0,
+           "violating_samples": 0, "solver_failures": 0, "median_ms": 2.0, "p99_ms": 4.0}
+    return {"scenario": "s", "horizon": 10, "step_dt": 0.3, "cbf": "hocbf",
+            "ipopt": {**run, "settings": ip_settings},
+            "sqp": {**run, "median_ms": 0.5, "settings": sq_settings},
+            "settings_differ": None, "speedup": 4.0}
+
+
+def test_controller_benchmark_flags_settings_that_differ_besides_the_solver():
+    bench = _controller_benchmark()
+    same = bench.settings_differences({"solver": "ipopt", "horizon": 10},
+                                      {"solver": "sqp", "horizon": 10})
+    assert same == []
+    ip = {"solver": "ipopt", "cbf_rows": "per_term", "horizon": 10}
+    sq = {"solver": "sqp", "cbf_rows": "composed", "horizon": 10, "extra": 1}
+    row = _row(ip, sq)
+    row["settings_differ"] = bench.settings_differences(ip, sq)
+    assert row["settings_differ"] == ["cbf_rows", "extra"]
+    (warning,) = bench.warnings([row])
+    assert warning.startswith("WARNING s:") and "cbf_rows = 'per_term' / 'composed'" in warning
+    line = bench.table([row]).splitlines()[2]
+    assert "DIFFER: cbf_rows, extra" in line and "| 4.0 |" in line
+    assert "2.000 / 0.500" in line
+
+
+def test_controller_benchmark_says_same_when_only_the_solver_differs():
+    bench = _controller_benchmark()
+    row = _row({"solver": "ipopt"}, {"solver": "sqp"})
+    row["settings_differ"] = []
+    assert bench.warnings([row]) == []
+    assert bench.table([row]).splitlines()[2].endswith("| same |")
