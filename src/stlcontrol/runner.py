@@ -103,6 +103,10 @@ def run_scenario(scenario: Scenario, method: str = "decomposition", progress=Non
     milp = getattr(result.final_state, "result", None)
     if milp is not None and hasattr(milp, "solver_info"):
         info = milp.solver_info()
+    note = getattr(getattr(getattr(controller, "program", None), "backend", None),
+                   "codegen_note", None)
+    if note is not None:  # how the SQP backend evaluated its QP data (at the end of the run)
+        info = {**info, "codegen": note}
     settings = getattr(controller, "settings", None)
     if settings is None:  # the MILP: its [milp] parameters, as build_controller passes them
         settings = {"sample_dt": scenario.dt, **scenario.milp, **overrides}
