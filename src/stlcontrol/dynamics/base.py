@@ -7,6 +7,10 @@ numeric backend (simulation). The callables may return CasADi expressions, numpy
 (nested) lists of scalars; :meth:`ControlAffineSystem.f_casadi` and
 :meth:`ControlAffineSystem.g_casadi` normalise the result to a CasADi column of shape ``(n, 1)``
 and a matrix of shape ``(n, m)``.
+
+Size: about 600 lines: :class:`ControlAffineSystem` is one class with the validation of every
+field (names, bounds, the callables' shapes on both backends), whose messages name the system
+and the bad value; the models are in :mod:`~stlcontrol.dynamics.models`.
 """
 
 from __future__ import annotations

@@ -10,6 +10,9 @@ trees are equal and hash equal, whether parsed or built by hand. ``span`` (sourc
 never takes part in equality. A node is at most :data:`MAX_DEPTH` levels deep (checked when it
 is built), so every recursive walk over a tree stays far below Python's recursion limit.
 
+Size: about 650 lines, one module on purpose: each node class carries its own evaluation on
+both backends, its printing and its checks, so a new operation is added in one place.
+
 This module is the bottom of the ``stl`` layer: it imports no other formula module. The text
 rendering of expressions lives here (:func:`expr_to_text`); :mod:`.ast` builds on it.
 """

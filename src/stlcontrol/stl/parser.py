@@ -11,6 +11,12 @@ linear in the length of the text). A program is zero or more
 ``let`` bindings are inlined (the AST has no ``let`` node); a formula bound to a name keeps the
 name as its ``label``. Every problem, syntactic or not, is reported as a
 :class:`~stlcontrol.errors.ParseError` with the line, the column and a caret under the text.
+
+Size: about 850 lines, one module on purpose. Half of it is error reporting (the exact set of
+tokens expected at an error, found by replaying the tokens into lark's interactive parser,
+and the messages with their carets), and it reads the same grammar and parser state as the
+tree builder (one method per grammar rule); kept together, the grammar file and this module
+are the whole syntax.
 """
 
 from __future__ import annotations

@@ -8,6 +8,10 @@ thresholding robustness: a predicate holds where ``h >= 0``, so at ``h == 0`` to
 dropped). :func:`smooth_min` and :func:`smooth_max` are the log-sum-exp approximations of
 eq. (9), in the shifted form that cannot overflow.
 
+Size: about 600 lines: one function per operator and per semantics (quantitative, Boolean,
+observable), each next to its reference definition; the sliding-window kernels are in
+:mod:`~stlcontrol.stl.sliding`.
+
 Until
 -----
 Two definitions are offered, chosen by ``until=``:
