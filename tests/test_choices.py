@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stlcontrol as sc
-from stlcontrol.control.choices import (
+from stlcontrol.control.supervisor.choices import (
     ChoiceState,
     TaskStatus,
     branch_value,
@@ -144,7 +144,7 @@ def test_hysteresis_keeps_an_uncommitted_branch_against_a_small_advantage():
     s, events = decide(s, [_ev(-2.0), _ev(-1.8)], 1.0, 0.1)  # 0.022 better: kept
     assert s.chosen == 0 and events == ()
     s, events = decide(s, [_ev(-2.0), _ev(-0.5)], 2.0, 0.1)  # 0.19 better: switched
-    assert s.chosen == 1 and "was 0" in events[0] and s.since == 2.0
+    assert s.chosen == 1 and "was 0" in events[0]
 
 
 def test_commitment_once_a_task_of_the_branch_is_met_or_an_always_window_begins():

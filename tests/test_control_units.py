@@ -1,4 +1,4 @@
-"""Unit tests of the controller pieces: gamma ramps, activity rule, smooth min, HOCBF rows."""
+"""Unit tests of the controller pieces: gamma ramps, the supervisor, smooth min, HOCBF rows."""
 
 import casadi as ca
 import numpy as np
@@ -14,7 +14,6 @@ from stlcontrol.control.program import (
     relative_degree,
     relative_degrees,
 )
-from stlcontrol.control.supervisor import active_eventually, update_satisfied
 from stlcontrol.control.terms import build_terms, smooth_min_sx
 from stlcontrol.dynamics import discrete_step, double_integrator, single_integrator, unicycle
 from stlcontrol.stl.expr import SOLVER_NORM_EPS
@@ -51,32 +50,6 @@ def test_design_ramp_cases():
     r = design_ramp(0.02, 0.0, 0.0, 0.05, 0.5, 5.0)
     assert r(0.0) == 0.0 and r(5.0) == pytest.approx(0.05)
     assert min(r(t) for t in np.linspace(0, 6, 61)) >= 0.0
-
-
-class _T:
-    def __init__(self, a, b, name):
-        self.a, self.b, self.name = a, b, name
-
-
-def test_active_eventually_earliest_deadline_first():
-    tasks = [_T(40, 60, "r1"), _T(80, 100, "r2"), _T(100, 150, "r3"), _T(10, 100, "r4")]
-    sat = (None, None, None, None)
-    assert active_eventually(tasks, sat, 0.0).tolist() == [True, False, False, False]
-    sat = (45.0, None, None, None)
-    # r2 and r4 share the deadline 100: pursued together
-    assert active_eventually(tasks, sat, 45.0).tolist() == [False, True, False, True]
-    # r2 expired unsatisfied: dropped, r3 next
-    sat = (45.0, None, None, 50.0)
-    assert active_eventually(tasks, sat, 100.5).tolist() == [False, False, True, False]
-    assert not active_eventually(tasks, (1.0, 2.0, 3.0, 4.0), 10.0).any()
-
-
-def test_update_satisfied_only_inside_window():
-    tasks = [_T(40, 60, "r1")]
-    assert update_satisfied(tasks, (None,), np.array([0.3]), 39.9) == (None,)
-    assert update_satisfied(tasks, (None,), np.array([0.0]), 40.0) == (40.0,)
-    assert update_satisfied(tasks, (None,), np.array([-0.1]), 50.0) == (None,)
-    assert update_satisfied(tasks, (41.0,), np.array([1.0]), 50.0) == (41.0,)
 
 
 def _supervisor(method, text, horizon=3, step_dt=0.5):

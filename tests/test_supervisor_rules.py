@@ -7,16 +7,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stlcontrol as sc
-from stlcontrol.control.task_rules import (
+from stlcontrol.control.supervisor import (
     StallState,
     best_tour,
     commit_dwell,
-    detour_waypoint,
     next_recurrence_window,
     pick_tied,
-    until_released,
     update_stall,
 )
+from stlcontrol.control.supervisor.until import left_end, row_on
 from stlcontrol.stl.decompose import decompose
 
 DT = 0.5
@@ -100,7 +99,9 @@ def test_exact_until_release_implies_the_standard_until(ls, rs, a, w):
         t = k * DT
         if met is None and a - 1e-9 <= t <= b + 1e-9 and rs[k] >= 0:
             met = t
-        if until_released(met, t):
+        # the supervisor's own expression: the left half's row at t is on while t is in
+        # [0, left_end(b, met)] (stage.stage_data)
+        if not row_on(t, 0.0, left_end(b, met)):
             ls[k] = -5.0  # released: the left operand may fail from now on
     text = f"(l >= 0) U[{a}, {b}] (r >= 0)"
     trace = {"l": ls, "r": rs}
@@ -125,16 +126,6 @@ def test_stall_is_no_progress_over_the_window():
         s, flag = update_stall(s, 0.5 * k, rho, window=1.5, min_gain=0.05)
         stalled.append(flag)
     assert stalled == [False, False, False, False, False, True, True, True]
-
-
-def test_detour_goes_along_the_tangent_towards_the_goal():
-    p = np.array([0.0, 0.0])
-    normal = np.array([0.0, -1.0])  # obstacle above
-    w = detour_waypoint(p, normal, np.array([0.3, 1.0]), 1.0, lambda q: 0.0)
-    assert w[0] > 0.9 and w[1] < 0  # to the right (the pull's side), pushed off downwards
-    # head-on: the side with more room
-    w2 = detour_waypoint(p, normal, np.array([0.0, 1.0]), 1.0, lambda q: -q[0])
-    assert w2[0] < 0
 
 
 # -- each construct in a small closed loop, measured with the semantics module ------------

@@ -27,7 +27,14 @@ from ..stl.decompose import Decomposition, UntilSemantics, decompose
 from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
 from .program import ProgramConfig, StepProgram, travel_scales
-from .supervisor import CBFDesign, Supervisor, SupervisorState, branch_tasks, stay_tasks
+from .supervisor import (
+    CBFDesign,
+    Supervisor,
+    SupervisorConfig,
+    SupervisorState,
+    branch_tasks,
+    stay_tasks,
+)
 from .terms import TermSet, build_terms
 
 
@@ -146,10 +153,11 @@ class StepController:
                (tuple(getattr(system, "position_names", ()) or ()))]
         self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,
                                      self.cbf_terms, config.horizon, step_dt,
-                                     self.cbf_design, dt=self.dt, exact_until=exact_until,
+                                     self.cbf_design,
+                                     config=SupervisorConfig(tangent_weight=tangent_weight),
+                                     dt=self.dt, exact_until=exact_until,
                                      position_index=pos if len(pos) == 2 else None,
                                      eta=config.eta2, target=config.target,
-                                     tangent_weight=tangent_weight,
                                      choice_terms=self.choice_terms,
                                      pull_max=config.pull_max,
                                      travel=travel_scales(system, np.zeros(system.n)))
@@ -169,6 +177,7 @@ class StepController:
         for f in fields(CBFDesign):
             out[f.name] = getattr(self.cbf_design, f.name)
         out.update(self.method.assignment())
+        out["supervisor"] = self.supervisor.config.to_dict()
         return out
 
     # -- explicit state -------------------------------------------------------------------

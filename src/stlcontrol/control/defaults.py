@@ -42,9 +42,9 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-import casadi as ca
 import numpy as np
 
+from . import geometry
 from .program import ProgramConfig, relative_degrees
 from .terms import build_terms
 
@@ -64,25 +64,16 @@ def _position_index(system) -> list[int]:
 
 def max_robustness(system, task, x0: np.ndarray, box: float = 100.0) -> float:
     """Largest robustness of ``task``'s conjunction over the position states (others at x0),
-    within ``box`` of x0; a smooth lower bound found by IPOPT (inf if unbounded there)."""
+    within ``box`` of x0; a smooth lower bound found by IPOPT (inf if unbounded there).
+
+    Raises
+    ------
+    ControllerError
+        IPOPT did not succeed (:func:`~stlcontrol.control.geometry.max_robustness`).
+    """
     terms = build_terms((task,), system, "rho_max", eta=10.0)
-    idx = _position_index(system)
-    p = ca.SX.sym("p", len(idx))
-    x = ca.SX(np.asarray(x0, float))
-    x = ca.vertcat(*[p[idx.index(i)] if i in idx else x[i] for i in range(system.n)])
-    vals = terms.h(x)
-    # the smooth minimum of the terms: a lower bound of the conjunction's robustness
-    m = ca.mmin(vals)
-    rho = m - ca.log(ca.sum1(ca.exp(-10.0 * (vals - m)))) / 10.0 if vals.numel() > 1 else vals
-    solver = ca.nlpsol("rho_max", "ipopt", {"x": p, "f": -rho},
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                        "ipopt.max_iter": 100})
-    start = np.asarray(x0, float)[idx]
-    sol = solver(x0=start, lbx=start - box, ubx=start + box)
-    val = float(-sol["f"])
-    if val > box / 2:  # the robustness grows without bound (a half-plane): no cap from it
-        return float("inf")
-    return val
+    # the smooth minimum of the terms (eta 10): a lower bound of the conjunction's robustness
+    return geometry.max_robustness(terms, _position_index(system), x0, box, eta=10.0)
 
 
 def _degree(system, tasks) -> int:

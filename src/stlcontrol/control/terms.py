@@ -56,6 +56,14 @@ def smooth_min_sx(values: ca.SX, eta: float) -> ca.SX:
     return m - ca.log(ca.sum1(ca.exp(-eta * (values - m)))) / eta
 
 
+def smooth_min_np(values, eta: float) -> float:
+    """:func:`smooth_min_sx` on numbers: ``m - (1/eta) ln sum exp(-eta (v - m))``,
+    ``m = min(v)`` (the same expression, evaluated by numpy)."""
+    v = np.asarray(values, float)
+    m = v.min()
+    return float(m - np.log(np.exp(-eta * (v - m)).sum()) / eta)
+
+
 def smooth_max_under_sx(values: ca.SX, eta: float) -> ca.SX:
     """Log-sum-exp maximum shifted down by ln(k)/eta: an under-approximation of max.
 

@@ -22,7 +22,7 @@ parsed) and why.
 Choices. A top-level conjunct that is a disjunction of task conjunctions
 (``F[0,10] A | G[0,20] B``) is a :class:`Choice`: each branch is decomposed with the same rules,
 its tasks tagged ``choice`` / ``branch_of``; the supervisor pursues one branch per choice
-(:mod:`stlcontrol.control.choices`). A choice inside a branch is refused.
+(:mod:`stlcontrol.control.supervisor.choices`). A choice inside a branch is refused.
 
 Until operands. Besides Boolean operands, ``p U[a,b] F[c,d] q`` (Eventually half
 ``F[a+c, b+d] q``), ``p U[a,b] G[c,d] q`` (a reach-and-stay half) and ``G[c,d] p U[a,b] q``
@@ -103,7 +103,15 @@ class Task:
         e.g. ``F[0,10] A | G[0,20] B``): the position of the choice's top-level conjunct
         (its :attr:`Choice.index`) and the branch (0-based) the task belongs to; None for a
         task that must always hold. The supervisor pursues and enforces the tasks of one
-        branch per choice (:mod:`stlcontrol.control.choices`).
+        branch per choice (:mod:`stlcontrol.control.supervisor.choices`).
+    parent, part : str or None, int or None
+        For a task derived by the controller from an Eventually task (origin ``stay``: the
+        barrier that keeps a reach-and-stay branch during its dwell; origin ``branch``: the
+        objective pseudo-task of one branch of a choice): the name of that Eventually task
+        and the branch (0-based). None for the tasks of a decomposition.
+    partner : str or None
+        For the two halves of an Until: the name of the other half (the left half's
+        partner is the right half and the other way round); None otherwise.
     """
 
     kind: Literal["eventually", "always"]
@@ -119,6 +127,9 @@ class Task:
     recur: tuple[float, float, float] | None = None
     choice: int | None = None
     branch_of: int | None = None
+    parent: str | None = field(default=None, compare=False)
+    part: int | None = field(default=None, compare=False)
+    partner: str | None = field(default=None, compare=False)
 
     @property
     def h_exprs(self) -> tuple[Expr, ...]:
@@ -353,6 +364,9 @@ def _conjunct_tasks(node: Formula, idx: int, until: str, text: str | None, ev: l
 
     def add(out: list, row: tuple, half: str | None = None) -> None:
         fields = {**(row[6] if len(row) > 6 else {}), **more}
+        if half is not None:
+            # the two halves of one Until share this tag (paired in :func:`decompose`)
+            fields["until_pair"] = f"{idx}:{more.get('key', '')}"
         if half is not None and "name" in fields:
             fields["name"] = f"{fields['name']}_{half}"
             fields["key"] = f"{fields['key']}_{half}"
@@ -403,7 +417,7 @@ def _conjunct_tasks(node: Formula, idx: int, until: str, text: str | None, ev: l
 def _choice(node: Or, idx: int, until: str, text: str | None, ev: list, al: list) -> Choice:
     """A disjunction of task conjunctions: every branch decomposed with the rules above, its
     tasks tagged with ``choice = idx`` and ``branch_of = j`` (decided at run time by
-    :mod:`stlcontrol.control.choices`)."""
+    :mod:`stlcontrol.control.supervisor.choices`)."""
     for j, branch in enumerate(node.operands):
         parts = conjuncts(branch)
         for i, part in enumerate(parts, 1):
@@ -579,21 +593,42 @@ def decompose(phi: Formula | str, until: str = "standard") -> Decomposition:
         )
     ev, al, choices = _decompose_conjuncts(phi, until, text)
     eventually = []
+    pairs: list[str | None] = []
     # Generated names carry the position of the top-level conjunct (F1, G2, U3_F, U3_G);
     # a task of branch j of the choice at conjunct i is F<i>b<j> (F<i>b<j>_<k>: k-th conjunct).
     for node, a, b, preds, origin, i, *extra in ev:
         operand = node.right if isinstance(node, Until) else node.operand
         fields = _task_fields(extra)
+        pairs.append(fields.pop("until_pair", None))
         name = fields.pop("name", None) or _name(node, operand, "F", i)
         eventually.append(Task("eventually", a, b, preds, name, origin, node, **fields))
     always = []
     for node, a, b, preds, origin, i, *extra in al:
         operand = node.left if isinstance(node, Until) else node.operand
         fields = _task_fields(extra)
+        pairs.append(fields.pop("until_pair", None))
         name = fields.pop("name", None) or _name(node, operand, "G", i)
         always.append(Task("always", a, b, preds, name, origin, node, **fields))
     eventually, always = _unique_names(eventually, always, ev, al)
+    eventually, always = _until_partners(eventually, always, pairs)
     return Decomposition(tuple(eventually), tuple(always), until, phi, choices)
+
+
+def _until_partners(eventually, always, pairs):
+    """Set ``partner`` on the two halves of every Until (``pairs``: each task's Until tag, in
+    the order eventually + always; None for a task of no Until)."""
+    from dataclasses import replace
+
+    tasks = list(eventually) + list(always)
+    names: dict[str, list[str]] = {}
+    for task, tag in zip(tasks, pairs, strict=True):
+        if tag is not None:
+            names.setdefault(tag, []).append(task.name)
+    out = []
+    for task, tag in zip(tasks, pairs, strict=True):
+        other = [n for n in names.get(tag, []) if n != task.name] if tag is not None else []
+        out.append(replace(task, partner=other[0]) if other else task)
+    return tuple(out[:len(eventually)]), tuple(out[len(eventually):])
 
 
 def _task_fields(extra: list) -> dict:

@@ -1,4 +1,5 @@
-"""The commitment rule for choices between tasks, as pure functions on explicit state.
+"""Choice rule: the commitment rule for choices between tasks, as pure functions on explicit
+state.
 
 A choice is a top-level conjunct ``B_0 | B_1 | ...`` whose branches are conjunctions of
 tasks (:class:`~stlcontrol.stl.decompose.Choice`). The supervisor pursues and enforces the
@@ -34,11 +35,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
+from .config import TIME_TOL, SupervisorConfig
+
 #: Hysteresis of the choice, in robustness units per second: an uncommitted branch is
-#: replaced only by one whose value is larger by this much.
-CHOICE_MARGIN = 0.05
-#: Tolerance on times (windows are compared with sample times built by multiplication).
-TIME_TOL = 1e-9
+#: replaced only by one whose value is larger by this much (the default of
+#: :attr:`SupervisorConfig.choice_margin`).
+CHOICE_MARGIN = SupervisorConfig.choice_margin
 
 
 @dataclass(frozen=True)
@@ -79,15 +81,12 @@ class ChoiceState:
         True once the chosen branch has started to be satisfied.
     failed : tuple of bool
         Per branch: a task of it could no longer hold at some step.
-    since : float or None
-        Time the chosen branch was chosen.
     """
 
     index: int
     chosen: int | None = None
     committed: bool = False
     failed: tuple[bool, ...] = ()
-    since: float | None = None
 
 
 def task_value(s: TaskStatus, t: float, floor: float, tol: float = TIME_TOL) -> float:
@@ -117,13 +116,15 @@ def task_started(s: TaskStatus, t: float, tol: float = TIME_TOL) -> bool:
     return s.met if s.kind == "eventually" else t >= s.a - tol
 
 
-def branch_value(statuses: Sequence[TaskStatus], t: float, floor: float) -> float:
+def branch_value(statuses: Sequence[TaskStatus], t: float, floor: float,
+                 tol: float = TIME_TOL) -> float:
     """The worst task's value (+inf for a branch with nothing left to do)."""
-    return min((task_value(s, t, floor) for s in statuses), default=math.inf)
+    return min((task_value(s, t, floor, tol) for s in statuses), default=math.inf)
 
 
 def decide(state: ChoiceState, branches: Sequence[Sequence[TaskStatus]], t: float,
-           floor: float, margin: float = CHOICE_MARGIN) -> tuple[ChoiceState, tuple[str, ...]]:
+           floor: float, margin: float = CHOICE_MARGIN,
+           tol: float = TIME_TOL) -> tuple[ChoiceState, tuple[str, ...]]:
     """One step of the commitment rule: the new state and the events it records.
 
     Parameters
@@ -137,32 +138,33 @@ def decide(state: ChoiceState, branches: Sequence[Sequence[TaskStatus]], t: floa
         Smallest time left a value is divided by (the control period), > 0.
     margin : float
         Hysteresis (see :data:`CHOICE_MARGIN`).
+    tol : float
+        Tolerance on times.
     """
     n = len(branches)
     old = state.failed or (False,) * n
-    failed = tuple(bool(f or any(task_failed(s, t) for s in br))
+    failed = tuple(bool(f or any(task_failed(s, t, tol) for s in br))
                    for f, br in zip(old, branches, strict=True))
-    values = [-math.inf if failed[j] else branch_value(br, t, floor)
+    values = [-math.inf if failed[j] else branch_value(br, t, floor, tol)
               for j, br in enumerate(branches)]
     best = max(range(n), key=lambda j: (values[j], -j))
     shown = ", ".join(f"{v:.3g}" for v in values)
     where = f"choice {state.index}"
     events: list[str] = []
-    chosen, committed, since = state.chosen, state.committed, state.since
+    chosen, committed = state.chosen, state.committed
     if chosen is None:
-        chosen, since = best, float(t)
+        chosen = best
         events.append(f"{where}: branch {best} chosen at {t:g} s (values {shown})")
     elif not committed and best != chosen and values[best] > values[chosen] + margin:
         events.append(f"{where}: branch {best} chosen at {t:g} s, was {chosen}"
                       f" (values {shown})")
-        chosen, since = best, float(t)
+        chosen = best
     elif committed and failed[chosen] and not failed[best]:
         events.append(f"{where}: branch {chosen} failed at {t:g} s; branch {best} chosen"
                       f" (values {shown})")
-        chosen, committed, since = best, False, float(t)
-    if not committed and not failed[chosen] and any(task_started(s, t)
+        chosen, committed = best, False
+    if not committed and not failed[chosen] and any(task_started(s, t, tol)
                                                     for s in branches[chosen]):
         committed = True
         events.append(f"{where}: committed to branch {chosen} at {t:g} s")
-    return replace(state, chosen=chosen, committed=committed, failed=failed,
-                   since=since), tuple(events)
+    return replace(state, chosen=chosen, committed=committed, failed=failed), tuple(events)

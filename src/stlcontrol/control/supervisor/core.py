@@ -1,0 +1,215 @@
+"""The :class:`Supervisor`: the rules of this package run in one declared order."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import geometry
+from .choice_rule import choice_step, not_chosen
+from .choices import ChoiceState
+from .config import SupervisorConfig
+from .disjunct import choose_branches
+from .events import Event
+from .graph import TaskGraph
+from .progress import progress_step
+from .pull import pull_step
+from .pursuit import pursue
+from .records import CBFDesign, Decision, DecisionRecord, SupervisorState, TaskValues
+from .stage import objective_mask, ramps_step, stage_data
+from .stall import StallState, stall_step
+from .tangent import tangent_events, tangent_step
+from .until import release_events
+
+#: The rules of :meth:`Supervisor.step`, in the order they run; each reads the outputs of
+#: the ones before it and none changes them afterwards (docs/supervisor.md).
+RULES = ("choice", "progress", "pursuit", "disjunct", "stall", "ramps", "objective",
+         "stage", "until", "tangent", "pull")
+
+
+class Supervisor:
+    """Task bookkeeping for one method on one decomposition (see the package docstring).
+
+    Parameters
+    ----------
+    method : Method
+        Which task kinds go to the objective and to barrier rows; how Eventually barrier
+        ramps are made.
+    decomposition : Decomposition
+    ev_terms, obj_terms, cbf_terms : TermSet
+        The terms of every Eventually task, of the objective tasks and of the barrier tasks
+        (the latter with the :func:`stay_tasks` appended when there are reach-and-stay tasks).
+    horizon : int
+        Stages N of the program (stage data has N + 1 columns).
+    step_dt : float
+        Length of a stage in seconds.
+    cbf_design : CBFDesign
+    config : SupervisorConfig, optional
+        The rules' thresholds (default: :class:`SupervisorConfig`'s defaults).
+    dt : float, optional
+        Control period (the spacing of a recurrence chain's visits); defaults to step_dt.
+    exact_until : bool
+        Release an Until's left operand once its right operand is met (default); False keeps
+        the static rewrite ``G[0,b] left``.
+    position_index : sequence of int, optional
+        Position states (for the tour, the best points and the tangential term); None turns
+        them off.
+    eta : float
+        Sharpness of the smooth minimum of the barrier composition (the program's eta2).
+    target : float
+        The program's target robustness (the tangential weight follows the pull's size).
+    choice_terms : TermSet, optional
+        The terms of every task of a choice's branches (both kinds), measured for the
+        commitment rule; None: Eventually values from ``ev_terms``, Always values from the
+        barrier terms (0, "holds", for an Always task with no barrier term).
+    pull_max : float
+        Cap of the growing pull (1: no growth).
+    travel : (speed, acceleration)
+        The system's scales at full input (nan: unknown), for the pull rule.
+    """
+
+    def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
+                 step_dt: float, cbf_design: CBFDesign, *,
+                 config: SupervisorConfig | None = None, dt: float | None = None,
+                 exact_until: bool = True, position_index=None, eta: float = 10.0,
+                 target: float = 1.0, choice_terms=None, pull_max: float = 1.0,
+                 travel: tuple[float, float] = (float("nan"), float("nan"))):
+        self.method = method
+        self.decomposition = decomposition
+        self.config = config if config is not None else SupervisorConfig()
+        self.ev_terms, self.obj_terms, self.cbf_terms = ev_terms, obj_terms, cbf_terms
+        self.horizon, self.step_dt = int(horizon), float(step_dt)
+        self.dt = float(dt) if dt is not None else float(step_dt)
+        self.design = cbf_design
+        self.exact_until = bool(exact_until)
+        self.eta, self.target = float(eta), float(target)
+        self.pull_max = float(pull_max)
+        self.travel = (float(travel[0]), float(travel[1]))
+        self.choice_terms = choice_terms
+        self.choice_tasks = (tuple(choice_terms.tasks) if choice_terms is not None else
+                             tuple(t for t in decomposition.tasks if t.choice is not None))
+        ev = decomposition.eventually
+        self.names = tuple(t.name for t in ev)
+        self.graph = TaskGraph.build(ev, obj_terms.tasks, cbf_terms.tasks,
+                                     cbf_terms.task_of_term, self.choice_tasks)
+        self._pos = list(position_index) if position_index is not None else None
+        self._points = None
+        self._grads = None
+        if self._pos is not None:
+            rows = [i for i in range(len(obj_terms.tasks))
+                    if self.graph.obj_ev[i] is not None or self.graph.obj_branch[i] is not None]
+            self._points = geometry.BestPoints(obj_terms, rows, self._pos, self.eta)
+            if cbf_terms.n_terms and len(ev) and self.config.tangent_weight > 0:
+                self._grads = geometry.gradient_functions(cbf_terms, ev_terms, self.eta,
+                                                          self._pos)
+
+    # -- measurements -------------------------------------------------------------------
+    def measure(self, x: np.ndarray) -> TaskValues:
+        """The task robustness and barrier-term values at state x."""
+        ev = (self.ev_terms.task_robustness(x) if self.decomposition.eventually
+              else np.zeros(0))
+        bar = (self.cbf_terms.values(x) if self.cbf_terms.n_terms
+               else np.zeros(0))
+        choice = (self.choice_terms.task_robustness(x) if self.choice_terms is not None
+                  and self.choice_terms.n_terms else None)
+        return TaskValues(ev, bar, np.asarray(x, float), choice=choice)
+
+    # -- the two calls ------------------------------------------------------------------
+    def init(self, values: TaskValues, t0: float = 0.0) -> SupervisorState:
+        """State at the start: nothing met; Always terms due at t0 switched on."""
+        tasks_e = self.decomposition.eventually
+        n_ev = len(tasks_e)
+        n_bar = len(self.cbf_terms.tasks)
+        ramps, _ = ramps_step(self, (None,) * self.cbf_terms.n_terms, values, t0,
+                              np.zeros(n_ev, dtype=bool), (None,) * n_ev, [False] * n_bar)
+        return SupervisorState((None,) * n_ev, ramps, None,
+                               tuple((t.a, t.b) for t in tasks_e), (None,) * n_ev,
+                               ((),) * n_ev, None, (None,) * n_ev, StallState(),
+                               tuple(ChoiceState(c.index)
+                                     for c in self.decomposition.choices))
+
+    def step(self, state: SupervisorState, values: TaskValues,
+             t: float) -> tuple[Decision, SupervisorState]:
+        """Decide the program data at time t from the measured values (the rules in the
+        order of :data:`RULES`); a pure function of its arguments."""
+        g, cfg = self.graph, self.config
+        n_ev = len(self.names)
+        windows = state.windows or tuple((tk.a, tk.b) for tk in self.decomposition.eventually)
+        old_commitments = state.commitments or (None,) * n_ev
+        visits = state.visits or ((),) * n_ev
+        points = dict(state.best_points)
+        events: list = []
+
+        def best_point(i: int, x: np.ndarray) -> np.ndarray:
+            return self._best_point(points, i, x, events)
+
+        # choice: a branch per choice; the tasks of the others are off for every rule below
+        choices, choice_events = choice_step(self, state, windows, visits, values, t)
+        ev_off = not_chosen(choices, g.ev_choice)
+        bar_off = not_chosen(choices, g.bar_choice)
+        obj_off = not_chosen(choices, g.obj_choice)
+        # progress: met, dwell committed (not for a branch not chosen), recurrence visits
+        satisfied, windows, commitments, visits, progress_events = progress_step(
+            self, state.satisfied_at, windows, old_commitments, visits, values, t, ev_off)
+        events += choice_events + progress_events
+        # pursuit and the tour among tied tasks; the branch a pursued choice-task pulls to
+        active, pursued, preferred = pursue(g, self.names, satisfied, windows, values, t,
+                                            state.pursued, commitments, ev_off, best_point,
+                                            self._pos, events, cfg.time_tol)
+        branch = choose_branches(g, self.names, self.obj_terms, self.ev_terms,
+                                 state.branch or (None,) * n_ev, active, satisfied, windows,
+                                 values, events, best_point, preferred)
+        stall, restart = stall_step(cfg, state.stall, state.pursued, pursued,
+                                    float(values.eventually[pursued]) if pursued is not None
+                                    else 0.0, t, self.names[pursued] if pursued is not None
+                                    else "", events)
+        # ramps, then the masks of this step
+        ramps, switched = ramps_step(self, state.ramps, values, t, active, commitments, bar_off)
+        obj_mask = objective_mask(self, active, t, branch, obj_off)
+        gamma, barrier_mask = stage_data(self, ramps, t, active, commitments, satisfied,
+                                         bar_off)
+        events += release_events(g.bar_until, [tk.name for tk in self.cbf_terms.tasks],
+                                 self.names, state.satisfied_at, satisfied, self.exact_until)
+        tangent, side = tangent_step(cfg, self._grads, g, self.cbf_terms, self.ev_terms,
+                                     values, gamma, barrier_mask, active, state.tangent_side,
+                                     self.target)
+        events += tangent_events(state.tangent_side, side)
+        pull = pull_step(cfg, values, windows, active, t, self.travel, self.pull_max)
+        record = self._record(active, state.satisfied_at, satisfied, switched, barrier_mask,
+                              events)
+        decision = Decision(obj_mask, gamma, barrier_mask, record, tangent, restart, pull)
+        return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
+                                         visits, side, branch, stall, choices,
+                                         tuple(sorted(points.items())))
+
+    def _record(self, active, old_satisfied, satisfied, switched, barrier_mask,
+                events) -> DecisionRecord:
+        cbf_tasks = self.cbf_terms.tasks
+        return DecisionRecord(
+            active=tuple(n for n, a in zip(self.names, active, strict=True) if a),
+            met=tuple(n for n, old, new in zip(self.names, old_satisfied, satisfied,
+                                               strict=True)
+                      if old is None and new is not None),
+            switched_on=tuple(dict.fromkeys(cbf_tasks[i].name for i in switched)),
+            barrier_on=tuple(dict.fromkeys(
+                cbf_tasks[i].name for j, i in enumerate(self.cbf_terms.task_of_term)
+                if barrier_mask[j, 0] > 0)),
+            events=tuple(events),
+        )
+
+    def _best_point(self, points: dict, i: int, x: np.ndarray, events: list) -> np.ndarray:
+        """x with its positions moved to where objective task i's robustness is largest
+        (x itself without position states). Solved once per run, from the state of the first
+        step that needs it, and kept in ``points`` (the state's ``best_points``); a failed
+        solve is recorded as a ``geometry`` event."""
+        if self._pos is None or self._points is None:
+            return x
+        if i not in points:
+            sol = self._points.solve(i, x[self._pos])
+            points[i] = tuple(float(v) for v in sol.position)
+            if not sol.success:
+                name = self.obj_terms.tasks[i].name
+                events.append(Event("geometry", name, f"best point of {name}: IPOPT ended"
+                                    f" with {sol.status}; its last iterate is used"))
+        out = np.array(x, float)
+        out[self._pos] = points[i]
+        return out

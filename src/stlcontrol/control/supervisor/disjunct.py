@@ -1,0 +1,50 @@
+"""Disjunct rule: the branch a pursued choice-task (``F (p | q)``, ``F (G p | G q)``) is
+pulled towards, picked once and kept until the task is met.
+
+The branch the tour chose (:mod:`.pursuit`) when there was a tour; else the branch with the
+least predicted distance: from here to the branch (its -rho now, 0 when it holds) plus, from
+the branch's best point, to the next pending Eventually task (its -rho there). Without a
+state, branch 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .events import Event
+
+
+def choose_branches(graph, names, obj_terms, ev_terms, branch, active, satisfied, windows,
+                    values, events: list, best_point, preferred=None) -> tuple:
+    """The new per-task branch tuple (``branch[k]``: None until picked)."""
+    out = list(branch)
+    n = len(names)
+    for k in range(n):
+        rows = graph.branch_rows[k]
+        if not rows or out[k] is not None or not active[k]:
+            continue
+        if preferred and k in preferred:
+            out[k] = int(preferred[k])
+            events.append(Event("branch", names[k], f"{names[k]} pursues branch {out[k]}"
+                                " (first task of the shortest tour)"))
+            continue
+        if values.state is None:
+            out[k] = 0
+            continue
+        x = values.state
+        rho = obj_terms.task_robustness(x)
+        pending = [i for i in range(n) if i != k and satisfied[i] is None
+                   and windows[i][1] >= windows[k][1]]
+        nxt = min(pending, key=lambda i: windows[i][1]) if pending else None
+        costs = []
+        for i in rows:
+            cost = max(0.0, -float(rho[i]))
+            if nxt is not None:
+                point = best_point(i, x)
+                cost += max(0.0, -float(ev_terms.task_robustness(point)[nxt]))
+            costs.append(cost)
+        out[k] = int(np.argmin(costs))
+        events.append(Event("branch", names[k], f"{names[k]} pursues branch {out[k]}"
+                            " (predicted distances " + ", ".join(f"{c:.2f}" for c in costs)
+                            + ")"))
+    return tuple(out)

@@ -1,0 +1,54 @@
+"""Stall rule: no progress of the pursued Eventually task.
+
+Stalled when over the last ``stall_window`` seconds the pursued task's robustness rose by
+less than ``stall_gain`` (and the history spans the window). A stalled step asks the
+controller for more starting guesses (``Decision.restart``), at most once per window: the
+per-step NLP has local minima in front of a box corner.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import TIME_TOL, SupervisorConfig
+from .events import Event
+
+
+@dataclass(frozen=True)
+class StallState:
+    """Progress history for stall detection: (time, robustness of the pursued task)."""
+
+    history: tuple[tuple[float, float], ...] = ()
+    #: the last time the controller was asked for more starting guesses
+    restarted_at: float = -np.inf
+
+
+def update_stall(state: StallState, t: float, rho: float, window: float = 1.5,
+                 min_gain: float = 0.05, tol: float = TIME_TOL) -> tuple[StallState, bool]:
+    """Append (t, rho); stalled when over the last ``window`` seconds the robustness rose by
+    less than ``min_gain`` (and the history spans the window)."""
+    hist = tuple(h for h in state.history if h[0] >= t - window - tol) + ((t, rho),)
+    new = StallState(hist, state.restarted_at)
+    spans = hist[-1][0] - hist[0][0] >= window - tol
+    return new, bool(spans and hist[-1][1] - hist[0][1] < min_gain)
+
+
+def stall_step(config: SupervisorConfig, stall: StallState, old: int | None,
+               pursued: int | None, rho: float, t: float, name: str,
+               events: list) -> tuple[StallState, bool]:
+    """Progress of the pursued task (robustness ``rho`` now); ``restart`` once per window
+    while it is stalled. A new pursued task starts a new history."""
+    if pursued is None:
+        return StallState(), False
+    if pursued != old:
+        stall = StallState()
+    window, tol = config.stall_window, config.time_tol
+    stall, stalled = update_stall(stall, t, rho, window, config.stall_gain, tol)
+    restart = stalled and t - stall.restarted_at >= window - tol
+    if restart:
+        stall = StallState(stall.history, float(t))
+        events.append(Event("stall", name, f"stall: {name} gained < {config.stall_gain:g}"
+                            f" in {window:g} s; more starting guesses"))
+    return stall, restart
