@@ -15,6 +15,7 @@ returned to the caller, which keeps them in its explicit state.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -22,7 +23,7 @@ import numpy as np
 from ..errors import ControllerError
 from .terms import OFF, TermSet, smooth_min_sx
 
-_QUIET = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
+_QUIET: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
 
 
 def _state_of(p: ca.SX, pos: list[int], base) -> ca.SX:
@@ -41,7 +42,8 @@ def _robustness_nlp(terms: TermSet, rows: list[int], pos: list[int], base, eta: 
 
 @dataclass(frozen=True)
 class PointSolve:
-    """One best-point solve: the position, and how IPOPT ended."""
+    """One best-point solve: the position, and how IPOPT ended (``success`` False: the
+    position is IPOPT's last iterate, or the starting guess when that is not finite)."""
 
     position: np.ndarray
     success: bool
@@ -61,9 +63,12 @@ class BestPoints:
     position_index : list of int
     eta : float
         Sharpness of the smooth minimum of the task's terms.
+    options : dict, optional
+        More CasADi / IPOPT options (e.g. ``{"ipopt.max_iter": 50}``).
     """
 
-    def __init__(self, terms: TermSet, tasks, position_index, eta: float):
+    def __init__(self, terms: TermSet, tasks, position_index, eta: float,
+                 options: dict | None = None):
         self.position_index = list(position_index)
         n = terms.h.size_in(0)[0]
         base = ca.DM(np.zeros(n))
@@ -72,7 +77,7 @@ class BestPoints:
             rows = [j for j, ii in enumerate(terms.task_of_term) if ii == i]
             if rows:
                 self._nlp[int(i)] = _robustness_nlp(terms, rows, self.position_index, base,
-                                                    eta, f"best_point{i}", {})
+                                                    eta, f"best_point{i}", options or {})
 
     def solve(self, i: int, start: np.ndarray) -> PointSolve:
         """Best position of objective task ``i`` from the starting positions ``start``."""

@@ -209,7 +209,7 @@ class Supervisor:
             if not sol.success:
                 name = self.obj_terms.tasks[i].name
                 events.append(Event("geometry", name, f"best point of {name}: IPOPT ended"
-                                    f" with {sol.status}; its last iterate is used"))
+                                    f" with {sol.status}; the point it ended at is used"))
         out = np.array(x, float)
         out[self._pos] = points[i]
         return out

@@ -108,9 +108,9 @@ class TaskGraph:
 
         obj_branch = tuple(derived(t, "branch") for t in obj_tasks)
         rows: list[list[int]] = [[] for _ in eventually]
-        for i, rel in sorted(((i, r) for i, r in enumerate(obj_branch) if r is not None),
-                             key=lambda ir: ir[1]):
-            rows[rel[0]].append(i)
+        pairs = [(r, i) for i, r in enumerate(obj_branch) if r is not None]
+        for (k, _), i in sorted(pairs):
+            rows[k].append(i)
         bar_stay = tuple(derived(t, "stay") for t in bar_tasks)
         stay: list[dict[int, list[int]]] = [{} for _ in eventually]
         for j, i in enumerate(bar_task_of_term):

@@ -37,6 +37,7 @@ def pull_weight(distance: float, time_left: float, speed: float, accel: float,
 def pull_step(config: SupervisorConfig, values, windows, active, t: float, travel,
               pull_max: float) -> float:
     """The step's pull: the largest over the pursued tasks (1 when none is pursued)."""
-    return max((pull_weight(-float(values.eventually[k]), windows[k][1] - t, *travel,
+    speed, accel = travel
+    return max((pull_weight(-float(values.eventually[k]), windows[k][1] - t, speed, accel,
                             pull_max, config.pull_slack) for k in np.flatnonzero(active)),
                default=1.0)

@@ -28,7 +28,7 @@ def row_on(tk: float, start: float, end: float, tol: float = TIME_TOL) -> bool:
 def release_events(bar_until, bar_names, ev_names, old_satisfied, satisfied,
                    exact: bool) -> list:
     """One ``release`` event per left half whose right half was met at this step."""
-    out = []
+    out: list[Event] = []
     if not exact:
         return out
     for i, k in enumerate(bar_until):
