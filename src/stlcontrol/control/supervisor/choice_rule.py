@@ -6,25 +6,26 @@ from __future__ import annotations
 import numpy as np
 
 from .choices import ChoiceState, TaskStatus, decide
+from .context import Context
 from .events import Event
 
 
-def choice_step(sup, state, windows, visits, values, t: float):
+def choice_step(ctx: Context, state, windows, visits, values, t: float):
     """(choices, events): the new :class:`~.choices.ChoiceState` of every choice.
 
     An Eventually task counts as met when it was met before or is met now (inside its
     window with rho >= 0); a recurrence once visited; a reach-and-stay task once its dwell
     is committed. An Until's left half ends where its right half was met (exact Until).
     """
-    dec, graph, cfg = sup.decomposition, sup.graph, sup.config
+    dec, graph, cfg = ctx.decomposition, ctx.graph, ctx.config
     if not dec.choices:
         return (), []
     tol = cfg.time_tol
     old = state.choices or tuple(ChoiceState(c.index) for c in dec.choices)
     sat = state.satisfied_at
-    rho = choice_values(sup, values)
+    rho = choice_values(ctx, values)
     statuses: dict[tuple[int, int], list[TaskStatus]] = {}
-    for i, task in enumerate(sup.choice_tasks):
+    for i, task in enumerate(ctx.choice_tasks):
         if task.kind == "eventually":
             k = graph.choice_ev[i]
             a, b = windows[k]
@@ -35,7 +36,7 @@ def choice_step(sup, state, windows, visits, values, t: float):
         else:
             b = task.b
             half = graph.choice_until[i]
-            if sup.exact_until and half is not None and sat[half] is not None:
+            if ctx.exact_until and half is not None and sat[half] is not None:
                 b = min(b, sat[half])
             st = TaskStatus("always", task.a, b, float(rho[i]))
         statuses.setdefault((task.choice, task.branch_of), []).append(st)
@@ -43,19 +44,19 @@ def choice_step(sup, state, windows, visits, values, t: float):
     events: list[Event] = []
     for c, cs in zip(dec.choices, old, strict=True):
         branches = [statuses.get((c.index, j), []) for j in range(c.n_branches)]
-        new, ev_c = decide(cs, branches, t, sup.dt, cfg.choice_margin, tol)
+        new, ev_c = decide(cs, branches, t, ctx.dt, cfg.choice_margin, tol)
         out.append(new)
         events.extend(Event("choice", f"choice {c.index}", e) for e in ev_c)
     return tuple(out), events
 
 
-def choice_values(sup, values) -> np.ndarray:
+def choice_values(ctx: Context, values) -> np.ndarray:
     """Robustness of every choice task now (see the supervisor's ``choice_terms``)."""
     if values.choice is not None:
         return np.asarray(values.choice, float)
-    graph = sup.graph
-    out = np.zeros(len(sup.choice_tasks))
-    for i in range(len(sup.choice_tasks)):
+    graph = ctx.graph
+    out = np.zeros(len(ctx.choice_tasks))
+    for i in range(len(ctx.choice_tasks)):
         k = graph.choice_ev[i]
         if k is not None:
             out[i] = values.eventually[k]

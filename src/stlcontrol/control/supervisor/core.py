@@ -8,6 +8,7 @@ from .. import geometry
 from .choice_rule import choice_step, not_chosen
 from .choices import ChoiceState
 from .config import SupervisorConfig
+from .context import Context
 from .disjunct import choose_branches
 from .events import Event
 from .graph import TaskGraph
@@ -91,6 +92,9 @@ class Supervisor:
         self.names = tuple(t.name for t in ev)
         self.graph = TaskGraph.build(ev, obj_terms.tasks, cbf_terms.tasks,
                                      cbf_terms.task_of_term, self.choice_tasks)
+        self.context = Context(method, decomposition, self.graph, ev_terms, obj_terms, cbf_terms,
+                               self.choice_tasks, cbf_design, self.config, self.horizon,
+                               self.step_dt, self.dt, self.eta, self.exact_until)
         self._pos = list(position_index) if position_index is not None else None
         self._points = None
         self._grads = None
@@ -119,7 +123,7 @@ class Supervisor:
         tasks_e = self.decomposition.eventually
         n_ev = len(tasks_e)
         n_bar = len(self.cbf_terms.tasks)
-        ramps, _ = ramps_step(self, (None,) * self.cbf_terms.n_terms, values, t0,
+        ramps, _ = ramps_step(self.context, (None,) * self.cbf_terms.n_terms, values, t0,
                               np.zeros(n_ev, dtype=bool), (None,) * n_ev, [False] * n_bar)
         return SupervisorState((None,) * n_ev, ramps, None,
                                tuple((t.a, t.b) for t in tasks_e), (None,) * n_ev,
@@ -131,7 +135,7 @@ class Supervisor:
              t: float) -> tuple[Decision, SupervisorState]:
         """Decide the program data at time t from the measured values (the rules in the
         order of :data:`RULES`); a pure function of its arguments."""
-        g, cfg = self.graph, self.config
+        ctx, g, cfg = self.context, self.graph, self.config
         n_ev = len(self.names)
         windows = state.windows or tuple((tk.a, tk.b) for tk in self.decomposition.eventually)
         old_commitments = state.commitments or (None,) * n_ev
@@ -143,13 +147,13 @@ class Supervisor:
             return self._best_point(points, i, x, events)
 
         # choice: a branch per choice; the tasks of the others are off for every rule below
-        choices, choice_events = choice_step(self, state, windows, visits, values, t)
+        choices, choice_events = choice_step(ctx, state, windows, visits, values, t)
         ev_off = not_chosen(choices, g.ev_choice)
         bar_off = not_chosen(choices, g.bar_choice)
         obj_off = not_chosen(choices, g.obj_choice)
         # progress: met, dwell committed (not for a branch not chosen), recurrence visits
         satisfied, windows, commitments, visits, progress_events = progress_step(
-            self, state.satisfied_at, windows, old_commitments, visits, values, t, ev_off)
+            ctx, state.satisfied_at, windows, old_commitments, visits, values, t, ev_off)
         events += choice_events + progress_events
         # pursuit and the tour among tied tasks; the branch a pursued choice-task pulls to
         active, pursued, preferred = pursue(g, self.names, satisfied, windows, values, t,
@@ -163,9 +167,9 @@ class Supervisor:
                                     else 0.0, t, self.names[pursued] if pursued is not None
                                     else "", events)
         # ramps, then the masks of this step
-        ramps, switched = ramps_step(self, state.ramps, values, t, active, commitments, bar_off)
-        obj_mask = objective_mask(self, active, t, branch, obj_off)
-        gamma, barrier_mask = stage_data(self, ramps, t, active, commitments, satisfied,
+        ramps, switched = ramps_step(ctx, state.ramps, values, t, active, commitments, bar_off)
+        obj_mask = objective_mask(ctx, active, t, branch, obj_off)
+        gamma, barrier_mask = stage_data(ctx, ramps, t, active, commitments, satisfied,
                                          bar_off)
         events += release_events(g.bar_until, [tk.name for tk in self.cbf_terms.tasks],
                                  self.names, state.satisfied_at, satisfied, self.exact_until)

@@ -11,16 +11,17 @@ Per task, in decomposition order:
 
 from __future__ import annotations
 
+from .context import Context
 from .dwell import branch_values, commit_dwell
 from .events import Event
 from .recurrence import next_recurrence_window
 
 
-def progress_step(sup, satisfied_at, windows, commitments, visits, values, t: float,
+def progress_step(ctx: Context, satisfied_at, windows, commitments, visits, values, t: float,
                   excluded):
     """(satisfied, windows, commitments, visits, events) after the step at t."""
-    tasks_e = sup.decomposition.eventually
-    tol, cfg = sup.config.time_tol, sup.config
+    tasks_e = ctx.decomposition.eventually
+    tol, cfg = ctx.config.time_tol, ctx.config
     sat, win, com, vis = list(satisfied_at), list(windows), list(commitments), list(visits)
     events: list[Event] = []
     for k, task in enumerate(tasks_e):
@@ -31,8 +32,8 @@ def progress_step(sup, satisfied_at, windows, commitments, visits, values, t: fl
         if task.dwell > 0:
             if not inside or excluded[k]:
                 continue
-            vals = branch_values(k, task, sup.graph.stay_rows[k], values.barrier,
-                                 values.eventually[k], sup.eta)
+            vals = branch_values(k, task, ctx.graph.stay_rows[k], values.barrier,
+                                 values.eventually[k], ctx.eta)
             c = commit_dwell(task, t, vals, cfg.commit_margin, tol)
             if c is not None:
                 sat[k], com[k] = float(t), c
@@ -41,7 +42,7 @@ def progress_step(sup, satisfied_at, windows, commitments, visits, values, t: fl
         elif task.recur is not None:
             if inside and values.eventually[k] >= 0:
                 vis[k] = vis[k] + (float(t),)
-                nxt = next_recurrence_window(task, t, sup.dt, tol)
+                nxt = next_recurrence_window(task, t, ctx.dt, tol)
                 if nxt is None:
                     sat[k] = float(t)
                     events.append(Event("chain", task.name,

@@ -23,17 +23,17 @@ import numpy as np
 
 from ...errors import ControllerError
 from ..gamma import Ramp, design_ramp
+from .context import Context
 from .until import left_end, row_on
 
 
-def ramps_step(sup, ramps, values, t: float, active, commitments, bar_off):
+def ramps_step(ctx: Context, ramps, values, t: float, active, commitments, bar_off):
     """New ramps at t and the barrier tasks switched on: (ramps, [task index, ...]).
 
-    ``sup``: the :class:`~.core.Supervisor` (its terms, graph, design, method, config).
     ``bar_off[i]``: barrier task i belongs to a branch not chosen.
     """
-    d, tol = sup.design, sup.config.time_tol
-    terms, graph = sup.cbf_terms, sup.graph
+    d, tol = ctx.design, ctx.config.time_tol
+    terms, graph = ctx.cbf_terms, ctx.graph
     out = [None if bar_off[int(i)] else r for i, r in zip(terms.task_of_term, ramps,
                                                           strict=True)]
     switched = []
@@ -45,17 +45,17 @@ def ramps_step(sup, ramps, values, t: float, active, commitments, bar_off):
         out[j] = design_ramp(float(values.barrier[j]), t, task.a, d.margin, d.relax,
                              d.min_ramp)
         switched.append(int(i))
-    rule = sup.method.eventually_ramp
+    rule = ctx.method.eventually_ramp
     for j, i in enumerate(terms.task_of_term):  # Eventually tasks that became active
         k = graph.bar_ev[i]
         if k is None or out[j] is not None or not active[k]:
             continue
         if rule is None:  # Method validates this; kept as a guard for hand-made methods
-            raise ControllerError(f"method {sup.method.name!r} puts Eventually tasks in"
+            raise ControllerError(f"method {ctx.method.name!r} puts Eventually tasks in"
                                   " barrier rows but has no eventually_ramp rule")
         out[j] = rule.ramp(float(values.barrier[j]), t, terms.tasks[i], d)
         switched.append(int(i))
-    margin = sup.config.stay_margin
+    margin = ctx.config.stay_margin
     for j, i in enumerate(terms.task_of_term):  # stay tasks of a committed branch
         key = graph.bar_stay[i]
         if key is None or out[j] is not None:
@@ -66,11 +66,11 @@ def ramps_step(sup, ramps, values, t: float, active, commitments, bar_off):
     return tuple(out), switched
 
 
-def objective_mask(sup, active, t: float, branch, obj_off) -> np.ndarray:
+def objective_mask(ctx: Context, active, t: float, branch, obj_off) -> np.ndarray:
     """Per objective term 0/1 (see the module docstring)."""
-    tol, graph = sup.config.time_tol, sup.graph
+    tol, graph = ctx.config.time_tol, ctx.graph
     flags = []
-    for i, task in enumerate(sup.obj_terms.tasks):
+    for i, task in enumerate(ctx.obj_terms.tasks):
         rel, k = graph.obj_branch[i], graph.obj_ev[i]
         if obj_off[i]:
             flags.append(False)
@@ -81,16 +81,16 @@ def objective_mask(sup, active, t: float, branch, obj_off) -> np.ndarray:
             flags.append(bool(active[k]))
         else:  # an Always task in the objective counts while t is in its window
             flags.append(task.a - tol <= t <= task.b + tol)
-    return sup.obj_terms.term_mask(np.array(flags, dtype=bool))
+    return ctx.obj_terms.term_mask(np.array(flags, dtype=bool))
 
 
-def stage_data(sup, ramps, t: float, active, commitments, satisfied, bar_off):
+def stage_data(ctx: Context, ramps, t: float, active, commitments, satisfied, bar_off):
     """gamma derivatives (3, n_terms, N + 1) and the barrier mask (n_terms, N + 1)."""
-    N, n_c, tol, graph = sup.horizon, sup.cbf_terms.n_terms, sup.config.time_tol, sup.graph
+    N, n_c, tol, graph = ctx.horizon, ctx.cbf_terms.n_terms, ctx.config.time_tol, ctx.graph
     G = np.zeros((3, n_c, N + 1))
     M = np.zeros((n_c, N + 1))
-    for j, i in enumerate(sup.cbf_terms.task_of_term):
-        task = sup.cbf_terms.tasks[i]
+    for j, i in enumerate(ctx.cbf_terms.task_of_term):
+        task = ctx.cbf_terms.tasks[i]
         k_ev = graph.bar_ev[i]
         on_now = k_ev is None or bool(active[k_ev])
         if bar_off[int(i)] or not on_now or ramps[j] is None:
@@ -104,9 +104,9 @@ def stage_data(sup, ramps, t: float, active, commitments, satisfied, bar_off):
             start, end = c.start, c.end
         k_until = graph.bar_until[i]
         if k_until is not None:
-            end = left_end(end, satisfied[k_until], sup.exact_until)
+            end = left_end(end, satisfied[k_until], ctx.exact_until)
         for k in range(N + 1):
-            tk = t + k * sup.step_dt
+            tk = t + k * ctx.step_dt
             G[:, j, k] = ramps[j].derivatives(tk)
             M[j, k] = 1.0 if row_on(tk, start, end, tol) else 0.0
     return G, M
