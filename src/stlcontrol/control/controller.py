@@ -29,7 +29,14 @@ from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
 from .problem import StepParameters, WarmStart
 from .program import ProgramConfig, StepProgram, travel_scales
-from .supervisor import CBFDesign, Supervisor, SupervisorState, branch_tasks, stay_tasks
+from .supervisor import (
+    CBFDesign,
+    Supervisor,
+    SupervisorConfig,
+    SupervisorState,
+    branch_tasks,
+    stay_tasks,
+)
 from .terms import TermSet, build_terms
 
 
@@ -152,10 +159,11 @@ class StepController:
                (tuple(getattr(system, "position_names", ()) or ()))]
         self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,
                                      self.cbf_terms, config.horizon, step_dt,
-                                     self.cbf_design, dt=self.dt, exact_until=exact_until,
+                                     self.cbf_design,
+                                     config=SupervisorConfig(tangent_weight=tangent_weight),
+                                     dt=self.dt, exact_until=exact_until,
                                      position_index=pos if len(pos) == 2 else None,
                                      eta=config.eta2, target=config.target,
-                                     tangent_weight=tangent_weight,
                                      choice_terms=self.choice_terms,
                                      pull_max=config.pull_max,
                                      travel=travel_scales(system, np.zeros(system.n)))
@@ -176,6 +184,7 @@ class StepController:
             out[f.name] = getattr(self.cbf_design, f.name)
         out["attempts"] = asdict(self.attempts)
         out.update(self.method.assignment())
+        out["supervisor"] = self.supervisor.config.to_dict()
         return out
 
     # -- explicit state -------------------------------------------------------------------
