@@ -173,10 +173,6 @@ t_final = 4.0
 dt = 0.1
 [spec]
 text = "F[1, 4] (norm([x] - [2]) <= 0.5)"
-[[regions]]
-name = "goal"
-shape = "box"
-bounds = [1.5, 2.5]
 [controller]
 horizon = 5
 step_dt = 0.2
@@ -198,17 +194,25 @@ def _scenario(region_lines: str):
     import tomllib
 
     return parse_scenario(tomllib.loads(ONE_D.replace(
-        '[[regions]]\nname = "goal"\nshape = "box"\nbounds = [1.5, 2.5]\n',
-        "[[regions]]\nname = \"r\"\n" + region_lines)), "s.toml")
+        "[controller]", "[[regions]]\nname = \"r\"\n" + region_lines + "[controller]")),
+        "s.toml")
+
+
+def _entry(region_lines: str):
+    """The ``[[regions]]`` entry named r (the spec's own region F1 comes first)."""
+    spec_r, r = _scenario(region_lines).regions
+    assert spec_r.name == "F1"
+    return r
 
 
 def test_scenario_region_shapes_are_parsed_and_checked():
-    (r,) = _scenario('shape = "box"\nbounds = [1.0, 2.0]\n').regions
+    r = _entry('shape = "box"\nbounds = [1.0, 2.0]\n')
     assert (r.shape, r.bounds) == ("box", (1.0, 2.0))
-    (r,) = _scenario('shape = "halfplane"\nkind = "obstacle"\na = [1.0]\nb = 3\n').regions
+    r = _entry('shape = "halfplane"\nkind = "obstacle"\na = [1.0]\nb = 3\n')
     assert (r.shape, r.a, r.b, r.kind) == ("halfplane", (1.0,), 3.0, "obstacle")
-    (r,) = _scenario("center = [2.0]\nradius = 0.5\n").regions
+    r = _entry("center = [2.0]\nradius = 0.5\n")
     assert r.shape == "ball"
+    assert _entry('shape = "box"\nbounds = [0.0, 3.0]\nkind = "safe"\n').kind == "safe"
     for lines, msg in (('shape = "blob"\n', "shape = 'blob' is not one of"),
                        ('shape = "box"\n', "missing key regions[0].bounds"),
                        ('shape = "box"\nbounds = [2.0, 1.0]\n', "lower < upper"),
@@ -216,7 +220,9 @@ def test_scenario_region_shapes_are_parsed_and_checked():
                        ('shape = "box"\nbounds = [1.0, 2.0]\nradius = 1\n',
                         "regions[0].radius is not used by shape 'box'"),
                        ('shape = "halfplane"\na = [0.0]\nb = 1\n', "nonzero"),
-                       ('shape = "halfplane"\na = [1.0]\nb = "x"\n', "regions[0].b = 'x'")):
+                       ('shape = "halfplane"\na = [1.0]\nb = "x"\n', "regions[0].b = 'x'"),
+                       ('center = [2.0]\nradius = 0.5\nkind = "wall"\n',
+                        "kind = 'wall' is not one of 'target', 'obstacle', 'safe'")):
         with pytest.raises(ScenarioError, match=msg.replace("[", r"\[").replace("(", r"\(")):
             _scenario(lines)
 
@@ -378,4 +384,34 @@ def test_tangential_term_is_a_thin_unnumbered_mark_and_a_band(decisions_run):
     band = next(p for p in ax.patches if p.get_label() == "tangential term on")
     xs = band.get_path().transformed(band.get_patch_transform()).vertices[:, 0]
     assert xs.min() == pytest.approx(res.times[20]) and xs.max() == pytest.approx(res.times[30])
+    plt.close(ax.figure)
+
+
+def test_without_regions_a_figure_draws_the_spec_s_own(runs, tmp_path):
+    """SPEC's target disc, obstacle disc and the safe half-plane y >= -1, with nothing passed;
+    regions=() draws none."""
+    ax = plots.plot_trajectory(runs["decomposition"])
+    circles = sorted((p.center, p.radius) for p in ax.patches if isinstance(p, Circle))
+    assert circles == [((2.0, 0.3), 0.7), ((4.0, 1.0), 0.6)]
+    safe = [a for a in ax.get_children() if isinstance(a, Polygon) and not a.get_fill()]
+    assert len(safe) == 1 and safe[0].get_linestyle() == "--"
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert {"target region", "obstacle", "safe set (stay inside)"} <= set(labels)
+    plt.close(ax.figure)
+    ax = plots.plot_trajectory(runs["decomposition"], regions=())
+    assert not [p for p in ax.patches if isinstance(p, Circle)]
+    plt.close(ax.figure)
+
+
+def test_a_safe_box_is_an_outline_that_does_not_widen_the_view(runs):
+    far = Region("ws", kind="safe", shape="box", bounds=(-50.0, 50.0, -50.0, 50.0))
+    near = Region("room", kind="safe", shape="box", bounds=(-0.5, 4.8, -0.5, 1.8))
+    ax = plots.plot_trajectory(runs["decomposition"], regions=(far,))
+    x0, x1 = ax.get_xlim()
+    assert x1 - x0 < 20, "a workspace far larger than the path must not squash it"
+    rects = [a for a in ax.get_children() if isinstance(a, Rectangle) and not a.get_fill()]
+    assert len(rects) == 1
+    plt.close(ax.figure)
+    ax = plots.plot_trajectory(runs["decomposition"], regions=(near,))
+    assert ax.get_xlim()[1] > 4.8 and ax.get_ylim()[0] < -0.5, "near edges are shown"
     plt.close(ax.figure)

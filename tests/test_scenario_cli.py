@@ -41,7 +41,8 @@ def test_shipped_scenarios_load():
     assert {"paper", "warehouse", "unicycle"} <= set(names)
     paper = load_scenario("paper")
     assert paper.x0 == (0.0, 0.0, 0.0, 0.0) and paper.t_final == 150.0 and paper.dt == 0.1
-    assert [r.name for r in paper.regions] == ["R1", "R2", "R3", "O1", "O2"]
+    assert [r.name for r in paper.regions] == ["reach1", "reach2", "avoid1", "avoid2",
+                                                "reach3"]
     assert paper.system().u_max == (1.0, 1.0)
 
 
@@ -78,6 +79,124 @@ def test_bad_scenario_names_the_key_and_the_file(tmp_path, edit, key_text):
     msg = str(err.value)
     assert str(p) in msg
     assert key_text in msg
+
+
+#: The [[regions]] tables of the shipped scenarios before their regions were read from the
+#: spec (inputs, copied from the files): (name, kind, shape, geometry).
+FORMER_REGIONS = {
+    "paper": [
+        ("R1", "target", "ball", {"center": (10.0, 5.0), "radius": 1.5}),
+        ("R2", "target", "ball", {"center": (10.0, 15.0), "radius": 1.5}),
+        ("R3", "target", "ball", {"center": (0.0, 15.0), "radius": 1.5}),
+        ("O1", "obstacle", "ball", {"center": (5.0, 3.0), "radius": 2.5}),
+        ("O2", "obstacle", "ball", {"center": (5.0, 15.0), "radius": 2.5}),
+    ],
+    "stlpy-door-puzzle": [
+        ("goal", "target", "box", {"bounds": (14.1, 14.9, 4.1, 5.9)}),
+        ("obs1", "obstacle", "box", {"bounds": (8.0, 15.01, -0.01, 4.0)}),
+        ("obs2", "obstacle", "box", {"bounds": (8.0, 15.01, 6.0, 10.01)}),
+        ("obs3", "obstacle", "box", {"bounds": (3.5, 5.0, -0.01, 2.5)}),
+        ("obs4", "obstacle", "box", {"bounds": (-0.01, 2.5, 4.0, 6.0)}),
+        ("obs5", "obstacle", "box", {"bounds": (3.5, 5.0, 7.5, 10.01)}),
+        ("door1", "obstacle", "box", {"bounds": (12.8, 14.0, 3.99, 6.01)}),
+        ("door2", "obstacle", "box", {"bounds": (11.5, 12.7, 3.99, 6.01)}),
+        ("key1", "target", "box", {"bounds": (1.0, 2.0, 1.0, 2.0)}),
+        ("key2", "target", "box", {"bounds": (1.0, 2.0, 8.0, 9.0)}),
+    ],
+    "stlpy-either-or": [
+        ("goal", "target", "box", {"bounds": (7.0, 8.0, 8.0, 9.0)}),
+        ("target1", "target", "box", {"bounds": (1.0, 2.0, 6.0, 7.0)}),
+        ("target2", "target", "box", {"bounds": (7.0, 8.0, 4.5, 5.5)}),
+        ("obstacle", "obstacle", "box", {"bounds": (3.0, 5.0, 4.0, 6.0)}),
+    ],
+    "stlpy-multitarget": [
+        ("obs1", "obstacle", "box", {"bounds": (4.93932, 6.93932, 6.4367, 8.4367)}),
+        ("t1_1", "target", "box", {"bounds": (5.42487, 6.42487, 4.90395, 5.90395)}),
+        ("t1_2", "target", "box", {"bounds": (3.81289, 4.81289, 5.81305, 6.81305)}),
+        ("t2_1", "target", "box", {"bounds": (3.93828, 4.93828, 8.02596, 9.02596)}),
+        ("t2_2", "target", "box", {"bounds": (8.67296, 9.67296, 3.45097, 4.45097)}),
+        ("t3_1", "target", "box", {"bounds": (7.12553, 8.12553, 4.76005, 5.76005)}),
+        ("t3_2", "target", "box", {"bounds": (5.1124, 6.1124, 8.33037, 9.33037)}),
+        ("t4_1", "target", "box", {"bounds": (0.639325, 1.63932, 0.784164, 1.78416)}),
+        ("t4_2", "target", "box", {"bounds": (0.181966, 1.18197, 7.49358, 8.49358)}),
+        ("t5_1", "target", "box", {"bounds": (7.00341, 8.00341, 7.83011, 8.83011)}),
+        ("t5_2", "target", "box", {"bounds": (8.80757, 9.80757, 7.19243, 8.19243)}),
+    ],
+    "stlpy-narrow-passage": [
+        ("goal1", "target", "box", {"bounds": (7.0, 8.0, 8.0, 9.0)}),
+        ("goal2", "target", "box", {"bounds": (9.5, 10.5, 1.5, 2.5)}),
+        ("obs1", "obstacle", "box", {"bounds": (2.0, 5.0, 4.0, 6.0)}),
+        ("obs2", "obstacle", "box", {"bounds": (5.5, 9.0, 3.8, 5.7)}),
+        ("obs3", "obstacle", "box", {"bounds": (4.6, 8.0, 0.5, 3.5)}),
+        ("obs4", "obstacle", "box", {"bounds": (2.2, 4.4, 6.4, 11.0)}),
+    ],
+    "stlpy-nonlinear-reach-avoid": [
+        ("goal", "target", "ball", {"center": (7.5, 8.5), "radius": 0.75}),
+        ("O", "obstacle", "ball", {"center": (3.5, 5.0), "radius": 1.5}),
+    ],
+    "stlpy-reach-avoid": [
+        ("goal", "target", "box", {"bounds": (7.0, 8.0, 8.0, 9.0)}),
+        ("obstacle", "obstacle", "box", {"bounds": (3.0, 5.0, 4.0, 6.0)}),
+    ],
+    "unicycle": [
+        ("A", "target", "ball", {"center": (7.0, 1.0), "radius": 1.0}),
+        ("B", "target", "ball", {"center": (6.0, 8.0), "radius": 1.0}),
+        ("O1", "obstacle", "ball", {"center": (3.5, 0.5), "radius": 1.2}),
+        ("O2", "obstacle", "ball", {"center": (6.5, 4.5), "radius": 1.0}),
+    ],
+    "warehouse": [
+        ("A", "target", "ball", {"center": (8.0, 1.5), "radius": 1.0}),
+        ("B", "target", "ball", {"center": (8.0, 9.0), "radius": 1.0}),
+        ("C", "target", "ball", {"center": (2.0, 9.0), "radius": 1.0}),
+        ("P1", "obstacle", "ball", {"center": (4.5, 1.5), "radius": 1.2}),
+        ("P2", "obstacle", "ball", {"center": (8.0, 5.5), "radius": 1.2}),
+        ("P3", "obstacle", "ball", {"center": (5.0, 8.5), "radius": 1.0}),
+    ],
+}
+
+
+def test_every_shipped_scenario_draws_the_regions_its_regions_tables_drew():
+    assert set(FORMER_REGIONS) == set(shipped_scenarios())
+    for name, former in FORMER_REGIONS.items():
+        drawn = load_scenario(name).regions
+        for rname, kind, shape, geometry in former:
+            same = [r for r in drawn if (r.kind, r.shape) == (kind, shape)
+                    and all(getattr(r, k) == pytest.approx(v, rel=1e-5, abs=1e-9)
+                            for k, v in geometry.items())]
+            assert len(same) == 1, f"{name}: {rname} is not drawn (or drawn twice)"
+
+
+def _region_entry(center="[1.5, 0.5]", radius="0.5", extra=""):
+    return GOOD.replace('name = "goal"\ncenter = [1.5, 0.5]\nradius = 0.5',
+                        f'name = "F1"\ncenter = {center}\nradius = {radius}{extra}')
+
+
+@pytest.mark.parametrize("center, radius, extra, key, values", [
+    ("[1.5, 0.6]", "0.5", "", "regions[0].center = [1.5, 0.6]", "center [1.5, 0.5]"),
+    ("[1.5, 0.5]", "0.4", "", "regions[0].radius = 0.4", "radius 0.5"),
+    ("[1.5, 0.5]", "0.5", '\nshape = "box"\nbounds = [1, 2, 0, 1]', None, None),
+])
+def test_a_regions_entry_naming_a_spec_region_must_agree_with_it(tmp_path, center, radius,
+                                                                 extra, key, values):
+    text = _region_entry(center, radius, extra)
+    if "bounds" in extra:  # a box: no center nor radius
+        text = text.replace(f"center = {center}\nradius = {radius}\n", "")
+        key, values = "regions[0].shape = 'box'", "shape 'ball'"
+    p = _write(tmp_path, text)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(p)
+    msg = str(err.value)
+    assert str(p) in msg and key in msg and values in msg and "F1" in msg
+
+
+def test_a_regions_entry_that_agrees_is_drawn_once_with_its_kind(tmp_path):
+    scen = load_scenario(_write(tmp_path, _region_entry("[1.50001, 0.5]", "0.5",
+                                                        '\nkind = "obstacle"')))
+    assert [(r.name, r.kind, r.center) for r in scen.regions] == [
+        ("F1", "obstacle", (1.5, 0.5))]
+    # another name: drawn as well (the spec's region first)
+    scen = load_scenario(_write(tmp_path, GOOD))
+    assert [r.name for r in scen.regions] == ["F1", "goal"]
 
 
 def test_bad_formula_in_scenario_shows_a_caret(tmp_path):

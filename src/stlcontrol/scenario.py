@@ -10,13 +10,17 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from .errors import ScenarioError, STLError, whole_steps
 from .stl.ast import TEMPORAL, UNTIL_SEMANTICS, Formula
+from .stl.shapes import REGION_KINDS, REGION_SHAPES, Region, region_mismatch, spec_regions
+
+__all__ = ["MAX_STEPS", "REGION_SHAPES", "Region", "Scenario", "load_scenario", "override",
+           "parse_scenario", "read_scenario_table", "shipped_scenarios"]
 
 _NUM = (int, float)
 
@@ -56,7 +60,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "name": (str, "a string"),
         "center": (list, "an array of numbers"),
         "radius": (_NUM, "a positive number"),
-        "kind": (str, "'target' or 'obstacle'"),
+        "kind": (str, "'target', 'obstacle' or 'safe'"),
         "shape": (str, "'ball', 'box' or 'halfplane'"),
         "bounds": (list, "an array of numbers [xmin, xmax, ymin, ymax]"),
         "a": (list, "an array of numbers (the normal a of a'p <= b)"),
@@ -108,34 +112,6 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
 }
 
 
-#: Region shapes of ``[[regions]]`` and the keys each one needs (docs/scenarios.md).
-REGION_SHAPES = {"ball": ("center", "radius"), "box": ("bounds",), "halfplane": ("a", "b")}
-
-
-@dataclass(frozen=True)
-class Region:
-    """A region drawn on the trajectory figure (targets green, obstacles red hatched).
-
-    ``shape`` is ``ball`` (``center``, ``radius``), ``box`` (``bounds`` = lower, upper bound
-    per position coordinate: [xmin, xmax, ymin, ymax]) or ``halfplane`` (the set a'p <= b).
-    """
-
-    name: str
-    center: tuple[float, ...] = ()
-    radius: float = 0.0
-    kind: str = "target"
-    shape: str = "ball"
-    bounds: tuple[float, ...] = ()
-    a: tuple[float, ...] = ()
-    b: float = 0.0
-
-    @property
-    def dim(self) -> int:
-        """Number of position coordinates the region is given in."""
-        return {"ball": len(self.center), "box": len(self.bounds) // 2,
-                "halfplane": len(self.a)}[self.shape]
-
-
 @dataclass(frozen=True)
 class Scenario:
     """Everything one run needs. Build it with :func:`load_scenario`."""
@@ -149,6 +125,9 @@ class Scenario:
     dt: float
     spec_text: str
     until: str
+    #: The regions drawn on the figures: the spec's own (read from its predicates by
+    #: :func:`~stlcontrol.stl.shapes.spec_regions`), then the ``[[regions]]`` entries that
+    #: name none of them (docs/scenarios.md).
     regions: tuple[Region, ...]
     controller: dict = field(default_factory=dict)
     cbf_design: dict = field(default_factory=dict)
@@ -361,6 +340,8 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
                 f" entries; the plot plane of system {sys_.name!r} has {len(pos)}"
                 f" ({', '.join(pos)})" + (", two bounds each" if reg.shape == "box" else "")
             )
+    explicit_kind = [isinstance(r, dict) and "kind" in r for r in data.get("regions", [])]
+    scen = replace(scen, regions=_drawn_regions(phi, pos, scen.regions, explicit_kind, source))
     from .stl.decompose import decompose
 
     try:
@@ -481,8 +462,9 @@ def _region(reg: dict, where: str, source: str) -> Region:
             raise ScenarioError(f"{source}: {where}{other} is not used by shape {shape!r}"
                                 f" (it needs {', '.join(REGION_SHAPES[shape])})")
     kind = reg.get("kind", "target")
-    if kind not in ("target", "obstacle"):
-        raise ScenarioError(f"{source}: {where}kind = {kind!r} is not 'target' or 'obstacle'")
+    if kind not in REGION_KINDS:
+        raise ScenarioError(f"{source}: {where}kind = {kind!r} is not one of"
+                            f" {', '.join(repr(k) for k in REGION_KINDS)}")
     if shape == "ball":
         return Region(reg["name"], _numbers(reg["center"], where + "center", source),
                       _positive(reg["radius"], where + "radius", source), kind)
@@ -497,6 +479,42 @@ def _region(reg: dict, where: str, source: str) -> Region:
     if not a or not any(a):
         raise ScenarioError(f"{source}: {where}a = {list(a)} must have a nonzero entry")
     return Region(reg["name"], kind=kind, shape="halfplane", a=a, b=float(reg["b"]))
+
+
+def _drawn_regions(phi: Formula, pos: tuple[str, ...], entries: tuple[Region, ...],
+                   explicit_kind: list[bool], source: str) -> tuple[Region, ...]:
+    """The regions to draw: those of the spec's predicates (:func:`spec_regions`), then the
+    ``[[regions]]`` entries that name none of them. An entry that names a spec region must
+    agree with it (shape, centre/bounds/normal and size, to a relative tolerance); its
+    ``kind``, when written, replaces the derived one."""
+    derived = {r.name: r for r in spec_regions(phi, pos)}
+    extra = []
+    for i, (entry, has_kind) in enumerate(zip(entries, explicit_kind, strict=True)):
+        spec_r = derived.get(entry.name)
+        if spec_r is None:
+            extra.append(entry)
+            continue
+        bad = region_mismatch(entry, spec_r)
+        if bad is not None:
+            key, given, want = bad
+            raise ScenarioError(
+                f"{source}: regions[{i}].{key} = {_show(given)} does not match the spec's"
+                f" region {entry.name!r} ({spec_r.shape} {_geometry_text(spec_r)}, from"
+                f" `{spec_r.source}`): {key} {_show(want)}; the spec gives this region, so"
+                " the entry can be removed, or renamed to draw another one")
+        if has_kind:
+            derived[entry.name] = replace(spec_r, kind=entry.kind)
+    return (*derived.values(), *extra)
+
+
+def _show(value) -> str:
+    if isinstance(value, tuple):
+        return "[" + ", ".join(f"{v:g}" for v in value) + "]"
+    return f"{value:g}" if isinstance(value, float) else repr(value)
+
+
+def _geometry_text(r: Region) -> str:
+    return ", ".join(f"{k} {_show(v)}" for k, v in r.geometry().items())
 
 
 def _check_milp(scen: Scenario, sys_, source: str) -> None:

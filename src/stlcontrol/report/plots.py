@@ -1,14 +1,16 @@
 """The paper's figures: trajectory with regions (Figs. 2-3), CBF value (Fig. 4a) and task
 robustness over time (Fig. 4b-c), for one run or overlaid for several methods.
 
-Regions are any objects with ``name``, ``kind`` ("target" or "obstacle") and ``shape``:
-``ball`` (``center``, ``radius``), ``box`` (``bounds`` = [xmin, xmax, ymin, ymax]) or
-``halfplane`` (the set ``a'p <= b``, drawn clipped to the axes); objects without ``shape``
-are balls. A system with one position coordinate is drawn as position against time, with
-the regions' intervals shaded.
+Regions are any objects with ``name``, ``kind`` ("target", "obstacle" or "safe") and
+``shape``: ``ball`` (``center``, ``radius``), ``box`` (``bounds`` = [xmin, xmax, ymin,
+ymax]) or ``halfplane`` (the set ``a'p <= b``, drawn clipped to the axes); objects without
+``shape`` are balls. Without ``regions`` (None) a figure draws the regions of the run's spec
+(:func:`stlcontrol.stl.shapes.spec_regions`). A system with one position coordinate is drawn
+as position against time, with the regions' intervals shaded.
 
 Every figure has a title, axis labels with units and its legend outside the data area.
-Colours: targets green, obstacles red with a hatch; the methods take distinct colours of the
+Colours: targets green, obstacles red with a hatch, safe sets (workspaces) a dashed grey
+outline that does not widen the view; the methods take distinct colours of the
 Okabe-Ito colour-blind-safe palette without its red and green (``method_color``).
 
 No backend is chosen here: ``result.plot()`` uses the user's (pyplot), and the files are drawn
@@ -28,7 +30,10 @@ from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 TARGET_COLOR = "#2ca02c"
 OBSTACLE_COLOR = "#d62728"
 OBSTACLE_HATCH = "///"
-COLORS = {"target": TARGET_COLOR, "obstacle": OBSTACLE_COLOR}
+SAFE_COLOR = "#555555"
+COLORS = {"target": TARGET_COLOR, "obstacle": OBSTACLE_COLOR, "safe": SAFE_COLOR}
+_KIND_LABELS = {"target": "target region", "obstacle": "obstacle",
+                "safe": "safe set (stay inside)"}
 
 #: Okabe-Ito palette (colour-blind safe), in the order methods and tasks take it.
 OKABE_ITO = ("#0072B2", "#E69F00", "#CC79A7", "#000000", "#56B4E9", "#009E73", "#D55E00",
@@ -81,12 +86,24 @@ def _style(region, first: set) -> dict:
     label = "_nolegend_"
     if kind not in first:
         first.add(kind)
-        label = "target region" if kind == "target" else "obstacle"
+        label = _KIND_LABELS[kind]
+    if kind == "safe":
+        return {"fill": False, "edgecolor": SAFE_COLOR, "alpha": 0.8, "lw": 1.2, "ls": "--",
+                "label": label}
     style = {"facecolor": COLORS[kind], "edgecolor": COLORS[kind], "alpha": 0.3, "lw": 1.0,
              "label": label}
     if kind == "obstacle":
         style["hatch"] = OBSTACLE_HATCH
     return style
+
+
+def _regions_of(result, regions):
+    """``regions``, or the regions of the run's spec when None."""
+    if regions is not None:
+        return regions
+    from ..stl.shapes import spec_regions
+
+    return spec_regions(result.spec, getattr(result.system, "position_names", ()) or ())
 
 
 def clip_halfplane(a, b: float, box) -> np.ndarray:
@@ -118,8 +135,9 @@ def _far_box(a, b: float):
 def draw_regions(ax, regions) -> None:
     """Draw the regions in the plane (balls, boxes, half-planes) with their names.
 
-    Half-planes are added without widening the axes limits (they are unbounded); call
-    :func:`label_halfplanes` once the limits are final to name them.
+    Half-planes and safe sets are added without widening the axes limits (a workspace may
+    be far larger than the path); call :func:`fit_halfplanes` and :func:`label_halfplanes`
+    once the limits are final to show their edges and name the half-planes.
     """
     first: set = set()
     for r in regions or ():
@@ -130,9 +148,11 @@ def draw_regions(ax, regions) -> None:
         text_kw = {"fontsize": 8, "zorder": 5,
                    "bbox": {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
                             "alpha": 0.75}}
+        # add_artist: no autoscaling (a safe set must not widen the view)
+        add = ax.add_artist if r.kind == "safe" else ax.add_patch
         if shape == "box":
             x0, x1, y0, y1 = r.bounds[:4]
-            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, **style))
+            add(Rectangle((x0, y0), x1 - x0, y1 - y0, **style))
             ax.annotate(r.name, (x0, y1), xytext=(2, -2), textcoords="offset points",
                         ha="left", va="top", **text_kw)
         elif shape == "halfplane":
@@ -140,7 +160,7 @@ def draw_regions(ax, regions) -> None:
             ax.add_artist(poly)  # add_artist: no autoscaling to the far clip box
         else:
             cx, cy = r.center[:2]
-            ax.add_patch(Circle((cx, cy), r.radius, **style))
+            add(Circle((cx, cy), r.radius, **style))
             # The name above the disc: task-time marks sit inside targets.
             ax.annotate(r.name, (cx, cy + r.radius), xytext=(0, 2), textcoords="offset points",
                         ha="center", va="bottom", **text_kw)
@@ -159,8 +179,14 @@ def _widened(lo: float, hi: float, edge: float) -> tuple[float, float]:
 
 def fit_halfplanes(ax, regions) -> None:
     """Widen the limits so that axis-aligned half-planes near the data (walls) show as a
-    strip; other half-planes are only clipped to the view."""
+    strip, and the edges of safe boxes near the data show; other half-planes are only
+    clipped to the view."""
     for r in regions or ():
+        if _shape(r) == "box" and getattr(r, "kind", "") == "safe" and _region_dim(r) >= 2:
+            for edges, get, put in ((r.bounds[0:2], ax.get_xlim, ax.set_xlim),
+                                    (r.bounds[2:4], ax.get_ylim, ax.set_ylim)):
+                for edge in edges:
+                    put(*_widened(*get(), edge))
         if _shape(r) != "halfplane" or _region_dim(r) < 2:
             continue
         a1, a2 = r.a[:2]
@@ -200,6 +226,8 @@ def _region_legend_handles(regions) -> list:
     if "obstacle" in kinds:
         out.append(Patch(facecolor=OBSTACLE_COLOR, edgecolor=OBSTACLE_COLOR, alpha=0.3,
                          hatch=OBSTACLE_HATCH, label="obstacle"))
+    if "safe" in kinds:
+        out.append(Patch(fill=False, edgecolor=SAFE_COLOR, ls="--", label=_KIND_LABELS["safe"]))
     return out
 
 
@@ -414,6 +442,7 @@ def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks
     A system with one position coordinate is drawn as position against time instead (with
     the regions' intervals shaded); a system without declared positions draws its states.
     """
+    regions = _regions_of(result, regions)
     pos = result.positions()
     if pos is None or pos.shape[1] < 2:
         return plot_position_time(result, ax=ax, regions=regions, label=label, color=color,
@@ -482,6 +511,7 @@ def plot_position_time(result, ax=None, regions=None, label=None, color=None, ma
                        legend=True, index: int = 0, note: bool = True):
     """Position against time (systems with one position coordinate, or none declared)."""
     ax = _axes(ax, (7, 3.5))
+    regions = _regions_of(result, regions)
     pos = result.positions()
     if pos is not None and pos.shape[1] >= 1:
         names, unit = tuple(result.system.position_names)[:1], "m"
@@ -610,13 +640,15 @@ def save_comparison_figures(results: dict, outdir, regions=None) -> list:
     """trajectories.png (every method's path overlaid) and panels.png (one column per
     method: trajectory, CBF value, task robustness); return the paths."""
     outdir = Path(outdir)
+    if results:
+        regions = _regions_of(next(iter(results.values())), regions)
     fig, axs = file_axes((6.5, 6))
     ax = axs[0][0]
     draw_regions(ax, regions)
     notes = []
     for i, r in enumerate(results.values()):
         # The methods' notes go under the axes, not stacked in the title.
-        plot_trajectory(r, ax=ax, marks=False, legend=False, index=i, note=False)
+        plot_trajectory(r, ax=ax, regions=(), marks=False, legend=False, index=i, note=False)
         if _no_solution_note(r):
             notes.append(f"{r.controller_name}: {_no_solution_note(r)}")
     if notes:
