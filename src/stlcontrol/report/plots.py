@@ -183,10 +183,12 @@ def fit_halfplanes(ax, regions) -> None:
     clipped to the view."""
     for r in regions or ():
         if _shape(r) == "box" and getattr(r, "kind", "") == "safe" and _region_dim(r) >= 2:
-            for edges, get, put in ((r.bounds[0:2], ax.get_xlim, ax.set_xlim),
-                                    (r.bounds[2:4], ax.get_ylim, ax.set_ylim)):
-                for edge in edges:
-                    put(*_widened(*get(), edge))
+            for edge in r.bounds[0:2]:
+                lo, hi = ax.get_xlim()
+                ax.set_xlim(*_widened(lo, hi, edge))
+            for edge in r.bounds[2:4]:
+                lo, hi = ax.get_ylim()
+                ax.set_ylim(*_widened(lo, hi, edge))
         if _shape(r) != "halfplane" or _region_dim(r) < 2:
             continue
         a1, a2 = r.a[:2]

@@ -138,8 +138,8 @@ class _Kept:
             return self.over(node.operand, *self.window(t, node.a, node.b))
         if isinstance(node, Eventually):
             lo, hi = self.window(t, node.a, node.b)
-            hits = np.flatnonzero(self.sat(node.operand)[lo:hi + 1]) if lo <= hi else []
-            if len(hits):
+            hits = np.flatnonzero(self.sat(node.operand)[lo:hi + 1] if lo <= hi else [])
+            if hits.size:
                 return self.mask(node.operand, lo + int(hits[0]))
             entered = self.entry(node.operand, lo, hi)
             return self.mask(entered[1], entered[0]) if entered else self.zeros()
@@ -208,9 +208,9 @@ class _Kept:
         right operand holds (the entered dwell's start for a right operand G[c,d] p that is
         never kept in full; t + b when neither); the right operand's own obligations at t'."""
         lo, hi = self.window(t, node.a, node.b)
-        hits = np.flatnonzero(self.sat(node.right)[lo:hi + 1]) if lo <= hi else []
+        hits = np.flatnonzero(self.sat(node.right)[lo:hi + 1] if lo <= hi else [])
         right = self.zeros()
-        if len(hits):
+        if hits.size:
             end = lo + int(hits[0])
             right = self.mask(node.right, end)
         else:
@@ -252,9 +252,10 @@ def _task_masks(phi: Formula, trace, dt: float, until: str) -> dict[str, np.ndar
     dec = decompose(phi, until)
     kept = _Kept(trace, dt, until)
     chosen = {}
-    for c in dec.choices:
-        pick = kept.branch(c.source, 0)
-        chosen[c.index] = next(j for j, b in enumerate(c.source.operands) if b is pick)
+    for c in dec.choices:  # a choice's source is the disjunction of its branches
+        branches = c.source.children
+        pick = kept.branch(Or(branches), 0)
+        chosen[c.index] = next(j for j, b in enumerate(branches) if b is pick)
     out: dict[str, np.ndarray] = {}
     for task in dec.tasks:
         if not (task.kind == "always" or task.dwell > 0 or task.recur is not None):

@@ -149,8 +149,11 @@ def _affine_vector(e: Expr) -> list[Affine] | None:
 def _norm_form(e: Expr) -> tuple[float, float, list[Affine] | None] | None:
     """``e`` as ``alpha * norm(v) + beta`` (``v`` None when alpha = 0), or None."""
     if isinstance(e, Call) and e.fn == "norm":
-        v = _affine_vector(e.arg) if e.arg.size > 1 else (
-            None if _affine(e.arg) is None else [_affine(e.arg)])  # type: ignore[list-item]
+        if e.arg.size > 1:
+            v = _affine_vector(e.arg)
+        else:
+            one = _affine(e.arg)
+            v = None if one is None else [one]
         return None if v is None else (1.0, 0.0, v)
     aff = _affine(e)
     if aff is not None:
@@ -195,7 +198,7 @@ def _disc(h: Expr, pos: tuple[str, ...]) -> tuple[tuple[float, ...], float, bool
     form = _norm_form(h)
     if form is None or form[2] is None or form[0] == 0 or len(form[2]) != len(pos):
         return None
-    alpha, beta, comps = form
+    alpha, beta, comps = form[0], form[1], form[2]
     center: dict[str, float] = {}
     for coef, k in comps:
         coef = {s: v for s, v in coef.items() if v != 0}
@@ -299,10 +302,14 @@ class _Walk:
                  owner: str) -> None:
         conj = (cls is And) == (pol > 0)  # a conjunction once the negations are pushed in
         if conj:
-            bounds, rest = [], []
+            bounds: list[tuple[str, str, float]] = []
+            rest: list[Formula] = []
             for p in parts:
                 b = _bound(p, pol, self.pos)
-                (bounds if b else rest).append(b or p)
+                if b is not None:
+                    bounds.append(b)
+                else:
+                    rest.append(p)
             box = _box(bounds, self.pos)
             if box is not None:
                 self.add(node, owner, ctx, True, shape="box", bounds=box)
