@@ -156,3 +156,35 @@ def test_region_mismatch_compares_shape_geometry_and_size():
     half = Region("w", shape="halfplane", a=(1.0, 0.0), b=2.0)
     assert region_mismatch(Region("w", shape="halfplane", a=(2.0, 0.0), b=4.0), half) is None
     assert region_mismatch(Region("w", shape="halfplane", a=(0.0, 1.0), b=2.0), half)[0] == "a"
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_ATOMS = ["x >= 1", "1 <= y", "x + 2 * y <= 3", "x * y <= 1", "vx <= 1", "norm(p - [1, 2]) <= 1",
+          "norm([y, x]) >= 0.5", "2 * norm(p) - 1 <= 0", "norm([x]) <= 1", "abs(x - 1) <= 2",
+          "x / 2 >= 0", "x / 0.5 + y <= 4", "-x <= 0", "norm(p - [1, 2]) <= 0 * x",
+          "true", "x >= 1 & x <= 2 & y >= 0 & y <= 1"]
+
+
+def _formulas():
+    leaf = st.sampled_from(_ATOMS).map(lambda a: f"({a})")
+
+    def extend(inner):
+        return st.one_of(
+            st.tuples(inner, inner).map(lambda t: f"({t[0]} & {t[1]})"),
+            st.tuples(inner, inner).map(lambda t: f"({t[0]} | {t[1]})"),
+            st.tuples(inner, inner).map(lambda t: f"({t[0]} -> {t[1]})"),
+            inner.map(lambda f: f"!{f}"),
+            inner.map(lambda f: f"F[0, 2] {f}"),
+            inner.map(lambda f: f"G[1, 3] {f}"),
+            st.tuples(inner, inner).map(lambda t: f"({t[0]} U[0, 2] {t[1]})"),
+        )
+    return st.recursive(leaf, extend, max_leaves=8)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_formulas())
+def test_any_formula_gives_regions_or_none_never_an_error(text):
+    for r in regions(text):
+        assert r.kind in ("target", "obstacle", "safe") and r.dim == 2 and r.name
