@@ -19,9 +19,6 @@ from .errors import ScenarioError, STLError, whole_steps
 from .stl.ast import TEMPORAL, UNTIL_SEMANTICS, Formula
 from .stl.shapes import REGION_KINDS, REGION_SHAPES, Region, region_mismatch, spec_regions
 
-__all__ = ["MAX_STEPS", "REGION_SHAPES", "Region", "Scenario", "load_scenario", "override",
-           "parse_scenario", "read_scenario_table", "shipped_scenarios"]
-
 _NUM = (int, float)
 
 #: Most simulation steps (``t_final / dt``) a scenario may ask for. A run stores every state
