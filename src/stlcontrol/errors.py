@@ -223,3 +223,13 @@ def whole_steps(value: float, dt: float, what: str | Callable[[], str],
 
 class MILPEncodingError(STLError):
     """A formula or problem cannot be encoded as a MILP (non-linear predicate, bad interval)."""
+
+
+class FeasibilityWarning(UserWarning):
+    """An up-front check found a problem the run will likely not solve: the start violates an
+    Always task, or an Eventually task is farther than its deadline allows at the bounds
+    (:mod:`stlcontrol.control.precheck`)."""
+
+
+class PrecheckError(STLError):
+    """An up-front check failed and the caller asked for it to be an error (``--strict``)."""

@@ -72,7 +72,8 @@ def controller_recipe(scenario: Scenario, method: str = "decomposition",
     if rules:
         value = value.with_rules(**rules)
     config = scenario.program_config(method=value.name, family=value.family, **overrides)
-    return {**common, "method": value, "config": config, "cbf_design": scenario.cbf()}
+    return {**common, "method": value, "config": config, "cbf_design": scenario.cbf(),
+            "supervisor": scenario.supervisor_config()}
 
 
 def build_from_recipe(scenario: Scenario, recipe: dict):
@@ -86,15 +87,27 @@ def build_from_recipe(scenario: Scenario, recipe: dict):
 
     return StepController(scenario.system(), scenario.formula(), scenario.dt,
                           method=recipe["method"], config=recipe["config"],
-                          cbf_design=recipe["cbf_design"], until=scenario.until)
+                          cbf_design=recipe["cbf_design"], until=scenario.until,
+                          supervisor=recipe["supervisor"])
 
 
 def run_scenario(scenario: Scenario, method: str = "decomposition", progress=None,
-                 preset: str = "shared", **overrides):
+                 preset: str = "shared", strict: bool = False, **overrides):
     """Simulate ``scenario`` closed loop; the result's ``setup_time_s`` is the build time and
-    its ``settings`` the settings the controller ran with (scenario key names)."""
+    its ``settings`` the settings the controller ran with (scenario key names).
+
+    Before the run, the up-front checks of :mod:`~stlcontrol.control.precheck` (a start in
+    violation of an Always task, a deadline out of reach at the bounds) warn with a
+    :class:`~stlcontrol.errors.FeasibilityWarning` each, or with ``strict`` raise a
+    :class:`~stlcontrol.errors.PrecheckError` before anything is solved."""
     t0 = time.perf_counter()
     controller = build_controller(scenario, method, preset, **overrides)
+    decomposition = getattr(controller, "decomposition", None)
+    if decomposition is not None:
+        from .control.precheck import precheck, warn_findings
+
+        warn_findings(precheck(controller.system, decomposition, np.asarray(scenario.x0)),
+                      strict=strict, stacklevel=3)
     setup = time.perf_counter() - t0
     result = simulate(controller.system, controller, np.asarray(scenario.x0),
                       scenario.t_final, scenario.dt, spec=scenario.formula(),

@@ -38,6 +38,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "regions": (list, "an array of tables"),
         "controller": (dict, "a table"),
         "cbf_design": (dict, "a table"),
+        "supervisor": (dict, "a table of the supervisor's thresholds (docs/supervisor.md)"),
         "methods": (dict, "a table of per-method [controller] overrides"),
         "milp": (dict, "a table"),
         # read by `stlcontrol sweep` (validated there, see stlcontrol.sweeps.spec); `run`
@@ -82,6 +83,18 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "solver": (str, "'ipopt' or 'sqp'"),
         "sqp": (dict, "a table of SQP options (docs/scenarios.md)"),
         "pull_max": (_NUM, "a number >= 1 (cap of the pull that grows near a deadline)"),
+    },
+    "supervisor": {
+        "tangent_on": (_NUM, "a number (composed barrier value switching the tangent on)"),
+        "tangent_hysteresis": (_NUM, "a number >= 0"),
+        "tangent_weight": (_NUM, "a number >= 0 (0: no tangential term)"),
+        "head_on_tie": (_NUM, "a number in [-1, 1]"),
+        "stall_window": (_NUM, "a positive number of seconds"),
+        "stall_gain": (_NUM, "a number >= 0"),
+        "commit_margin": (_NUM, "a number >= 0"),
+        "stay_margin": (_NUM, "a number >= 0"),
+        "choice_margin": (_NUM, "a number >= 0"),
+        "pull_slack": (_NUM, "a positive number"),
     },
     "cbf_design": {
         "margin": (_NUM, "a number >= 0"),
@@ -128,6 +141,7 @@ class Scenario:
     regions: tuple[Region, ...]
     controller: dict = field(default_factory=dict)
     cbf_design: dict = field(default_factory=dict)
+    supervisor: dict = field(default_factory=dict)
     milp: dict = field(default_factory=dict)
     #: Per NLP method (by name), [controller] keys that override the shared table for it.
     methods: dict = field(default_factory=dict)
@@ -195,6 +209,16 @@ class Scenario:
             used = [n for n in dict.fromkeys([family, method]) if n and n in self.methods]
             where = " and ".join(["[controller]", *(f"[methods.{n}]" for n in used)])
             raise ScenarioError(f"{self.source}: {where}: {exc}") from exc
+
+    def supervisor_config(self):
+        """The :class:`~stlcontrol.control.supervisor.SupervisorConfig` of ``[supervisor]``
+        (defaults for the keys it leaves out)."""
+        from .control.supervisor import SupervisorConfig
+
+        try:
+            return SupervisorConfig(**self.supervisor)
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(f"{self.source}: [supervisor]: {exc}") from exc
 
     def cbf(self):
         from .control.supervisor import CBFDesign
@@ -267,7 +291,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
             raise ScenarioError(f"{source}: regions[{i}] must be a table")
         _check_keys(reg, "region", where, source)
         regions.append(_region(reg, where, source))
-    for sec in ("controller", "cbf_design", "milp"):
+    for sec in ("controller", "cbf_design", "supervisor", "milp"):
         _check_keys(data.get(sec, {}), sec, sec + ".", source)
     methods = _check_methods(data.get("methods", {}), source)
     scen = Scenario(
@@ -283,6 +307,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
         regions=tuple(regions),
         controller=dict(data.get("controller", {})),
         cbf_design=dict(data.get("cbf_design", {})),
+        supervisor=dict(data.get("supervisor", {})),
         milp=dict(data.get("milp", {})),
         methods=methods,
     )
@@ -326,6 +351,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
                                     f" states of system {sys_.name!r}"
                                     f" ({', '.join(sys_.state_names)})")
     scen.cbf()
+    scen.supervisor_config()
     _check_milp(scen, sys_, source)
     pos = tuple(getattr(sys_, "position_names", ()) or ())
     for i, reg in enumerate(scen.regions):

@@ -80,9 +80,12 @@ class StepController:
     exact_until : bool
         Release an Until's left barrier once its right operand is met (default); False keeps
         the static rewrite ``G[0,b] left & F[a,b] right``.
-    tangent_weight : float
+    tangent_weight : float, optional
         Weight of the supervisor's tangential term that leaves a deadlock in front of an
-        obstacle (0: off).
+        obstacle (0: off); replaces ``supervisor.tangent_weight`` when given.
+    supervisor : SupervisorConfig, optional
+        Every threshold of the supervisor's rules (the scenario's ``[supervisor]`` table;
+        default ``SupervisorConfig()``).
     multi_start : bool
         Solve a step from more starting guesses when the supervisor sees the pursued task
         stall; False keeps the warm (and cold retry) attempts only. Ignored when
@@ -101,11 +104,15 @@ class StepController:
     def __init__(self, system, spec: Formula | str | Decomposition, dt: float,
                  method: Method | str = DECOMPOSITION, config: ProgramConfig | None = None,
                  cbf_design: CBFDesign | None = None, until: str = "standard",
-                 exact_until: bool = True, tangent_weight: float = 0.5,
+                 exact_until: bool = True, tangent_weight: float | None = None,
+                 supervisor: SupervisorConfig | None = None,
                  multi_start: bool = True, attempts: AttemptPolicy | None = None):
         from ..dynamics import discrete_step
 
         self.method = method_value(method)
+        supervisor_config = supervisor or SupervisorConfig()
+        if tangent_weight is not None:
+            supervisor_config = replace(supervisor_config, tangent_weight=float(tangent_weight))
         self.attempts = attempts or AttemptPolicy(multi_start=bool(multi_start))
         self.name = self.method.name
         self.system = system
@@ -160,7 +167,7 @@ class StepController:
         self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,
                                      self.cbf_terms, config.horizon, step_dt,
                                      self.cbf_design,
-                                     config=SupervisorConfig(tangent_weight=tangent_weight),
+                                     config=supervisor_config,
                                      dt=self.dt, exact_until=exact_until,
                                      position_index=pos if len(pos) == 2 else None,
                                      eta=config.eta2, target=config.target,

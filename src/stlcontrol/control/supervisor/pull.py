@@ -13,6 +13,19 @@ PULL_SLACK = SupervisorConfig.pull_slack
 MIN_TIME_LEFT = 1e-6
 
 
+def travel_time(distance: float, speed: float, accel: float) -> float:
+    """Least time to cover ``distance`` in a straight line at full input: ``distance /
+    speed`` when the input sets the velocity (``speed`` finite), else ``2 sqrt(distance /
+    accel)`` (rest to rest, bang-bang); nan when neither scale is known."""
+    if not distance > 0:
+        return 0.0
+    if np.isfinite(speed) and speed > 0:
+        return float(distance / speed)
+    if np.isfinite(accel) and accel > 0:
+        return 2.0 * float(np.sqrt(distance / accel))
+    return float("nan")
+
+
 def pull_weight(distance: float, time_left: float, speed: float, accel: float,
                 pull_max: float, slack: float = PULL_SLACK) -> float:
     """Multiplier w of the potential: ``clip(slack * T_need / T_left, 1, pull_max)``.
@@ -25,11 +38,8 @@ def pull_weight(distance: float, time_left: float, speed: float, accel: float,
     """
     if pull_max <= 1 or not distance > 0:
         return 1.0
-    if np.isfinite(speed) and speed > 0:
-        t_need = distance / speed
-    elif np.isfinite(accel) and accel > 0:
-        t_need = 2.0 * float(np.sqrt(distance / accel))
-    else:
+    t_need = travel_time(distance, speed, accel)
+    if not np.isfinite(t_need):
         return 1.0
     return float(np.clip(slack * t_need / max(time_left, MIN_TIME_LEFT), 1.0, pull_max))
 
