@@ -76,8 +76,6 @@ class ProgramConfig:
             raise ConfigError(f"cbf_rows must be one of {CBF_ROWS}, got {self.cbf_rows!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
-        from .sqp import sqp_options
-
         sqp_options(self.sqp)  # checked whichever solver is chosen: a typo fails early
         if (isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer)
                 or self.horizon < 1):
@@ -123,3 +121,38 @@ def motion_state_names(system, config: ProgramConfig) -> tuple[str, ...]:
         raise ControllerError(f"motion_states {list(unknown)} are not states of system"
                               f" {system.name!r}; its states are {list(system.state_names)}")
     return tuple(names)
+
+
+DEFAULT_SQP = {
+    # Up to 3 QPs per step (it stops earlier once the step is below tol): with 1, the
+    # stlpy either-or scenario's reach-and-stay commitment was missed (rho -0.054) where IPOPT
+    # met it; 3 meets it (0.026) and leaves paper's median well under 0.1 ms.
+    "max_iter": 3,
+    "max_iter_cold": 20,
+    "tol": 1e-6,
+    "qp_iter_limit": 1000,
+    "hessian_regularization": 1e-6,
+    "codegen": True,
+}
+
+
+def sqp_options(options: dict | None) -> dict:
+    """The SQP options with defaults filled in, each checked (ControllerError names it)."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(DEFAULT_SQP))
+    if unknown:
+        raise ControllerError(f"unknown sqp option(s) {unknown}; known: {sorted(DEFAULT_SQP)}")
+    out = {**DEFAULT_SQP, **options}
+    for key in ("max_iter", "max_iter_cold", "qp_iter_limit"):
+        v = out[key]
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+            raise ControllerError(f"sqp option {key} must be a positive integer, got {v!r}")
+    for key in ("tol", "hessian_regularization"):
+        v = out[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                np.isfinite(v) and v > 0):
+            raise ControllerError(f"sqp option {key} must be a positive number, got {v!r}")
+    if not (isinstance(out["codegen"], bool) or out["codegen"] == "wait"):
+        raise ControllerError(f"sqp option codegen must be true, false or \"wait\", got "
+                              f"{out['codegen']!r}")
+    return out

@@ -52,21 +52,9 @@ import time
 import casadi as ca
 import numpy as np
 
-from ..errors import ControllerError
 from .backends import SolveResult
+from .config import DEFAULT_SQP, sqp_options  # noqa: F401  (re-exported)
 from .problem import WarmStart
-
-DEFAULT_SQP = {
-    # Up to 3 QPs per step (it stops earlier once the step is below tol): with 1, the
-    # stlpy either-or scenario's reach-and-stay commitment was missed (rho -0.054) where IPOPT
-    # met it; 3 meets it (0.026) and leaves paper's median well under 0.1 ms.
-    "max_iter": 3,
-    "max_iter_cold": 20,
-    "tol": 1e-6,
-    "qp_iter_limit": 1000,
-    "hessian_regularization": 1e-6,
-    "codegen": True,
-}
 
 #: DAQP's exit flags (https://darnstrom.github.io/daqp/parameters).
 DAQP_EXITFLAGS = {
@@ -82,28 +70,6 @@ DAQP_EXITFLAGS = {
 
 # DAQP's bound for "no bound" (its DAQP_INF)
 _INF = 1e30
-
-
-def sqp_options(options: dict | None) -> dict:
-    """The SQP options with defaults filled in, each checked (ControllerError names it)."""
-    options = dict(options or {})
-    unknown = sorted(set(options) - set(DEFAULT_SQP))
-    if unknown:
-        raise ControllerError(f"unknown sqp option(s) {unknown}; known: {sorted(DEFAULT_SQP)}")
-    out = {**DEFAULT_SQP, **options}
-    for key in ("max_iter", "max_iter_cold", "qp_iter_limit"):
-        v = out[key]
-        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-            raise ControllerError(f"sqp option {key} must be a positive integer, got {v!r}")
-    for key in ("tol", "hessian_regularization"):
-        v = out[key]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                np.isfinite(v) and v > 0):
-            raise ControllerError(f"sqp option {key} must be a positive number, got {v!r}")
-    if not (isinstance(out["codegen"], bool) or out["codegen"] == "wait"):
-        raise ControllerError(f"sqp option codegen must be true, false or \"wait\", got "
-                              f"{out['codegen']!r}")
-    return out
 
 
 def qp_data_function(program, regularization: float) -> ca.Function:
