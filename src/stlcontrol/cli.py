@@ -429,11 +429,17 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
     scen = _load(scenario, (("--milp-time-limit", "milp", "time_limit", milp_time_limit),))
     outdir = Path(out)
     check_output_dir(outdir, COMPARE_FILES)
+    asked, skipped = list(chosen), {}
     if "milp" in chosen and scen.system().linear is None:
         # Checked before the other methods run, so no work is thrown away.
-        console.print(f"skipping milp: system {scen.system().name!r} is not linear (the"
-                      " MILP baseline needs linear dynamics)", highlight=False)
+        skipped["milp"] = (f"system {scen.system().name!r} is not linear (the MILP baseline"
+                           " needs linear dynamics)")
+        console.print(f"skipping milp: {skipped['milp']}", highlight=False)
         chosen = [m for m in chosen if m != "milp"]
+    if not chosen:
+        why = "; ".join(f"{m}: {reason}" for m, reason in skipped.items())
+        raise STLError(f"nothing to compare: --methods {','.join(asked)} asked for"
+                       f" {', '.join(asked)}, and every one was skipped ({why})")
     results = {}
     try:
         with _progress() as bar:

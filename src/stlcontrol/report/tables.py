@@ -74,6 +74,8 @@ def table_rows(results: dict) -> list[TableRow]:
     """
     runs = list(results.values())
     rows: list[TableRow] = []
+    if not runs:  # no method ran: no rows (the CLI refuses an empty comparison before this)
+        return rows
     first = runs[0]
     for task in first.metrics.task_times:
         for key, label in (("satisfied_at", "satisfied"), ("first_entry", "first entry")):
