@@ -116,3 +116,18 @@ def test_check_trace_errors_are_clean(tmp_path, content, message):
     res = _check("F[0, 1] (x >= 1)", "--trace", p, "--dt", 1)
     assert res.exit_code == 2 and "Traceback" not in res.output
     assert res.stderr.startswith(f"error: {p}") and message in res.stderr
+
+
+def test_columns_the_formula_does_not_use_may_be_empty():
+    text = "t,x,u,c\n0,1,2,nan\n1,2,,\n"
+    tr = parse_trace(text, "trace.csv", used={"x"})
+    np.testing.assert_array_equal(tr.signals["x"], [1, 2])
+    assert np.isnan(tr.signals["u"][1]) and np.isnan(tr.signals["c"]).all()
+    with pytest.raises(TraceError, match="line 3, column u: an empty cell"):
+        parse_trace(text, "trace.csv", used={"x", "u"})
+    with pytest.raises(TraceError, match="line 2, column c: 'nan' is not a finite"):
+        parse_trace(text, "trace.csv")  # every column, by default
+    with pytest.raises(TraceError, match="line 3, column t: an empty cell"):
+        parse_trace("t,x\n0,1\n,2\n", "trace.csv", used={"x"})  # the time column, always
+    with pytest.raises(TraceError, match="column u: 'abc' is not a number"):
+        parse_trace("x,u\n1,abc\n", "trace.csv", used={"x"})

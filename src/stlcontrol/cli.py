@@ -194,7 +194,7 @@ def check(formula: str, trace: str | None, dt: float | None, until: str) -> None
         console.print(f"fragment: outside the supported fragment\n{escape(str(exc))}",
                       highlight=False)
     if trace:
-        tr = read_trace(trace)
+        tr = read_trace(trace, used=phi.signals())  # other columns may have gaps
         step = _trace_dt(tr, dt)
         length = (tr.n_samples - 1) * step
         if phi.horizon > length + 1e-9 * max(1.0, phi.horizon):

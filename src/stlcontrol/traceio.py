@@ -6,6 +6,13 @@ increase by a constant step, which is the trace's ``dt``. Every problem raises
 :class:`~stlcontrol.errors.TraceError` naming the file, the line and the column, e.g.
 ``trace.csv line 3, column x: 'abc' is not a number``. Headers are never renamed: a header
 that is not a signal name, or one that appears twice, is an error.
+
+Given the signals a formula uses (``used``), only their columns and the time column must be
+complete: a cell of any other column may be empty or non-finite (read as NaN). So the
+``trajectory.csv`` that ``stlcontrol run`` writes, whose last row has no input and no step
+diagnostics (nothing is applied at the final time), is read as it is by ``stlcontrol
+check`` for a formula over the states; a formula over an input still gets the error naming
+the last line and the input's column.
 """
 
 from __future__ import annotations
@@ -13,6 +20,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -93,8 +101,15 @@ def _delimiter(header: str) -> str:
     return ","
 
 
-def parse_trace(text: str, source: str = "<trace>") -> Trace:
-    """Parse the CSV ``text`` of a trace (see the module docstring)."""
+def parse_trace(text: str, source: str = "<trace>",
+                used: Iterable[str] | None = None) -> Trace:
+    """Parse the CSV ``text`` of a trace (see the module docstring).
+
+    ``used`` names the signals whose columns must be complete (every cell a finite number);
+    None (the default) means every column. Empty and non-finite cells of the other columns
+    are read as NaN; a cell that is not a number is an error in any column.
+    """
+    strict = None if used is None else set(used)
     lines = text.removeprefix("\ufeff").splitlines()
     first = next((i for i, ln in enumerate(lines) if ln.strip()), None)
     if first is None:
@@ -128,6 +143,10 @@ def parse_trace(text: str, source: str = "<trace>") -> Trace:
         values = []
         for name, cell in zip(header, row, strict=True):
             cell = cell.strip()
+            lenient = strict is not None and name not in strict and name not in TIME_COLUMNS
+            if lenient and not cell:
+                values.append(math.nan)
+                continue
             try:
                 v = float(cell)
             except ValueError:
@@ -135,7 +154,7 @@ def parse_trace(text: str, source: str = "<trace>") -> Trace:
                 if delim == ";" and "," in cell:
                     what += " (decimal comma? write 1.5, not 1,5)"
                 raise TraceError(f"{source} line {line}, column {name}: {what}") from None
-            if not math.isfinite(v):
+            if not math.isfinite(v) and not lenient:
                 raise TraceError(f"{source} line {line}, column {name}: {cell!r} is not a"
                                  " finite number")
             values.append(v)
@@ -177,8 +196,8 @@ def _uniform_step(times: np.ndarray, name: str, source: str, hline: int) -> floa
     return float(times[-1] - times[0]) / (len(times) - 1)
 
 
-def read_trace(path: str | Path) -> Trace:
+def read_trace(path: str | Path, used: Iterable[str] | None = None) -> Trace:
     """Read the CSV trace file ``path`` (UTF-8, an optional byte-order mark; see
-    :func:`parse_trace`)."""
+    :func:`parse_trace`, which ``used`` is passed to)."""
     path = Path(path)
-    return parse_trace(read_text(path, TraceError), str(path))
+    return parse_trace(read_text(path, TraceError), str(path), used)
