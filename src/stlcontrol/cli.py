@@ -3,7 +3,9 @@
 Every command is wrapped by :func:`_command`: bad input (an :class:`STLError`, an
 :class:`OSError` or a :class:`UnicodeError`) prints ``error: ...`` on stderr and exits with
 status 2, and Ctrl-C prints what was interrupted and exits with status 130. Any other
-exception is a bug and keeps its traceback.
+exception is a bug and keeps its traceback. A warning of stlcontrol's own
+(:class:`~stlcontrol.errors.STLWarning`, e.g. a run shorter than its spec's horizon) is
+printed as one ``warning: ...`` line on stderr.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import os
 import re
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import click
@@ -24,7 +27,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from . import interrupt
-from .errors import STLError
+from .errors import STLError, STLWarning
 
 # soft_wrap: never break a formula or a caret line in the middle (the caret must line up).
 console = Console(soft_wrap=True)
@@ -67,6 +70,20 @@ def _fail(exc: BaseException) -> None:
     sys.exit(2)
 
 
+def _show_warning(fallback):
+    """A ``warnings.showwarning`` that prints an :class:`STLWarning` as one ``warning: ...``
+    line on stderr (no file name, no source line) and leaves other warnings to
+    ``fallback``."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, STLWarning):
+            err_console.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False)
+        else:
+            fallback(message, category, filename, lineno, file, line)
+
+    return show
+
+
 def _command(fn):
     """Run a command with the error and interrupt handling described in the module."""
 
@@ -75,7 +92,9 @@ def _command(fn):
         global _activity
         _activity = _Activity()
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():  # restores showwarning on the way out
+                warnings.showwarning = _show_warning(warnings.showwarning)
+                return fn(*args, **kwargs)
         except KeyboardInterrupt:
             err_console.print(escape(_activity.describe()), highlight=False)
             if _as_program:

@@ -223,3 +223,14 @@ def whole_steps(value: float, dt: float, what: str | Callable[[], str],
 
 class MILPEncodingError(STLError):
     """A formula or problem cannot be encoded as a MILP (non-linear predicate, bad interval)."""
+
+
+class STLWarning(UserWarning):
+    """Base class of the warnings stlcontrol emits (the command line prints each as one
+    ``warning: ...`` line)."""
+
+
+class HorizonWarning(STLWarning):
+    """A run is shorter than its specification's horizon: part of the formula is evaluated on
+    empty windows, so its verdict does not decide the specification
+    (``Metrics.covers_horizon`` is False)."""

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 
 import numpy as np
 
 from .. import interrupt
 from ..control.base import StepInfo
-from ..errors import ConfigError, check_time_step, whole_steps
+from ..errors import ConfigError, HorizonWarning, check_time_step, whole_steps
 from ..stl.ast import check_until
 from ..stl.rewrite import expand_aliases
 from .result import SimulationResult
@@ -48,6 +49,12 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     Returns
     -------
     SimulationResult
+
+    Warns
+    -----
+    HorizonWarning
+        ``t_final`` is shorter than the horizon of the spec: windows past the end of the run
+        are empty, so the verdict does not decide the spec (``covers_horizon`` is False).
 
     Raises
     ------
@@ -114,6 +121,11 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     # The trace holds one array per state; a spec reading a vector alias (p = [x, y])
     # is scored with the alias written out.
     spec = expand_aliases(spec, getattr(system, "aliases", {}) or {})
+    if spec.horizon > n_steps * dt + 1e-9:  # the test of Metrics.covers_horizon
+        warnings.warn(HorizonWarning(
+            f"the run lasts t_final={t_final:g} s but the specification's horizon is"
+            f" {spec.horizon:g} s: its verdict (satisfied, robustness) does not decide the"
+            " specification"), stacklevel=2)
     return SimulationResult(
         system=system,
         spec=spec,
