@@ -6,14 +6,23 @@ has a single writer). Dask reschedules the tasks of a worker that dies; a task t
 killing workers (``KilledWorker`` after Dask's allowed failures) becomes a row with its
 error. The first Ctrl-C (see :mod:`stlcontrol.interrupt`) keeps the rows already finished
 and cancels what has not finished.
+
+The worker processes of our own ``LocalCluster`` ignore SIGINT once they have started
+(:class:`~stlcontrol.sweeps.worker_plugin.IgnoreSigint`; a restarted worker too), so a
+terminal's Ctrl-C, which goes to the whole process group, is handled by this process
+alone: it stops the sweep, then kills the workers (their unfinished runs would be thrown
+away anyway) instead of waiting for each to finish the run in hand. A Ctrl-C while the
+workers are still starting may reach them before they ignore it.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import signal
 import time
 from collections.abc import Callable, Iterable
+from contextlib import suppress
 
 from .. import interrupt
 from ..errors import STLError
@@ -97,10 +106,15 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
             # Dask's log warnings.
             logging.getLogger("distributed").setLevel(logging.ERROR)
             _undo_nanny_environment(dask)
+
+            from .worker_plugin import IgnoreSigint
+
             with dask.config.set(LOCAL_WORKER_CONFIG):
                 own_cluster = LocalCluster(n_workers=workers or 1, threads_per_worker=1,
                                            processes=True, dashboard_address=None)
             client = own_client = Client(own_cluster)
+            client.register_plugin(IgnoreSigint())
+    stopping = False
     try:
         by_key = {}
         for job in jobs:
@@ -128,14 +142,33 @@ def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: in
                 take(pending.next_batch(block=False))
                 raise KeyboardInterrupt
     except KeyboardInterrupt:
+        stopping = True
         if own_cluster is None:  # someone else's workers: cancel what is queued there
             client.cancel([f for f, _ in by_key.values() if not f.done()])
         raise
     finally:
-        # Closing our own cluster stops its workers mid-run (their unfinished rows would be
-        # thrown away anyway). A shorter timeout makes distributed raise and hang instead.
-        wait_s = 2
-        if own_client is not None:
-            own_client.close(timeout=wait_s)
-        if own_cluster is not None:
-            own_cluster.close(timeout=wait_s)
+        _close(own_client, own_cluster, kill=stopping)
+
+
+#: Seconds to wait for the client and the cluster to close. A shorter timeout makes
+#: distributed raise and hang instead.
+CLOSE_TIMEOUT_S = 2
+
+
+def _close(client, cluster, kill: bool) -> None:
+    """Close our own client and cluster (either may be None). With ``kill`` (a Ctrl-C), the
+    worker processes are killed first: a worker in the middle of a run would otherwise keep
+    the close waiting past its timeout. A close that times out is not an error of the
+    sweep: every finished row is already stored."""
+    if kill and cluster is not None:
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        hard = getattr(signal, "SIGKILL", signal.SIGTERM)
+        for nanny in list(getattr(cluster, "workers", {}).values()):
+            with suppress(Exception):  # a nanny of any state: best effort
+                nanny.close_gracefully()  # do not restart the worker killed next
+                if nanny.pid:
+                    os.kill(nanny.pid, hard)
+    for part in (client, cluster):
+        if part is not None:
+            with suppress(OSError):  # TimeoutError included
+                part.close(timeout=CLOSE_TIMEOUT_S)
