@@ -47,7 +47,8 @@ def _exit_interrupted() -> None:
               " rerunning with the same directory resumes.")
 @click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Seconds per run (default: the table's time_limit).")
-@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+@click.option("--no-figures", is_flag=True,
+              help="Skip the PNG figures (and delete an older sweep's figures in --out).")
 def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, no_figures):
     """Run the [sweep] table of SCENARIO: one row per run in OUT/runs.parquet, the success
     rate with its 95% Wilson interval in OUT/summary.json."""
@@ -79,6 +80,9 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         state["failed"] += not row.get("satisfied")
         progress.update(state["task"], completed=finished, failed_text=failed_text())
 
+    from .sweeps.api import sweep_figure_names
+
+    older = set(sweep_figure_names(out))
     try:
         with progress:
             sweep(scenario, samples=samples, seed=seed, out=out, workers=workers,
@@ -109,6 +113,10 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         f"{s['violations']['runs_with_violations']} runs with violating samples; "
         + (f"{s['timing']['runs_per_s']:.3g} runs/s over the {made} runs made now"
            if made else "no runs made now") + f" ({s['resumed_runs']} resumed)", highlight=False)
+    gone = sorted(older - set(sweep_figure_names(out)))
+    if gone:
+        out_console.print(f"removed {escape(', '.join(gone))} of an older sweep (not drawn by"
+                          " this one)", highlight=False)
     kept = ["other_runs.parquet"] if (Path(out) / "other_runs.parquet").exists() else []
     written = ", ".join(["runs.parquet", *kept, "summary.json", *s.get("figures", [])])
     out_console.print(f"wrote {escape(written)} to {escape(out)}/", highlight=False)

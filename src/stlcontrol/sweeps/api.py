@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError, STLError
+from ..outputs import remove_stale
 from ..stats import wilson_interval
 from .run import Job, apply_params, run_key, run_seed
 from .spec import Parameter, SweepSpec, parse_sweep
@@ -170,7 +171,8 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
         ``on_start(already_done, total)`` before the first run.
 
     Rows with an error (a failed run, a timeout) are run again by a rerun into the same
-    ``out``; their new row replaces the old one.
+    ``out``; their new row replaces the old one. Sweep figures in ``out`` that this call did
+    not draw (all of them with ``figures=False``) are deleted, as ``stlcontrol run`` does.
     """
     from .. import interrupt
     from .engine import execute_dask, execute_serial
@@ -227,16 +229,28 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
     summary.update({"scenario": source, "resumed_runs": len(jobs) - len(todo),
                     "method": spec.method})
     _write_json(outdir / "summary.json", summary)
+    drawn: list[str] = []
     if figures and rows:
         from ..report.sweep_plots import save_sweep_figures
         from ..scenario import parse_scenario
 
-        summary["figures"] = [p.name for p in save_sweep_figures(
-            rows, parse_scenario(data, source), outdir)]
+        drawn = [p.name for p in save_sweep_figures(rows, parse_scenario(data, source),
+                                                    outdir)]
+        summary["figures"] = drawn
         _write_json(outdir / "summary.json", summary)
+    # An older sweep's figures beside these rows would look like this sweep's.
+    remove_stale(outdir, sweep_figure_names(outdir), drawn)
     import pandas as pd
 
     return pd.DataFrame(rows)
+
+
+def sweep_figure_names(outdir: str | Path) -> list[str]:
+    """The names of the sweep figures in ``outdir`` (``sweep_trajectories.png``,
+    ``sweep_success_<param>.png``), whichever sweep drew them."""
+    d = Path(outdir)
+    return sorted(p.name for p in [d / "sweep_trajectories.png",
+                                   *d.glob("sweep_success_*.png")] if p.is_file())
 
 
 def _write_json(path: Path, obj: dict) -> None:
