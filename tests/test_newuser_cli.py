@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from click.testing import CliRunner
 
 from stlcontrol.cli import main
@@ -53,3 +55,25 @@ def test_check_reads_the_trajectory_csv_that_run_writes(tmp_path):
     res = CliRunner().invoke(main, ["check", "F[0, 3] (ux >= -100)", "--trace", str(trace)])
     assert res.exit_code == 2
     assert f"line {n_lines}, column ux: an empty cell" in res.output
+
+
+@pytest.mark.parametrize("method", ["cbf_only", "robustness", "milp"])
+def test_run_one_method_alone_writes_the_run_outputs(tmp_path, method):
+    scen = tmp_path / "tiny.toml"
+    scen.write_text(TINY)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["run", str(scen), "--method", method, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads((out / "results.json").read_text())
+    assert data["controller"] == method
+    assert {"satisfied", "distance", "robustness", "settings"} <= set(data)
+    for name in ("trajectory.csv", "trajectory.png", "cbf.png", "robustness.png"):
+        assert (out / name).is_file(), name
+    assert method in res.output  # the table's column
+
+
+def test_run_method_milp_on_a_nonlinear_system_is_an_error():
+    res = CliRunner().invoke(main, ["run", "unicycle", "--method", "milp", "--out", "x"])
+    assert res.exit_code == 2 and "not linear" in res.output
+    res = CliRunner().invoke(main, ["run", "unicycle", "--method", "magic"])
+    assert res.exit_code == 2 and "magic" in res.output

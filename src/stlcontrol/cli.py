@@ -345,22 +345,34 @@ def _write_outputs(outdir: Path, write, last: str, candidates: tuple) -> list[Pa
               help="Per-step solver: IPOPT or the SQP fast path (default: the scenario's).")
 @click.option("--no-figures", is_flag=True,
               help="Skip the PNG figures (and delete an older run's figures in --out).")
+@click.option("--method", default="decomposition", show_default=True,
+              help="The controller: decomposition, cbf_only, robustness or milp (one method"
+                   " of `compare`, alone; its settings as `compare` runs it with --preset"
+                   " shared).")
 @_command
 def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: str | None,
-        no_figures: bool) -> None:
-    """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller."""
+        no_figures: bool, method: str) -> None:
+    """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller,
+    or with the one method given by --method."""
     from .outputs import check_output_dir
     from .report.plots import save_run_figures
+    from .runner import METHODS
 
+    if method not in METHODS:
+        raise STLError(f"--method {method!r} is not a method; choose from"
+                       f" {', '.join(METHODS)}")
     scen = _load(scenario, (("--cbf", "controller", "cbf", cbf),
                             ("--horizon", "controller", "horizon", horizon),
                             ("--solver", "controller", "solver", solver)))
+    if method == "milp" and scen.system().linear is None:
+        raise STLError(f"--method milp: system {scen.system().name!r} is not linear (the MILP"
+                       " baseline needs linear dynamics)")
     outdir = Path(out)
     check_output_dir(outdir, RUN_FILES)
     _activity.note = "no results.json was written"
     with _progress(auto_refresh=False) as bar:
-        result = _run_method(scen, "decomposition", bar)
-    console.print(metrics_table({"decomposition": result}, f"scenario {scen.name}"))
+        result = _run_method(scen, method, bar)
+    console.print(metrics_table({method: result}, f"scenario {scen.name}"))
 
     def write(d: Path) -> list[Path]:
         result.to_json(d / "results.json")
