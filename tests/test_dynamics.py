@@ -340,7 +340,8 @@ def test_model_parameter_errors():
 
 # ---------------------------------------------------------------------- registry
 def test_make_system_builds_registered_models():
-    assert set(SYSTEMS) == {"single_integrator", "double_integrator", "unicycle"}
+    assert set(SYSTEMS) == {"single_integrator", "double_integrator", "unicycle", "linear",
+                            "python"}
     sys = make_system("double_integrator", dim=3, u_max=2.0)
     assert sys.n == 6 and sys.u_max == (2.0, 2.0, 2.0)
     assert make_system("unicycle", v_max=0.5).u_max == (0.5, 1.0)

@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 import re
 import sys
 import time
@@ -97,15 +96,8 @@ def _command(fn):
                 return fn(*args, **kwargs)
         except KeyboardInterrupt:
             err_console.print(escape(_activity.describe()), highlight=False)
-            if _as_program:
-                # Leave without the interpreter's finalisation: a CI run once ended with
-                # signal 2 instead of status 130 after this message was printed (a SIGINT
-                # met during clean-up, where Python has restored the default handler).
-                # Every output was already committed or discarded by its context manager.
-                sys.stdout.flush()
-                sys.stderr.flush()
-                os._exit(130)
-            sys.exit(130)
+            # Every output was already committed or discarded by its context manager.
+            interrupt.exit_interrupted()
         except (STLError, OSError, UnicodeError) as exc:
             _fail(exc)
         finally:
@@ -521,13 +513,9 @@ def _register_sweep() -> None:
 _register_sweep()
 
 
-_as_program = False  # True in the ``stlcontrol`` process itself (not under CliRunner)
-
-
 def program() -> None:
     """The ``stlcontrol`` console entry point: :func:`main` as a process of its own."""
-    global _as_program
-    _as_program = True
+    interrupt.in_program = True
     main()
 
 

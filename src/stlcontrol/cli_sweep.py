@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import os
 import sys
 
 import click
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from . import interrupt
 
 out_console = Console(soft_wrap=True)
 err_console = Console(soft_wrap=True, stderr=True)
@@ -18,19 +19,6 @@ def _positive_int(ctx, param, value):
     if value is not None and value < 1:
         raise click.BadParameter(f"{value!r} must be a positive integer")
     return value
-
-
-def _exit_interrupted() -> None:
-    """Exit with status 130. As the ``stlcontrol`` process itself, without the
-    interpreter's finalisation (as ``run`` does): the rows are already consolidated, and
-    Dask's exit handlers would wait on a cluster that was torn down."""
-    from . import cli
-
-    if cli._as_program:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(130)
-    sys.exit(130)
 
 
 @click.command("sweep")
@@ -92,7 +80,7 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         err_console.print(f"interrupted: sweep {escape(scenario)}; the finished runs are in "
                           f"{escape(out)}/runs.parquet (rerun the same command to resume)",
                           highlight=False)
-        _exit_interrupted()
+        interrupt.exit_interrupted()
     except (STLError, OSError) as exc:
         err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
         sys.exit(2)

@@ -8,7 +8,9 @@ and raises :class:`KeyboardInterrupt` there with :func:`check`. A second Ctrl-C 
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -71,3 +73,21 @@ def deferred_sigint() -> Iterator[None]:
     finally:
         _depth -= 1
         signal.signal(signal.SIGINT, previous)
+
+
+#: True in the ``stlcontrol`` process itself (set by its entry point), False under a test's
+#: CliRunner or in a notebook.
+in_program = False
+
+
+def exit_interrupted() -> None:
+    """Exit with status 130 after a handled Ctrl-C. In the ``stlcontrol`` process itself,
+    without the interpreter's finalisation: a SIGINT met during clean-up (where Python has
+    restored the default handler) once ended a run with signal 2 instead of status 130, and
+    Dask's exit handlers would wait on a cluster that was torn down. Every output was
+    committed or discarded before this is called."""
+    if in_program:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    sys.exit(130)

@@ -555,6 +555,7 @@ def read_scenario_table(name_or_path: str | Path) -> tuple[dict, str]:
                 f" ({', '.join(shipped_scenarios())})"
             )
         text, source = root.read_text(), f"{name_or_path}.toml"
+        folder = Path(str(root)).parent
     else:
         if p.is_dir():
             raise ScenarioError(f"scenario {str(p)!r} is a directory, not a TOML file")
@@ -563,10 +564,25 @@ def read_scenario_table(name_or_path: str | Path) -> tuple[dict, str]:
         from .traceio import read_text
 
         text, source = read_text(p, ScenarioError), str(p)
+        folder = p.parent
     try:
-        return tomllib.loads(text), source
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from exc
+    return _with_model_folder(data, folder), source
+
+
+def _with_model_folder(data: dict, folder: Path) -> dict:
+    """A ``kind = "python"`` [system] gets ``folder``, the absolute folder its ``model``
+    module is looked up in: the scenario file's, or the file's ``folder`` key taken relative
+    to it (so that a sweep's workers, which get the table, find the module too)."""
+    system = data.get("system")
+    if not isinstance(system, dict) or system.get("kind") != "python":
+        return data
+    given = system.get("folder", ".")
+    if not isinstance(given, str):
+        return data  # python_model names the bad value
+    return {**data, "system": {**system, "folder": str((folder / given).resolve())}}
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

@@ -1,4 +1,5 @@
-"""Ready-made systems (single and double integrators, unicycle) and a registry.
+"""Ready-made systems (single and double integrators, unicycle, a linear system given by its
+matrices, a system built by the user's Python function) and a registry.
 
 Every model function returns a :class:`~stlcontrol.dynamics.base.ControlAffineSystem`. The
 drift and input matrix are module-level functions (bound with :func:`functools.partial`), so
@@ -18,6 +19,7 @@ import numpy as np
 
 from ..errors import DynamicsError
 from .base import ControlAffineSystem, as_bounds
+from .loaded import python_model
 
 _AXES = ("x", "y", "z")
 
@@ -298,12 +300,164 @@ def custom_system(
     return ControlAffineSystem(**kwargs, linear=linear)
 
 
+# ---------------------------------------------------------------------- linear systems
+def _linear_f(x: Any, a: np.ndarray):
+    if _symbolic(x):
+        return ca.mtimes(ca.sparsify(ca.DM(a)), x)  # no terms for the zero entries
+    return a @ np.asarray(x, dtype=float).ravel()
+
+
+def _linear_g(x: Any, b: np.ndarray):
+    return ca.sparsify(ca.DM(b)) if _symbolic(x) else b.copy()
+
+
+def _matrix_of(value: Any, what: str, rows: int, cols: int, rows_of: str, cols_of: str
+               ) -> np.ndarray:
+    """``value`` (an array of rows) as a finite ``rows x cols`` float matrix."""
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+        raise DynamicsError(f"linear system: {what} must be an array of rows of numbers, got"
+                            f" {value!r}")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DynamicsError(f"linear system: {what} = {value!r} must be an array of rows of"
+                            " numbers, all rows of the same length") from None
+    if arr.ndim == 1 and cols == 1 and arr.size == rows:
+        arr = arr.reshape(rows, 1)  # B of a single input may be written as a column
+    if arr.shape != (rows, cols):
+        raise DynamicsError(f"linear system: {what} has shape {arr.shape}, expected"
+                            f" ({rows}, {cols}): one row per state of {rows_of}, one column per"
+                            f" {cols_of}")
+    if not np.all(np.isfinite(arr)):
+        raise DynamicsError(f"linear system: {what} has non-finite entries")
+    return arr
+
+
+def continuous_from_discrete(a_d: np.ndarray, b_d: np.ndarray, dt: float
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """The continuous ``(A, B)`` whose zero-order-hold sampling with period ``dt`` is the
+    discrete model ``x[k+1] = A_d x[k] + B_d u[k]``, exactly.
+
+    ``[[A, B], [0, 0]] dt`` is the real principal matrix logarithm of ``[[A_d, B_d], [0,
+    I]]``. It exists when no eigenvalue of ``A_d`` is 0 or a negative real number (a
+    discrete model with such an eigenvalue, e.g. a pure delay or a sign-alternating mode, is
+    the sampling of no continuous linear system), and its sampling at ``dt`` gives back
+    ``(A_d, B_d)``, which is checked.
+
+    Raises
+    ------
+    DynamicsError
+        Naming the eigenvalue of ``A_d`` that has no real logarithm.
+    """
+    from scipy.linalg import expm, logm
+
+    n, m = b_d.shape
+    eig = np.linalg.eigvals(a_d)
+    bad = [z for z in eig if abs(z.imag) <= 1e-12 * max(1.0, abs(z)) and z.real <= 1e-12]
+    if bad:
+        raise DynamicsError(
+            f"linear system: the discrete A (dt = {dt:g}) has the eigenvalue"
+            f" {float(bad[0].real):g}, which has no real logarithm: no continuous system"
+            " samples to it (give the continuous A and B without dt)")
+    big = np.zeros((n + m, n + m))
+    big[:n, :n], big[:n, n:], big[n:, n:] = a_d, b_d, np.eye(m)
+    log = logm(big)
+    log = np.real_if_close(log, tol=1e6)
+    if np.iscomplexobj(log):
+        raise DynamicsError(f"linear system: the discrete model (dt = {dt:g}) has no real"
+                            " continuous counterpart (give the continuous A and B without dt)")
+    log = np.asarray(log, dtype=float) / dt
+    a_c, b_c = log[:n, :n], log[:n, n:]
+    back = np.zeros_like(big)
+    back[:n, :n], back[:n, n:] = a_c * dt, b_c * dt
+    if not np.allclose(expm(back)[:n], big[:n], rtol=1e-9, atol=1e-9 * max(1.0, np.abs(
+            big).max())):
+        raise DynamicsError(f"linear system: converting the discrete model (dt = {dt:g}) to"
+                            " a continuous one was not exact (give the continuous A and B)")
+    # Entries that are zero up to rounding are zero (a structural zero of the model).
+    scale = max(1.0, float(np.abs(log).max()))
+    for mat in (a_c, b_c):
+        mat[np.abs(mat) < 1e-12 * scale] = 0.0
+    return a_c, b_c
+
+
+def linear_system(
+    A: Sequence[Sequence[float]],
+    B: Sequence[Sequence[float]],
+    states: Sequence[str],
+    inputs: Sequence[str],
+    position: Sequence[str] | None = None,
+    u_max: float | Sequence[float] = 1.0,
+    u_min: float | Sequence[float] | None = None,
+    dt: float | None = None,
+    name: str = "linear",
+) -> ControlAffineSystem:
+    """A linear time-invariant system ``xdot = A x + B u`` (scenario ``kind = "linear"``).
+
+    Parameters
+    ----------
+    A, B : array of rows
+        ``n x n`` and ``n x m`` matrices (rows of numbers). With ``dt``, the discrete model
+        ``x[k+1] = A x[k] + B u[k]`` of sample time ``dt`` instead, converted exactly to
+        the continuous model whose zero-order-hold sampling at ``dt`` it is
+        (:func:`continuous_from_discrete`).
+    states, inputs : sequence of str
+        The ``n`` state names (the signals of a spec) and the ``m`` input names.
+    position : sequence of str, optional
+        States plotted as positions (and the plane of ``[[regions]]``); they also form the
+        alias ``p`` unless a state is named ``p``. Default: no position (the first two
+        states are plotted).
+    u_max : float or sequence of float, optional
+        Upper input bounds (a scalar for every input).
+    u_min : float or sequence of float, optional
+        Lower input bounds; default ``-u_max``.
+    dt : float, optional
+        The sample time of a discrete ``A``, ``B``.
+    name : str, optional
+        The system's name.
+
+    Returns
+    -------
+    ControlAffineSystem
+        Linear, ``linear = (A, B)`` (continuous).
+    """
+    names_s = _names_of(states, "states")
+    names_i = _names_of(inputs, "inputs")
+    n, m = len(names_s), len(names_i)
+    a_mat = _matrix_of(A, "A", n, n, f"states {list(names_s)}", "state")
+    b_mat = _matrix_of(B, "B", n, m, f"states {list(names_s)}",
+                       f"input of inputs {list(names_i)}")
+    if dt is not None:
+        if isinstance(dt, bool) or not isinstance(dt, int | float) or not (
+                math.isfinite(dt) and dt > 0):
+            raise DynamicsError(f"linear system: dt = {dt!r} must be a positive number of"
+                                " seconds (the sample time of the discrete A and B)")
+        a_mat, b_mat = continuous_from_discrete(a_mat, b_mat, float(dt))
+    hi = as_bounds(u_max, m, "u_max", name)
+    lo = tuple(-v for v in hi) if u_min is None else as_bounds(u_min, m, "u_min", name)
+    pos = () if position is None else _names_of(position, "position")
+    aliases = {"p": pos} if pos and "p" not in names_s and "p" not in names_i else {}
+    return ControlAffineSystem(
+        name=name, state_names=names_s, input_names=names_i, u_min=lo, u_max=hi,
+        f_fn=partial(_linear_f, a=a_mat), g_fn=partial(_linear_g, b=b_mat),
+        aliases=aliases, linear=(a_mat, b_mat), position_names=pos)
+
+
+def _names_of(value: Any, what: str) -> tuple[str, ...]:
+    if isinstance(value, str) or not isinstance(value, Sequence) or not all(
+            isinstance(v, str) for v in value):
+        raise DynamicsError(f"linear system: {what} = {value!r} must be an array of names")
+    return tuple(value)
+
+
 # ---------------------------------------------------------------------- registry
 #: Model factories by kind, for scenario files and the command line.
 SYSTEMS: dict[str, Callable[..., ControlAffineSystem]] = {
     "single_integrator": single_integrator,
     "double_integrator": double_integrator,
     "unicycle": unicycle,
+    "linear": linear_system,
+    "python": python_model,
 }
 
 
@@ -329,11 +483,10 @@ def make_system(kind: str, **params: Any) -> ControlAffineSystem:
         raise DynamicsError(
             f"unknown system kind {kind!r}; known kinds: {', '.join(sorted(SYSTEMS))}"
         ) from None
-    accepted = [
-        p.name
-        for p in inspect.signature(factory).parameters.values()
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    ]
+    sig = inspect.signature(factory).parameters.values()
+    accepted = [p.name for p in sig if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    if any(p.kind is p.VAR_KEYWORD for p in sig):
+        return factory(**params)  # it checks its own keys (kind = "python")
     for key in params:
         if key not in accepted:
             raise DynamicsError(
