@@ -233,6 +233,19 @@ def list_scenarios() -> None:
         console.print(f"[bold]{name}[/]: {escape(desc)}", highlight=False)
 
 
+@main.command("schema")
+@_command
+def schema() -> None:
+    """Print the JSON Schema (draft 2020-12) of the scenario file format, for TOML editors
+    (taplo, Even Better TOML): save it and name it in a file's first line, `#:schema PATH`."""
+    import json
+
+    from .scenario_schema import scenario_schema
+
+    _doing("writing the schema")
+    click.echo(json.dumps(scenario_schema(), indent=2))
+
+
 def metrics_table(results: dict, title: str) -> Table:
     """Table I: one column per method (rows from :func:`stlcontrol.report.tables.table_rows`)."""
     from .report.tables import table_rows

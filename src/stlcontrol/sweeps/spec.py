@@ -42,7 +42,11 @@ DISTRIBUTIONS = ("uniform", "normal", "values")
 UNCERTAINTY_FIELDS = ("process_noise", "input_noise", "measurement_noise", "input_gain")
 FIXED_UNCERTAINTY = (*UNCERTAINTY_FIELDS, "process_noise_kind", "drag")
 _NUM = (int, float)
-_KEYS = {"samples", "seed", "design", "time_limit", "method", "vary", "uncertainty"}
+#: The keys of [sweep] (the scenario schema, stlcontrol.scenario_schema, reads them too).
+SWEEP_KEYS = ("samples", "seed", "design", "time_limit", "method", "vary", "uncertainty")
+_KEYS = set(SWEEP_KEYS)
+#: The methods a sweep may run.
+SWEEP_METHODS = ("decomposition", "cbf_only", "robustness")
 
 
 def _is_num(v: Any) -> bool:
@@ -127,7 +131,7 @@ def parse_sweep(table: dict, source: str, state_names, controller_keys,
     if not _is_num(limit) or limit <= 0:
         bad("time_limit", limit, "must be a positive number of seconds")
     method = table.get("method", "decomposition")
-    if method not in ("decomposition", "cbf_only", "robustness"):
+    if method not in SWEEP_METHODS:
         bad("method", method, "is not 'decomposition', 'cbf_only' or 'robustness'")
     vary = table.get("vary", {})
     if not isinstance(vary, dict):
