@@ -215,7 +215,7 @@ def test_reach_avoid_plan_satisfies_polygon_and_original_spec():
     sim = simulate(system, ctrl, x0, 12.0, 0.1, spec=phi)
     res = ctrl.milp_result
     assert res.has_solution and res.status == "Optimal", res.status
-    assert res.objective_kind == "robustness" and 0.1 <= res.margin <= 0.4 + 1e-6
+    assert res.objective_kind == "robustness, then path" and 0.1 <= res.margin <= 0.4 + 1e-6
     assert res.n_binaries > 0 and res.max_violation < 1e-6
     assert np.all(np.abs(res.inputs) <= 1.0 + 1e-9)
     trace = res.trace(system.state_names)
@@ -431,7 +431,7 @@ def test_incumbents_are_recorded_with_times_and_replays():
     system = double_integrator(2)
     phi = _reach_avoid()
     res = solve_milp(system, phi, np.zeros(4), 12.0, 1.0, objective="robustness",
-                     between="hull", sample_dt=0.1, time_limit=20.0)
+                     between="hull", sample_dt=0.1, time_limit=20.0, secondary="none")
     assert res.has_solution and res.incumbents
     times = [i.time_s for i in res.incumbents]
     assert times == sorted(times) and 0 <= times[0] <= res.solve_time_s

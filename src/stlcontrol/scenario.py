@@ -104,6 +104,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "between": (str, "'auto', 'hull', 'samples' or 'grid'"),
         "state_bounds": (dict, "a table state name = bound r or [lower, upper]"),
         "then": (str, "'input' (minimise sum |u| after the first satisfying plan)"),
+        "secondary": (str, "'auto', 'path', 'input' or 'none'"),
     },
 }
 

@@ -99,7 +99,7 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
                sample_dt: float | None = None, objective: str = "robustness",
                rho_max: float | None = None, input_weight: float | None = None,
                between: str = "auto", replay: bool = True,
-               then: str | None = None) -> MILPResult:
+               then: str | None = None, secondary: str | None = "auto") -> MILPResult:
     """Plan the whole horizon ``[0, T]`` with the big-M MILP and HiGHS.
 
     Subject to the exact ZOH dynamics on the grid ``t_k = k grid_dt``, the input bounds, the
@@ -141,6 +141,9 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
         the robustness objective, and ``between="auto"``).
     then : {None, "input"}, optional
         A second phase after the first satisfying plan (see :func:`~.highs.solve_model`).
+    secondary : {"auto", "path", "input", "none"}, optional
+        The lexicographic second phase of the robustness objective (see
+        :class:`MILPController`).
     replay : bool, optional
         Replay every incumbent at ``sample_dt`` (or ``grid_dt``) and score ``phi`` on it
         (gives ``MILPResult.time_to_first_plan_s``).
@@ -163,15 +166,38 @@ def solve_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, sides: 
         from ...stl.parser import parse
 
         phi = parse(phi, aliases=system.aliases)
+    second = resolve_secondary(secondary, objective, then)
     model = encode_milp(system, phi, x0, T, grid_dt, sides=sides, rho_min=rho_min,
                         state_bounds=state_bounds, big_m=big_m, sample_dt=sample_dt,
                         objective=objective, rho_max=rho_max, input_weight=input_weight,
-                        between=between)
+                        between=between, path=second == "path")
     hook = None
     if replay:
         hook = make_replay(system, phi, grid_dt, grid_dt if sample_dt is None else sample_dt)
     return solve_model(model, time_limit=time_limit, mip_gap=mip_gap, threads=threads,
-                       verbose=verbose, highs_options=highs_options, replay=hook, then=then)
+                       verbose=verbose, highs_options=highs_options, replay=hook, then=then,
+                       secondary=second)
+
+
+#: Values of ``secondary`` (``"auto"``: ``"path"`` for the robustness objective without
+#: ``then``, else none).
+SECONDARY = ("auto", "path", "input", "none")
+
+
+def resolve_secondary(secondary: str | None, objective: str, then: str | None) -> str | None:
+    """The second phase :func:`~.highs.solve_model` runs: ``"path"``, ``"input"`` or None."""
+    if secondary not in (*SECONDARY, None):
+        raise MILPEncodingError(f"secondary must be one of {', '.join(map(repr, SECONDARY))},"
+                                f" got {secondary!r}")
+    if secondary in ("auto", None):
+        return "path" if objective == "robustness" and then is None else None
+    if secondary == "none":
+        return None
+    if objective != "robustness" or then is not None:
+        raise MILPEncodingError(
+            f"secondary = {secondary!r} follows the robustness phase: it needs objective"
+            f" 'robustness' and no then (got objective {objective!r}, then {then!r})")
+    return secondary
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,6 +256,11 @@ class MILPController:
     then : {None, "input"}, optional
         ``"input"``: after the first satisfying plan, minimise ``sum |u|`` for the rest of the
         time limit (needs ``objective="robustness"``; see :func:`~.highs.solve_model`).
+    secondary : {"auto", "path", "input", "none"}, optional
+        After the robustness phase (``objective="robustness"``, no ``then``): keep the
+        margin it reached, to a tolerance, and minimise the L1 path length of the position
+        states (``"path"``, the default through ``"auto"``) or ``sum |u|`` (``"input"``);
+        ``"none"``: the robustness phase's plan (see the package docstring).
     mode : {"open_loop", "mpc"}, optional
         ``"open_loop"``: one whole-horizon solve on ``init``; ``step`` ignores the measured
         state. ``"mpc"``: at every grid time after the first, re-solve with the measured
@@ -261,7 +292,8 @@ class MILPController:
                  mpc_horizon: float | None = None, highs_options: dict | None = None,
                  sample_dt: float | None = None, objective: str = "robustness",
                  rho_max: float | None = None, input_weight: float | None = None,
-                 between: str = "auto", then: str | None = None):
+                 between: str = "auto", then: str | None = None,
+                 secondary: str | None = "auto"):
         _require_linear(system)
         if isinstance(spec, str):
             from ...stl.parser import parse
@@ -284,6 +316,7 @@ class MILPController:
                 f" with objective {objective!r}"
             )
         self.then = then
+        self.secondary = resolve_secondary(secondary, objective, then)
         self.system = system
         self.spec = spec
         self.T = float(T)
@@ -320,13 +353,14 @@ class MILPController:
                             state_bounds=self.state_bounds, big_m=self.big_m, plan_steps=plan,
                             sample_dt=self.sample_dt, objective=self.objective,
                             rho_max=self.rho_max, input_weight=self.input_weight,
-                            between=self.between)
+                            between=self.between, path=self.secondary == "path")
         # Incumbents are replayed only for a whole-horizon plan from x_0 (an MPC re-solve's
         # past between grid points is not in the model).
         whole = model.k_known == 0 and model.u_cols.shape[0] == self.K
         res = solve_model(model, time_limit=self.time_limit, mip_gap=self.mip_gap,
                           threads=self.threads, highs_options=self.highs_options,
-                          replay=self._replay if whole else None, then=self.then)
+                          replay=self._replay if whole else None, then=self.then,
+                          secondary=self.secondary)
         self.milp_result = res
         return res
 

@@ -141,6 +141,12 @@ class MILPModel:
         ``"hull"`` (see the module docstring).
     s_cols : numpy.ndarray of int
         Columns ``s >= |u|`` of the L1 input effort (empty for ``objective="none"``).
+    d_cols : numpy.ndarray of int
+        Columns of the L1 path length over the position states (``path=True``; cost 0: a
+        second phase minimises their sum; see :func:`encode_milp`).
+    scale : float
+        Size of the problem: the widest finite range of a position state in the state box
+        (at least 1). A second phase keeps the robustness margin to within a fraction of it.
     sample_dt : float or None
         Step of the samples between grid points (``between == "samples"``).
     n_between_rows : int
@@ -170,6 +176,8 @@ class MILPModel:
     n_between_rows: int = 0
     between: str = "grid"
     s_cols: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    d_cols: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    scale: float = 1.0
 
     @property
     def n_binaries(self) -> int:
@@ -587,11 +595,39 @@ def bezier_matrices(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray,
     return P, G
 
 
+def _path_columns(b: _Builder, x_cols: np.ndarray, u_cols: np.ndarray, steps, pos: list[int],
+                  inner_p: np.ndarray, inner_g: np.ndarray) -> np.ndarray:
+    """Columns ``d >= |q_{j+1,i} - q_{j,i}|`` (cost 0) along each step's chain of points
+    ``q_0 = x_k``, ``q_j = inner_p[j-1] x_k + inner_g[j-1] u_k``, ``q_last = x_{k+1}``, for
+    the position states ``pos``: their sum is the L1 length of the chain."""
+    n, m = x_cols.shape[1], u_cols.shape[1]
+    eye = np.eye(n)
+    d_all = []
+    for k in steps:
+        # each point as coefficients on (x_k, u_k, x_{k+1})
+        points = [(eye, np.zeros((n, m)), np.zeros((n, n)))]
+        points += [(inner_p[j], inner_g[j], np.zeros((n, n))) for j in range(len(inner_p))]
+        points.append((np.zeros((n, n)), np.zeros((n, m)), eye))
+        cols_k = np.concatenate([x_cols[k], u_cols[k], x_cols[k + 1]])
+        for (p0, g0, e0), (p1, g1, e1) in zip(points[:-1], points[1:], strict=True):
+            diff = np.hstack([p1 - p0, g1 - g0, e1 - e0])  # (n, 2n + m)
+            for i in pos:
+                d = int(b.cols(1, 0.0, np.inf, cost=0.0)[0])
+                row = diff[i]
+                nz = np.flatnonzero(row)
+                for sign in (1.0, -1.0):  # d - sign * (q_{j+1} - q_j)_i >= 0
+                    b.row([d, *cols_k[nz].tolist()], [1.0, *(-sign * row[nz]).tolist()],
+                          0.0, np.inf)
+                d_all.append(d)
+    return np.asarray(d_all, dtype=np.int64)
+
+
 def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sides: int = 8,
                 rho_min: float = 0.0, state_bounds=None, big_m: float = 1e4,
                 plan_steps: int | None = None, sample_dt: float | None = None,
                 objective: str = "input", rho_max: float | None = None,
-                input_weight: float | None = None, between: str = "grid") -> MILPModel:
+                input_weight: float | None = None, between: str = "grid",
+                path: bool = False) -> MILPModel:
     """Build the big-M MILP of ``phi`` for a linear system (see the module docstring).
 
     Parameters
@@ -640,6 +676,12 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
         Upper bound of ``r`` (default ``rho_min + 1``).
     input_weight : float, optional
         Weight of ``sum |u|`` with the robustness objective (default 0: none).
+    path : bool, optional
+        Add the columns of the L1 path length of the position states on the free steps, at
+        cost 0 (``MILPModel.d_cols``; a second phase of :func:`~.highs.solve_model`
+        minimises their sum): each step's length is measured along ``x_k``, the points
+        between grid points (the hull's Bernstein control points, which bound the curve's
+        length from above, or the samples of ``sample_dt``) and ``x_{k+1}``.
 
     Returns
     -------
@@ -774,6 +816,19 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
         b.rows(np.concatenate(parts_r), np.concatenate(parts_c), np.concatenate(parts_v),
                np.zeros(nk * n), np.zeros(nk * n))
 
+    pos = [list(system.state_names).index(nm) for nm in
+           (getattr(system, "position_names", ()) or system.state_names)]
+    d_cols = np.zeros(0, dtype=np.int64)
+    if path and n_u > 0:
+        # The chain x_k -> (points between) -> x_{k+1}: the hull's control points (the curve
+        # is no longer than its control polygon) or the samples; else the grid states.
+        inner_p, inner_g = (phis[:-1], gammas[:-1]) if between == "hull" else (phis, gammas)
+        d_cols = _path_columns(b, x_cols, u_cols, range(k_known, K_plan), pos, inner_p,
+                               inner_g)
+    widths = box[pos, 1] - box[pos, 0]
+    widths = widths[np.isfinite(widths)]
+    scale = max(1.0, float(widths.max())) if widths.size else 1.0
+
     grid = _Grid(K=K, K_plan=K_plan, k_known=k_known, x_known=x_known, x_cols=x_cols,
                  u_cols=u_cols, boxes=boxes, phis=phis, gammas=gammas, sboxes=sboxes)
     enc = _Encoder(b, system, grid, rho_min, r_col, rho_max, float(big_m), steps)
@@ -795,4 +850,5 @@ def encode_milp(system, phi: Formula, x0, T: float, grid_dt: float = 1.0, *, sid
         setup_time_s=time.perf_counter() - t_start, objective=objective, r_col=r_col,
         sample_dt=float(sample_dt) if between == "samples" and sample_dt is not None else None,
         n_between_rows=enc.n_between_rows, between=between, s_cols=s_cols,
+        d_cols=d_cols, scale=scale,
     )

@@ -52,7 +52,7 @@ class Incumbent:
     robustness : float
         Robustness of the replay (nan if not replayed).
     phase : int
-        1, or 2 for the input-cost phase of ``then="input"``.
+        1, or 2 for the second phase (``then="input"`` or ``secondary``).
     """
 
     time_s: float
@@ -106,7 +106,12 @@ class MILPResult:
         How the predicates were imposed between grid points (``"grid"``, ``"samples"``,
         ``"hull"``; see :mod:`.encode`).
     phase2_start_s : float
-        Seconds into the solve at which the input-cost phase started (nan: none).
+        Seconds into the solve at which the second phase started (nan: none).
+    phase1_margin : float
+        With ``secondary``: the margin ``r`` the robustness phase reached (nan: none).
+    margin_floor : float
+        With ``secondary``: the bound ``r >= phase1_margin - tolerance`` the second phase
+        kept (nan: none).
     replay_dt : float or None
         Step at which the incumbents were replayed (the replay hook's ``dt``; None: none).
     """
@@ -136,6 +141,8 @@ class MILPResult:
     between: str = "grid"
     phase2_start_s: float = float("nan")
     replay_dt: float | None = None
+    phase1_margin: float = float("nan")
+    margin_floor: float = float("nan")
 
     @property
     def time_to_first_incumbent_s(self) -> float:
@@ -167,6 +174,8 @@ class MILPResult:
             "n_constraints": int(self.n_constraints), "grid_dt": float(self.grid_dt),
             "sample_dt": self.sample_dt, "between": self.between,
             "phase2_start_s": float(self.phase2_start_s), "replay_dt": self.replay_dt,
+            "phase1_margin": float(self.phase1_margin),
+            "margin_floor": float(self.margin_floor),
             "time_to_first_incumbent_s": float(self.time_to_first_incumbent_s),
             "time_to_first_plan_s": float(self.time_to_first_plan_s),
             "incumbents": [
@@ -218,7 +227,8 @@ def _violation(model: MILPModel, x: np.ndarray) -> float:
 def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 1e-3,
                 threads: int | None = None, verbose: bool = False, seed: int = 0,
                 highs_options: dict | None = None,
-                replay: ReplayFn | None = None, then: str | None = None) -> MILPResult:
+                replay: ReplayFn | None = None, then: str | None = None,
+                secondary: str | None = None) -> MILPResult:
     """Solve an encoded model with HiGHS, recording every incumbent.
 
     Parameters
@@ -247,6 +257,15 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         there is no replay hook), then minimise ``sum |u|`` (the model's ``s_cols``; the
         margin ``r`` keeps only its bound ``r >= rho_min``) from that plan for the rest of
         the time limit (HiGHS ``setSolution``: the plan is the second phase's incumbent).
+    secondary : {None, "path", "input"}, optional
+        A lexicographic second phase for ``objective="robustness"`` (without ``then``): the
+        robustness phase runs to its end (optimal, ``mip_gap``, or
+        ``1 - SECONDARY_SHARE`` of the time limit); then the margin is kept,
+        ``r >= r_1 - tol`` with ``tol = ROBUSTNESS_TOL * model.scale + mip_gap |r_1|``,
+        and, with every binary fixed at its phase-1 value (an LP: the phase-1 plan's
+        discrete choices are kept), the L1 path length (``"path"``, the model's ``d_cols``)
+        or ``sum |u|`` (``"input"``) is minimised within the rest of the time limit.
+        ``gap``, ``dual_bound`` and ``node_count`` are then the robustness phase's.
 
     Returns
     -------
@@ -312,6 +331,12 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         raise SolverError(f"then must be None or 'input', got {then!r}")
     if then == "input" and model.s_cols.size == 0:
         raise SolverError("then='input' needs the L1 columns of objective='robustness'")
+    if secondary not in (None, "path", "input"):
+        raise SolverError(f"secondary must be None, 'path' or 'input', got {secondary!r}")
+    if secondary is not None and (then is not None or model.r_col < 0):
+        raise SolverError("secondary needs objective='robustness' and no then")
+    if secondary == "path" and model.d_cols.size == 0 and model.s_cols.size:
+        raise SolverError("secondary='path' needs the path columns (encode_milp(path=True))")
     recorder.stop_at_plan = then is not None
 
     if interrupt.requested():
@@ -321,7 +346,8 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
     # error" and be lost (measured with highspy 1.16).
     with interrupt.deferred_sigint():
         t1 = time.perf_counter()
-        phase2_start = _run(h, highspy, model, recorder, then, float(time_limit), t1)
+        phase2_start, floor1, facts1 = _run(h, highspy, model, recorder, then,
+                                            float(time_limit), t1, secondary, float(mip_gap))
     solve_time = time.perf_counter() - t1
     if recorder.error is not None:
         raise recorder.error
@@ -335,45 +361,98 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
     objective = margin = math.nan
     gap = math.inf
     viol = math.nan
-    if feasible:
-        x = np.asarray(h.getSolution().col_value, dtype=float)
+    if feasible or recorder.fallback is not None:
+        x = (np.asarray(h.getSolution().col_value, dtype=float) if recorder.fallback is None
+             else recorder.fallback)
+        feasible = True
         viol = _violation(model, x)
         states, inputs = _plan(model, x)
-        objective = float(info.objective_function_value)
+        objective = (float(info.objective_function_value) if recorder.fallback is None
+                     else float(model.cost @ x))
         if model.r_col >= 0:
             margin = float(x[model.r_col])
-        if is_mip:
+        if facts1 is not None:  # the gap of the MIP (phase 1), not of the phase-2 LP
+            gap = facts1[0]
+        elif is_mip:
             gap = float(info.mip_gap)
         else:
             gap = 0.0 if ms == highspy.HighsModelStatus.kOptimal else math.nan
     dual = float(info.mip_dual_bound) if is_mip else objective
+    nodes = int(info.mip_node_count) if is_mip else 0
+    if facts1 is not None:
+        dual, nodes = facts1[1], facts1[2]
     return MILPResult(
         status=status, has_solution=feasible, gap=gap, objective=objective,
         solve_time_s=solve_time, setup_time_s=setup, n_binaries=model.n_binaries,
         n_continuous=model.n_continuous, n_constraints=model.n_constraints,
         times=model.times.copy(), states=states, inputs=inputs, dual_bound=dual,
         max_violation=viol, spec=model.spec, polygon_spec=model.polygon_spec,
-        grid_dt=model.grid_dt, node_count=int(info.mip_node_count) if is_mip else 0,
+        grid_dt=model.grid_dt, node_count=nodes,
         incumbents=tuple(recorder.incumbents),
-        objective_kind=model.objective if then is None else f"{model.objective}, then {then}",
+        objective_kind=(f"{model.objective}, then {then or secondary}"
+                        if (then or secondary) else model.objective),
         margin=margin, sample_dt=model.sample_dt, between=model.between,
         phase2_start_s=phase2_start, replay_dt=getattr(replay, "dt", None),
+        phase1_margin=floor1[0], margin_floor=floor1[1],
     )
 
 
+#: With ``secondary``, the share of the time limit kept for the second phase (the robustness
+#: phase stops at ``1 - SECONDARY_SHARE`` of it if it has not finished).
+SECONDARY_SHARE = 0.25
+#: With ``secondary``, the margin may drop by this fraction of the problem's size
+#: (``MILPModel.scale``, the widest position range of the state box), plus ``mip_gap |r_1|``.
+ROBUSTNESS_TOL = 1e-5
+
+
 def _run(h, highspy, model: MILPModel, recorder: _Recorder, then: str | None,
-         time_limit: float, t1: float) -> float:
-    """Phase 1 (and phase 2 for ``then="input"``); returns phase 2's start (nan: none)."""
+         time_limit: float, t1: float, secondary: str | None = None, mip_gap: float = 0.0
+         ) -> tuple[float, tuple[float, float], tuple[float, float, int] | None]:
+    """Phase 1 (and phase 2 for ``then="input"`` or ``secondary``); returns phase 2's start
+    (nan: none) and, for ``secondary``, (phase-1 margin, margin floor) (nan: none) and the
+    phase-1 MIP's (gap, dual bound, node count) (None: no such phase 2)."""
     recorder.start = t1
+    if secondary is not None:
+        h.setOptionValue("time_limit", (1.0 - SECONDARY_SHARE) * time_limit)
     h.run()
     if recorder.error is not None:  # an exception in the callback is not swallowed
         raise recorder.error
     if interrupt.requested():
         raise KeyboardInterrupt
     phase2_start = math.nan
+    floor = (math.nan, math.nan)
     remaining = time_limit - (time.perf_counter() - t1)
-    if (then == "input" and int(h.getInfo().primal_solution_status) == 2
-            and remaining > 0):
+    feasible = int(h.getInfo().primal_solution_status) == 2
+    if secondary is not None and feasible and remaining > 0:
+        # Phase 2: keep the margin phase 1 reached (to a tolerance) and its discrete choices
+        # (every binary fixed at its phase-1 value: an LP, solved in a fraction of the time
+        # the MIP took), and minimise the path length or sum |u|.
+        info1 = h.getInfo()
+        facts = (float(info1.mip_gap), float(info1.mip_dual_bound),
+                 int(info1.mip_node_count))
+        x1 = np.asarray(h.getSolution().col_value, dtype=float)
+        r1 = float(x1[model.r_col])
+        tol = ROBUSTNESS_TOL * model.scale + mip_gap * abs(r1)
+        lo = max(float(model.col_lower[model.r_col]), r1 - tol)
+        h.changeColBounds(model.r_col, lo, float(model.col_upper[model.r_col]))
+        floor = (r1, lo)
+        ints = np.flatnonzero(model.integer).astype(np.int32)
+        if ints.size:
+            vals = np.round(x1[ints])
+            h.changeColsBounds(ints.size, ints, vals, vals)
+            h.changeColsIntegrality(ints.size, ints, np.array(
+                [highspy.HighsVarType.kContinuous] * ints.size))
+        cost = np.zeros(model.cost.size)
+        cost[model.d_cols if secondary == "path" and model.d_cols.size else model.s_cols] = 1.0
+        h.changeColsCost(cost.size, np.arange(cost.size, dtype=np.int32), cost)
+        h.setOptionValue("time_limit", remaining)
+        recorder.phase, recorder.stop = 2, False
+        phase2_start = time.perf_counter() - t1
+        h.run()
+        if int(h.getInfo().primal_solution_status) != 2:
+            recorder.fallback = x1  # no LP solution in the time left: the phase-1 plan stands
+        return phase2_start, floor, facts
+    if (then == "input" and feasible and remaining > 0):
         # Phase 2: same model, objective sum |u|, warm-started at the phase-1 plan.
         x1 = np.asarray(h.getSolution().col_value, dtype=float)
         cost = np.zeros(model.cost.size)
@@ -387,7 +466,7 @@ def _run(h, highspy, model: MILPModel, recorder: _Recorder, then: str | None,
         recorder.phase, recorder.stop_at_plan, recorder.stop = 2, False, False
         phase2_start = time.perf_counter() - t1
         h.run()
-    return phase2_start
+    return phase2_start, floor, None
 
 
 def _plan(model: MILPModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -416,6 +495,7 @@ class _Recorder:
         self.stop_at_plan = False  # end phase 1 at its first satisfying incumbent
         self.stop = False
         self.error: BaseException | None = None
+        self.fallback: np.ndarray | None = None  # the plan if a second phase found none
 
     def __call__(self, callback_type, message, data_out, data_in, user_data) -> None:
         try:
