@@ -17,11 +17,12 @@ The objective, in phases (:func:`~.highs.solve_model`):
 2. After the robustness phase, unless ``then`` is set, a lexicographic second phase
    (``secondary``, default ``"path"``): the margin ``r_1`` it reached is kept as the bound
    ``r >= r_1 - tol``, ``tol = ROBUSTNESS_TOL * scale + mip_gap * |r_1|`` (``scale``: the
-   widest position range of the state box), every binary is fixed at its phase-1 value
-   (an LP: the plan's discrete choices are kept), and the L1 path length of the position
+   widest position range of the state box), and the L1 path length of the position
    states is minimised, measured along each step's Bernstein control points
    (``between="hull"``) or samples (``between="samples"``), else between grid states
-   (``secondary="input"``: ``sum |u|``). The robustness phase gets at most
+   (``secondary="input"``: ``sum |u|``): first with every binary fixed at its phase-1
+   value (an LP), then with the binaries free, from the LP's plan, for at most as long as
+   the robustness phase took. The robustness phase gets at most
    ``1 - SECONDARY_SHARE`` of the time limit. Without it, a margin that reaches
    ``rho_max`` is met by many plans, and the one returned may be arbitrarily long.
 3. ``then="input"`` is the other order: the robustness phase stops at its first plan

@@ -112,6 +112,9 @@ class MILPResult:
     margin_floor : float
         With ``secondary``: the bound ``r >= phase1_margin - tolerance`` the second phase
         kept (nan: none).
+    phase2_status : str
+        With ``secondary``: HiGHS's status at the end of the second phase (``status`` is
+        then the robustness phase's; empty: no such phase).
     replay_dt : float or None
         Step at which the incumbents were replayed (the replay hook's ``dt``; None: none).
     """
@@ -143,6 +146,7 @@ class MILPResult:
     replay_dt: float | None = None
     phase1_margin: float = float("nan")
     margin_floor: float = float("nan")
+    phase2_status: str = ""
 
     @property
     def time_to_first_incumbent_s(self) -> float:
@@ -175,7 +179,7 @@ class MILPResult:
             "sample_dt": self.sample_dt, "between": self.between,
             "phase2_start_s": float(self.phase2_start_s), "replay_dt": self.replay_dt,
             "phase1_margin": float(self.phase1_margin),
-            "margin_floor": float(self.margin_floor),
+            "margin_floor": float(self.margin_floor), "phase2_status": self.phase2_status,
             "time_to_first_incumbent_s": float(self.time_to_first_incumbent_s),
             "time_to_first_plan_s": float(self.time_to_first_plan_s),
             "incumbents": [
@@ -265,7 +269,10 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         and, with every binary fixed at its phase-1 value (an LP: the phase-1 plan's
         discrete choices are kept), the L1 path length (``"path"``, the model's ``d_cols``)
         or ``sum |u|`` (``"input"``) is minimised within the rest of the time limit.
-        ``gap``, ``dual_bound`` and ``node_count`` are then the robustness phase's.
+        Then the binaries are freed and HiGHS searches from the LP's plan for at most as
+        long as the robustness phase took (``SECONDARY_MIN_S`` at least). ``status``,
+        ``gap``, ``dual_bound`` and ``node_count`` are then the robustness phase's
+        (``phase2_status``: the second phase's).
 
     Returns
     -------
@@ -355,6 +362,9 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
         raise KeyboardInterrupt
     ms = h.getModelStatus()
     status = h.modelStatusToString(ms)
+    phase2_status = ""
+    if facts1 is not None:  # the robustness phase's status; the second phase's apart
+        status, phase2_status = facts1[3], status
     info = h.getInfo()
     feasible = int(info.primal_solution_status) == 2  # kSolutionStatusFeasible
     states = inputs = None
@@ -393,13 +403,16 @@ def solve_model(model: MILPModel, *, time_limit: float = 60.0, mip_gap: float = 
                         if (then or secondary) else model.objective),
         margin=margin, sample_dt=model.sample_dt, between=model.between,
         phase2_start_s=phase2_start, replay_dt=getattr(replay, "dt", None),
-        phase1_margin=floor1[0], margin_floor=floor1[1],
+        phase1_margin=floor1[0], margin_floor=floor1[1], phase2_status=phase2_status,
     )
 
 
 #: With ``secondary``, the share of the time limit kept for the second phase (the robustness
 #: phase stops at ``1 - SECONDARY_SHARE`` of it if it has not finished).
 SECONDARY_SHARE = 0.25
+#: With ``secondary``, the least seconds of the second phase's MIP search (which otherwise
+#: gets as long as the robustness phase took).
+SECONDARY_MIN_S = 1.0
 #: With ``secondary``, the margin may drop by this fraction of the problem's size
 #: (``MILPModel.scale``, the widest position range of the state box), plus ``mip_gap |r_1|``.
 ROBUSTNESS_TOL = 1e-5
@@ -407,10 +420,10 @@ ROBUSTNESS_TOL = 1e-5
 
 def _run(h, highspy, model: MILPModel, recorder: _Recorder, then: str | None,
          time_limit: float, t1: float, secondary: str | None = None, mip_gap: float = 0.0
-         ) -> tuple[float, tuple[float, float], tuple[float, float, int] | None]:
+         ) -> tuple[float, tuple[float, float], tuple[float, float, int, str] | None]:
     """Phase 1 (and phase 2 for ``then="input"`` or ``secondary``); returns phase 2's start
     (nan: none) and, for ``secondary``, (phase-1 margin, margin floor) (nan: none) and the
-    phase-1 MIP's (gap, dual bound, node count) (None: no such phase 2)."""
+    phase-1 MIP's (gap, dual bound, node count, status) (None: no such phase 2)."""
     recorder.start = t1
     if secondary is not None:
         h.setOptionValue("time_limit", (1.0 - SECONDARY_SHARE) * time_limit)
@@ -429,7 +442,7 @@ def _run(h, highspy, model: MILPModel, recorder: _Recorder, then: str | None,
         # the MIP took), and minimise the path length or sum |u|.
         info1 = h.getInfo()
         facts = (float(info1.mip_gap), float(info1.mip_dual_bound),
-                 int(info1.mip_node_count))
+                 int(info1.mip_node_count), h.modelStatusToString(h.getModelStatus()))
         x1 = np.asarray(h.getSolution().col_value, dtype=float)
         r1 = float(x1[model.r_col])
         tol = ROBUSTNESS_TOL * model.scale + mip_gap * abs(r1)
@@ -451,6 +464,24 @@ def _run(h, highspy, model: MILPModel, recorder: _Recorder, then: str | None,
         h.run()
         if int(h.getInfo().primal_solution_status) != 2:
             recorder.fallback = x1  # no LP solution in the time left: the phase-1 plan stands
+            return phase2_start, floor, facts
+        # Then the binaries are freed again (other sides of an obstacle, other times of a
+        # visit) and HiGHS searches from the LP's plan, for at most as long as phase 1 took.
+        remaining = time_limit - (time.perf_counter() - t1)
+        budget = min(remaining, max(SECONDARY_MIN_S, phase2_start))
+        if ints.size and budget > 0:
+            x2 = np.asarray(h.getSolution().col_value, dtype=float)
+            h.changeColsIntegrality(ints.size, ints, np.array(
+                [highspy.HighsVarType.kInteger] * ints.size))
+            h.changeColsBounds(ints.size, ints, model.col_lower[ints], model.col_upper[ints])
+            start = highspy.HighsSolution()
+            start.col_value = x2.tolist()
+            start.value_valid = True
+            h.setSolution(start)
+            h.setOptionValue("time_limit", budget)
+            h.run()
+            if int(h.getInfo().primal_solution_status) != 2:
+                recorder.fallback = x2
         return phase2_start, floor, facts
     if (then == "input" and feasible and remaining > 0):
         # Phase 2: same model, objective sum |u|, warm-started at the phase-1 plan.
