@@ -161,7 +161,9 @@ def test_library_errors_are_builtin_subclasses():
     assert issubclass(STLError, ValueError) and issubclass(STLTypeError, TypeError)
     for name in dir(sc.errors):
         obj = getattr(sc.errors, name)
-        if isinstance(obj, type) and issubclass(obj, Exception):
+        if isinstance(obj, type) and issubclass(obj, Warning):
+            assert issubclass(obj, UserWarning), name  # warnings: UserWarning, filterable
+        elif isinstance(obj, type) and issubclass(obj, Exception):
             assert issubclass(obj, STLError | STLTypeError), name
 
 
