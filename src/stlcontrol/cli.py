@@ -3,7 +3,9 @@
 Every command is wrapped by :func:`_command`: bad input (an :class:`STLError`, an
 :class:`OSError` or a :class:`UnicodeError`) prints ``error: ...`` on stderr and exits with
 status 2, and Ctrl-C prints what was interrupted and exits with status 130. Any other
-exception is a bug and keeps its traceback.
+exception is a bug and keeps its traceback. A warning of stlcontrol's own
+(:class:`~stlcontrol.errors.STLWarning`, e.g. a run shorter than its spec's horizon) is
+printed as one ``warning: ...`` line on stderr.
 """
 
 from __future__ import annotations
@@ -11,10 +13,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 import re
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import click
@@ -24,7 +26,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from . import interrupt
-from .errors import STLError
+from .errors import STLError, STLWarning
 
 # soft_wrap: never break a formula or a caret line in the middle (the caret must line up).
 console = Console(soft_wrap=True)
@@ -67,6 +69,20 @@ def _fail(exc: BaseException) -> None:
     sys.exit(2)
 
 
+def _show_warning(fallback):
+    """A ``warnings.showwarning`` that prints an :class:`STLWarning` as one ``warning: ...``
+    line on stderr (no file name, no source line) and leaves other warnings to
+    ``fallback``."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, STLWarning):
+            err_console.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False)
+        else:
+            fallback(message, category, filename, lineno, file, line)
+
+    return show
+
+
 def _command(fn):
     """Run a command with the error and interrupt handling described in the module."""
 
@@ -75,18 +91,13 @@ def _command(fn):
         global _activity
         _activity = _Activity()
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():  # restores showwarning on the way out
+                warnings.showwarning = _show_warning(warnings.showwarning)
+                return fn(*args, **kwargs)
         except KeyboardInterrupt:
             err_console.print(escape(_activity.describe()), highlight=False)
-            if _as_program:
-                # Leave without the interpreter's finalisation: a CI run once ended with
-                # signal 2 instead of status 130 after this message was printed (a SIGINT
-                # met during clean-up, where Python has restored the default handler).
-                # Every output was already committed or discarded by its context manager.
-                sys.stdout.flush()
-                sys.stderr.flush()
-                os._exit(130)
-            sys.exit(130)
+            # Every output was already committed or discarded by its context manager.
+            interrupt.exit_interrupted()
         except (STLError, OSError, UnicodeError) as exc:
             _fail(exc)
         finally:
@@ -194,7 +205,7 @@ def check(formula: str, trace: str | None, dt: float | None, until: str) -> None
         console.print(f"fragment: outside the supported fragment\n{escape(str(exc))}",
                       highlight=False)
     if trace:
-        tr = read_trace(trace)
+        tr = read_trace(trace, used=phi.signals())  # other columns may have gaps
         step = _trace_dt(tr, dt)
         length = (tr.n_samples - 1) * step
         if phi.horizon > length + 1e-9 * max(1.0, phi.horizon):
@@ -220,6 +231,19 @@ def list_scenarios() -> None:
     for name in shipped_scenarios():
         desc = " ".join(load_scenario(name).description.split())
         console.print(f"[bold]{name}[/]: {escape(desc)}", highlight=False)
+
+
+@main.command("schema")
+@_command
+def schema() -> None:
+    """Print the JSON Schema (draft 2020-12) of the scenario file format, for TOML editors
+    (taplo, Even Better TOML): save it and name it in a file's first line, `#:schema PATH`."""
+    import json
+
+    from .scenario_schema import scenario_schema
+
+    _doing("writing the schema")
+    click.echo(json.dumps(scenario_schema(), indent=2))
 
 
 def metrics_table(results: dict, title: str) -> Table:
@@ -326,22 +350,34 @@ def _write_outputs(outdir: Path, write, last: str, candidates: tuple) -> list[Pa
               help="Per-step solver: IPOPT or the SQP fast path (default: the scenario's).")
 @click.option("--no-figures", is_flag=True,
               help="Skip the PNG figures (and delete an older run's figures in --out).")
+@click.option("--method", default="decomposition", show_default=True,
+              help="The controller: decomposition, cbf_only, robustness or milp (one method"
+                   " of `compare`, alone; its settings as `compare` runs it with --preset"
+                   " shared).")
 @_command
 def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: str | None,
-        no_figures: bool) -> None:
-    """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller."""
+        no_figures: bool, method: str) -> None:
+    """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller,
+    or with the one method given by --method."""
     from .outputs import check_output_dir
     from .report.plots import save_run_figures
+    from .runner import METHODS
 
+    if method not in METHODS:
+        raise STLError(f"--method {method!r} is not a method; choose from"
+                       f" {', '.join(METHODS)}")
     scen = _load(scenario, (("--cbf", "controller", "cbf", cbf),
                             ("--horizon", "controller", "horizon", horizon),
                             ("--solver", "controller", "solver", solver)))
+    if method == "milp" and scen.system().linear is None:
+        raise STLError(f"--method milp: system {scen.system().name!r} is not linear (the MILP"
+                       " baseline needs linear dynamics)")
     outdir = Path(out)
     check_output_dir(outdir, RUN_FILES)
     _activity.note = "no results.json was written"
     with _progress(auto_refresh=False) as bar:
-        result = _run_method(scen, "decomposition", bar)
-    console.print(metrics_table({"decomposition": result}, f"scenario {scen.name}"))
+        result = _run_method(scen, method, bar)
+    console.print(metrics_table({method: result}, f"scenario {scen.name}"))
 
     def write(d: Path) -> list[Path]:
         result.to_json(d / "results.json")
@@ -434,11 +470,17 @@ def compare(scenario: str, methods: str, out: str, milp_time_limit: float | None
     scen = _load(scenario, (("--milp-time-limit", "milp", "time_limit", milp_time_limit),))
     outdir = Path(out)
     check_output_dir(outdir, COMPARE_FILES)
+    asked, skipped = list(chosen), {}
     if "milp" in chosen and scen.system().linear is None:
         # Checked before the other methods run, so no work is thrown away.
-        console.print(f"skipping milp: system {scen.system().name!r} is not linear (the"
-                      " MILP baseline needs linear dynamics)", highlight=False)
+        skipped["milp"] = (f"system {scen.system().name!r} is not linear (the MILP baseline"
+                           " needs linear dynamics)")
+        console.print(f"skipping milp: {skipped['milp']}", highlight=False)
         chosen = [m for m in chosen if m != "milp"]
+    if not chosen:
+        why = "; ".join(f"{m}: {reason}" for m, reason in skipped.items())
+        raise STLError(f"nothing to compare: --methods {','.join(asked)} asked for"
+                       f" {', '.join(asked)}, and every one was skipped ({why})")
     results = {}
     try:
         with _progress() as bar:
@@ -489,13 +531,9 @@ def _register_sweep() -> None:
 _register_sweep()
 
 
-_as_program = False  # True in the ``stlcontrol`` process itself (not under CliRunner)
-
-
 def program() -> None:
     """The ``stlcontrol`` console entry point: :func:`main` as a process of its own."""
-    global _as_program
-    _as_program = True
+    interrupt.in_program = True
     main()
 
 

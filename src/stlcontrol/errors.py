@@ -225,7 +225,18 @@ class MILPEncodingError(STLError):
     """A formula or problem cannot be encoded as a MILP (non-linear predicate, bad interval)."""
 
 
-class FeasibilityWarning(UserWarning):
+class STLWarning(UserWarning):
+    """Base class of the warnings stlcontrol emits (the command line prints each as one
+    ``warning: ...`` line)."""
+
+
+class HorizonWarning(STLWarning):
+    """A run is shorter than its specification's horizon: part of the formula is evaluated on
+    empty windows, so its verdict does not decide the specification
+    (``Metrics.covers_horizon`` is False)."""
+
+
+class FeasibilityWarning(STLWarning):
     """An up-front check found a problem the run will likely not solve: the start violates an
     Always task, or an Eventually task is farther than its deadline allows at the bounds
     (:mod:`stlcontrol.control.precheck`)."""
