@@ -81,3 +81,34 @@ def test_no_shipped_scenario_is_flagged():
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             assert precheck(ctrl.system, ctrl.decomposition, np.asarray(scen.x0)) == [], name
+
+
+FAR = """
+name = "far"
+[system]
+kind = "double_integrator"
+[simulation]
+x0 = [0.0, 0.0, 0.0, 0.0]
+t_final = 1.0
+dt = 0.1
+[spec]
+text = "F[0, 1] (norm([x, y] - [10, 0]) <= 1)"
+"""
+
+
+def test_the_cli_warns_and_with_strict_stops_before_the_run(tmp_path):
+    from click.testing import CliRunner
+
+    from stlcontrol.cli import main
+
+    path = tmp_path / "far.toml"
+    path.write_text(FAR)
+    res = CliRunner().invoke(main, ["run", str(path), "--out", str(tmp_path / "o"),
+                                    "--no-figures", "--strict"])
+    assert res.exit_code == 2
+    assert "up-front checks failed" in res.output and "'F1'" in res.output
+    assert not (tmp_path / "o" / "results.json").exists()
+    res = CliRunner().invoke(main, ["run", str(path), "--out", str(tmp_path / "o"),
+                                    "--no-figures"])
+    assert res.exit_code == 0
+    assert "warning: Eventually task 'F1' is 9 away" in res.output

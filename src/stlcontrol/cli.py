@@ -283,7 +283,7 @@ def _ticker(bar: Progress, task, period_s: float = 0.1):
 
 
 def _run_method(scen, method: str, bar: Progress, preset: str = "shared",
-                label: str | None = None):
+                label: str | None = None, strict: bool = False):
     """One closed-loop run. Ctrl-C only sets a flag while it runs (a solver would swallow
     the KeyboardInterrupt and record a failed solve); the loop raises it after the step."""
     from .runner import run_scenario
@@ -301,7 +301,7 @@ def _run_method(scen, method: str, bar: Progress, preset: str = "shared",
         tick(k, n)
 
     with interrupt.deferred_sigint():
-        result = run_scenario(scen, method, progress=progress, preset=preset)
+        result = run_scenario(scen, method, progress=progress, preset=preset, strict=strict)
         interrupt.check()
     interrupt.check()  # a Ctrl-C between the check above and the handler's removal
     _doing(f"reporting the run of scenario {scen.name} with method {method}")
@@ -354,9 +354,12 @@ def _write_outputs(outdir: Path, write, last: str, candidates: tuple) -> list[Pa
               help="The controller: decomposition, cbf_only, robustness or milp (one method"
                    " of `compare`, alone; its settings as `compare` runs it with --preset"
                    " shared).")
+@click.option("--strict", is_flag=True,
+              help="Make the up-front checks errors (a start inside an obstacle, a deadline"
+                   " out of reach at the bounds): exit 2 before the run.")
 @_command
 def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: str | None,
-        no_figures: bool, method: str) -> None:
+        no_figures: bool, method: str, strict: bool) -> None:
     """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller,
     or with the one method given by --method."""
     from .outputs import check_output_dir
@@ -376,7 +379,7 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: s
     check_output_dir(outdir, RUN_FILES)
     _activity.note = "no results.json was written"
     with _progress(auto_refresh=False) as bar:
-        result = _run_method(scen, method, bar)
+        result = _run_method(scen, method, bar, strict=strict)
     console.print(metrics_table({method: result}, f"scenario {scen.name}"))
 
     def write(d: Path) -> list[Path]:
