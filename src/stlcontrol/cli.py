@@ -6,6 +6,10 @@ status 2, and Ctrl-C prints what was interrupted and exits with status 130. Any 
 exception is a bug and keeps its traceback. A warning of stlcontrol's own
 (:class:`~stlcontrol.errors.STLWarning`, e.g. a run shorter than its spec's horizon) is
 printed as one ``warning: ...`` line on stderr.
+
+Size: about 550 lines: one function per command (``run``, ``compare``, ``check``,
+``scenarios``, ``schema``) with the output writing and the Ctrl-C handling they share; the
+sweep command is in :mod:`stlcontrol.cli_sweep`.
 """
 
 from __future__ import annotations

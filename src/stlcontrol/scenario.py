@@ -4,6 +4,10 @@ parameters, in one TOML file (read with :mod:`tomllib`, validated key by key).
 A shipped scenario is named by its file stem in ``stlcontrol/scenarios`` (``paper``, ...);
 any other argument is a path. An unknown key or a bad value raises :class:`ScenarioError`
 naming the key and the file.
+
+Size: about 630 lines: the key tables (the one source of the format, which
+:mod:`stlcontrol.scenario_schema` also reads) and the checks of every table, in the order
+docs/scenarios.md section 4 lists them.
 """
 
 from __future__ import annotations

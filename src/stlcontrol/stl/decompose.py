@@ -1,5 +1,9 @@
 """The supported fragment (Problem 1) and its decomposition (Lemma 1, Theorem 1).
 
+Size: about 650 lines: the fragment check, the decomposition rules of every operator form
+and their error messages (which name the sub-formula outside the fragment) belong together,
+as the paper's Lemma 1 and Theorem 1 do.
+
 Fragment. The paper's eq. (5) has ``psi ::= true | mu | !mu | psi & psi``; here a ``psi`` may
 be any Boolean combination of predicates (``~``, ``&``, ``|``, ``->``), which the formula's
 negation normal form (:func:`~stlcontrol.stl.nnf.normalise`) brings to a tree of ``&`` and

@@ -1,5 +1,9 @@
 """The big-M builder: an STL formula on a time grid as a MILP (Raman et al. 2014).
 
+Size: about 850 lines: one encoder per operator and per between-samples mode, each beside
+the rows it must agree with; the encoding is read and checked as one piece (its tests replay
+every plan through the semantics module).
+
 The encoding follows Raman et al. (2014), "Model predictive control with signal temporal logic
 specifications", and Belta & Sadraddini (2019), "Formal methods for control synthesis: an
 optimization perspective". :func:`encode_milp` compiles the polygon formula

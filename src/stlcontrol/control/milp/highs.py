@@ -14,6 +14,10 @@ call and registers one callback for three events:
 
 The result is never invented: if HiGHS reports no feasible point, ``has_solution`` is False,
 ``states`` and ``inputs`` are None.
+
+Size: about 550 lines, the whole HiGHS interface in one place: the model build through
+highspy's arrays, the callbacks, the phases of the objective and the reading of HiGHS's
+statuses, which must agree with each other.
 """
 
 from __future__ import annotations
