@@ -84,7 +84,7 @@ def step_breakdown(sqp, calls, repeat: int = 5) -> dict:
     def data(p, warm):
         sqp._args[0][:] = warm.w
         sqp._args[1][:] = p
-        sqp._call()
+        sqp._data.call()
 
     daqp_mod = sqp._daqp
     captured = []

@@ -22,7 +22,9 @@ usual choice of real-time iterations (acados' default). The slack block of ``Jr'
 ``hessian_regularization`` on the diagonal makes H positive definite, as DAQP needs.
 
 One call of a single CasADi function (compiled C when a compiler works, see
-:mod:`~stlcontrol.control.codegen`) returns all the QP data into preallocated buffers. The
+:mod:`~stlcontrol.control.codegen`) returns the QP data that depend on the linearisation
+point into preallocated buffers (:func:`qp_data_function`); numpy assembles H, grad J and
+the row Jacobian from them into arrays allocated once. The
 QP is solved by DAQP (a dual active-set solver for small dense QPs), warm started with the
 shifted multipliers of the previous step's QP (its active set).
 
@@ -52,6 +54,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from ..errors import ControllerError
 from .backends import SolveResult
 from .config import DEFAULT_SQP, sqp_options  # noqa: F401  (re-exported)
 from .problem import WarmStart
@@ -72,24 +75,35 @@ DAQP_EXITFLAGS = {
 _INF = 1e30
 
 
-def qp_data_function(program, regularization: float) -> ca.Function:
-    """One CasADi function ``(w_bar, p) -> data``: everything a QP of the step needs.
+def qp_data_function(program) -> ca.Function:
+    """One CasADi function ``(w_bar, p) -> data``: the part of a QP's data that depends on
+    the linearisation point.
 
-    ``data`` is one dense vector: H (n x n, Gauss-Newton plus ``regularization`` times the
-    identity), grad J (n), the row Jacobian A (n_rows x n, row-major), the rows g (n_rows)
-    and J itself, in that order.
+    ``data`` is one dense vector: the residuals' Jacobian over the inputs ``Jr_U`` (n_r x
+    n_u, row-major), the residuals ``r`` (n_r), the gradient of the tangential reward over
+    the inputs (n_u), the rows' Jacobian over the inputs ``A_U`` (n_rows x n_u, row-major)
+    and the rows ``g`` (n_rows). The rest is assembled in numpy by :class:`SQPBackend`, which
+    keeps the generated C small (a compile of a program with many per-term rows took minutes
+    with the Hessian and the slack blocks in it): the residuals do not read the slacks, so
+    ``H = blockdiag(Jr_U' Jr_U, 0) + reg I``; each row reads exactly its own slack, so
+    ``A = [A_U | I]`` (checked here); the slacks' gradient is the constant penalty.
     """
     w, p, r, g = program.w, program.p, program.residuals, program.g
-    n = w.numel()
-    jr = ca.jacobian(r, w)
-    hess = ca.mtimes(jr.T, jr) + regularization * ca.DM.eye(n)
-    extra = getattr(program, "J_extra", ca.SX(0))
-    grad = ca.mtimes(jr.T, r) + ca.DM(program.linear_cost) + ca.gradient(extra, w)
-    jg = ca.jacobian(g, w)
-    obj = 0.5 * ca.sumsqr(r) + ca.dot(ca.DM(program.linear_cost), w) + extra
-    data = ca.vertcat(ca.vec(ca.densify(hess)), ca.densify(grad),
-                      ca.vec(ca.densify(jg.T)), ca.densify(g), obj)
-    assert data.numel() == n * n + n + g.numel() * n + g.numel() + 1
+    n_u = program.m * program.N
+    U, S = w[:n_u], w[n_u:]
+    n_rows = g.numel()
+    if n_rows:
+        jg_s = ca.Function("jg_s", [w, p], [ca.densify(ca.jacobian(g, S))])
+        probe = np.asarray(jg_s(np.zeros(w.numel()), np.zeros(p.numel())))
+        constant = not ca.depends_on(ca.jacobian(g, S), w)
+        if not (constant and np.array_equal(probe, np.eye(n_rows))):
+            raise ControllerError("internal: the CBF rows' slack Jacobian is not the identity")
+    if r.numel() and ca.depends_on(r, S):
+        raise ControllerError("internal: a residual reads a slack")
+    jr = ca.densify(ca.jacobian(r, U)) if r.numel() else ca.SX(0, n_u)
+    grad_extra = ca.densify(ca.gradient(program.J_extra, U))
+    jg = ca.densify(ca.jacobian(g, U)) if n_rows else ca.SX(0, n_u)
+    data = ca.vertcat(ca.vec(jr.T), ca.densify(r), grad_extra, ca.vec(jg.T), ca.densify(g))
     return ca.Function("stl_qp_data", [w, p], [data])
 
 
@@ -118,20 +132,29 @@ class SQPBackend:
         self.n = n = program.w.numel()
         self.n_rows = nr = program.g.numel()
         self.n_u = program.m * program.N
-        fn = qp_data_function(program, self.options["hessian_regularization"])
+        n_u, n_r = self.n_u, int(program.residuals.numel())
+        reg = float(self.options["hessian_regularization"])
+        fn = qp_data_function(program)
         self._data = BackgroundCompiled(fn, self.options["codegen"])
         self._args, self._out = self._data.args, self._data.out
         out = self._out
         o = 0
-        self._H = out[o:o + n * n].reshape(n, n)
-        o += n * n
-        self._f = out[o:o + n]
-        o += n
-        self._A = out[o:o + nr * n].reshape(nr, n)
-        o += nr * n
+        self._Jr = out[o:o + n_r * n_u].reshape(n_r, n_u)
+        o += n_r * n_u
+        self._r = out[o:o + n_r]
+        o += n_r
+        self._ge = out[o:o + n_u]
+        o += n_u
+        self._AU = out[o:o + nr * n_u].reshape(nr, n_u)
+        o += nr * n_u
         self._g = out[o:o + nr]
-        o += nr
-        self._J = out[o:o + 1]
+        # The QP's matrices, allocated once; the constant blocks are filled here.
+        self._H = reg * np.eye(n)
+        self._HU = self._H[:n_u, :n_u]
+        self._reg_u = reg * np.eye(n_u)
+        self._f = np.array(program.linear_cost, float)
+        self._A = np.zeros((nr, n))
+        self._A[:, n_u:] = np.eye(nr)
         lbw = np.where(np.isfinite(program.lbw), program.lbw, -_INF)
         ubw = np.where(np.isfinite(program.ubw), program.ubw, _INF)
         lbg = np.where(np.isfinite(program.lbg), program.lbg, -_INF)
@@ -181,6 +204,7 @@ class SQPBackend:
         w_arg, p_arg = self._args
         p_arg[:] = p
         n, wg, bu, bl, out = self.n, self._wg, self._bu, self._bl, self._out
+        n_u = self.n_u
         g_view = self._g
         success, status, qp_iters, it = True, "", 0, 0
         for it in range(1, max_iter + 1):  # noqa: B007 (it is read after the loop)
@@ -191,6 +215,12 @@ class SQPBackend:
                 success = False
                 status = "non-finite QP data (NaN or inf in J, g or a derivative)"
                 break
+            # H, grad J and A from the data (module docstring of qp_data_function)
+            np.matmul(self._Jr.T, self._Jr, out=self._HU)
+            self._HU += self._reg_u
+            np.matmul(self._Jr.T, self._r, out=self._f[:n_u])
+            self._f[:n_u] += self._ge
+            self._A[:, :n_u] = self._AU
             wg[:n] = w
             wg[n:] = g_view
             np.subtract(self._ub, wg, out=bu)
