@@ -86,8 +86,10 @@ def test_labels_do_not_collide(runs):
 def test_task_windows_have_a_legend_key(runs):
     ax = plots.plot_robustness(runs["decomposition"])
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "window of F F1" in labels
-    assert any(lab.startswith("G G2, window [0, 8] s") for lab in labels)
+    # the task's name, then its operator once: "F1: F[2, 8]", not "F F1"
+    assert "window of F1" in labels
+    assert "F1: F[2, 8]" in labels and "G2: G[0, 8]" in labels
+    assert not any(lab.startswith(("F F", "G G")) for lab in labels)
     plt.close(ax.figure)
 
 

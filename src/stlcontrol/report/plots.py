@@ -56,7 +56,9 @@ def _axes(ax, figsize=(6, 5)):
     if ax is None:
         import matplotlib.pyplot as plt  # interactive use only: the user's backend
 
-        _, ax = plt.subplots(figsize=figsize)
+        # constrained layout makes room for the legends placed outside the axes, so that a
+        # plain ``savefig`` (without bbox_inches="tight") keeps them inside the image
+        _, ax = plt.subplots(figsize=figsize, layout="constrained")
     return ax
 
 
@@ -294,6 +296,15 @@ DECISION_STYLE = {
 }
 #: Kinds drawn without a number or legend entry of their own (see :func:`decision_marks`).
 TANGENT_KINDS = ("tangent_on", "tangent_off")
+#: Height of the strip marking the tangential term on a time axis, in axes fraction.
+TANGENT_STRIP = 0.02
+#: Hatches of the Eventually tasks' windows on the robustness figure, in task order: two
+#: overlapping windows cross their hatches instead of mixing two fills.
+WINDOW_HATCHES = ("////", "\\\\", "||", "--", "++", "xx")
+#: Above this spread of the curves (max - min, in the values' units) the robustness figure
+#: uses a symmetric-log y-axis, so that a far target's curve is drawn without flattening
+#: the others.
+SYMLOG_SPREAD = 40.0
 #: Kinds not drawn (they stay in ``results.json``): the tour's pick of the next tied task
 #: happens at the step the previous one is met (its star is there already), and a stall's
 #: extra starting guesses are a solver matter.
@@ -344,12 +355,22 @@ def classify_event(event, t: float) -> tuple[DecisionMark, ...]:
                          else f"{event} at t = {t:g} s"),)
 
 
+def met_text(name: str, tt) -> str:
+    """Legend words of an Eventually task met inside its window: ``name met at t = ... s``
+    when the robot arrived inside the window, else ``name counts from t = a s (entered at
+    t = e s)``: the region was entered before the window opened, and the task counts as met
+    from the window's first sample on (``tt`` a :class:`~stlcontrol.sim.metrics.TaskTime`)."""
+    sat, entry = float(tt.satisfied_at), tt.first_entry
+    if entry is not None and float(entry) < sat - 1e-9:
+        return f"{name} counts from t = {sat:g} s (entered at t = {float(entry):g} s)"
+    return f"{name} met at t = {sat:g} s"
+
+
 def decision_marks(result) -> tuple[DecisionMark, ...]:
     """Every decision of a run in time order: the Eventually tasks met inside their windows
     (measured on the trajectory, so every method has them) and the supervisor's events of
     each step (:func:`classify_event`); times past the end of the run are left out."""
-    out = [DecisionMark("met", float(tt.satisfied_at), name,
-                        f"{name} met at t = {tt.satisfied_at:g} s")
+    out = [DecisionMark("met", float(tt.satisfied_at), name, met_text(name, tt))
            for name, tt in result.metrics.task_times.items() if tt.satisfied_at is not None]
     for t, info in zip(result.times, result.steps, strict=False):
         for event in getattr(info, "events", ()):
@@ -433,16 +454,72 @@ def draw_decision_lines(ax, result) -> None:
                     fontsize=6, color=color, va="top", ha="right" if right else "left",
                     zorder=5)
     for j, (a, b) in enumerate(_tangent_spans(result, marks)):
-        ax.axvspan(a, b, color="0.5", alpha=0.12, lw=0,
+        # a strip along the bottom edge, not a full-height band: it stays readable where it
+        # overlaps the task windows (drawn as hatched outlines)
+        ax.axvspan(a, b, ymin=0.0, ymax=TANGENT_STRIP, facecolor="0.55", lw=0,
                    label="tangential term on" if j == 0 else "_nolegend_")
+
+
+#: The short axis of a trajectory figure spans at least this fraction of the long one (a
+#: straight path would otherwise give an equal-aspect sliver with colliding tick labels).
+MIN_ASPECT_FRACTION = 1.0 / 3.0
+#: Colour and markers of the samples where an Always task is violated (one marker per task).
+VIOLATION_COLOR = "#D55E00"
+VIOLATION_MARKERS = ("o", "s", "D", "v", "p", "h")
+
+
+def pad_short_axis(ax, fraction: float = MIN_ASPECT_FRACTION) -> None:
+    """Widen the shorter of the two axis ranges, about its centre, to at least ``fraction``
+    of the longer one."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    wx, wy = x1 - x0, y1 - y0
+    if wy < fraction * wx:
+        c, h = 0.5 * (y0 + y1), 0.5 * fraction * wx
+        ax.set_ylim(c - h, c + h)
+    elif wx < fraction * wy:
+        c, h = 0.5 * (x0 + x1), 0.5 * fraction * wy
+        ax.set_xlim(c - h, c + h)
+
+
+def violation_masks(result) -> dict[str, np.ndarray]:
+    """Per task that keeps an Always: the samples where it is violated, by the rules of the
+    metrics (:func:`stlcontrol.sim.metrics.violations_by_task` counts these masks); empty
+    outside the decomposition's fragment."""
+    from ..errors import FragmentError
+    from ..sim.metrics import _task_masks
+
+    try:
+        return _task_masks(result.spec, result.trace(), result.dt, result.until)
+    except FragmentError:
+        return {}
+
+
+def draw_violations(ax, result, xy) -> None:
+    """Mark the samples where an Always task is violated (``xy(mask)`` gives their
+    coordinates), one legend entry per violated task with the count of samples."""
+    masks = [(n, m) for n, m in violation_masks(result).items() if np.any(m)]
+    for j, (name, mask) in enumerate(masks):
+        x, y = xy(np.asarray(mask, bool))
+        ax.plot(x, y, ls="none", marker=VIOLATION_MARKERS[j % len(VIOLATION_MARKERS)],
+                mfc="none", mec=VIOLATION_COLOR, ms=4, mew=0.9, zorder=4,
+                label=f"{name} violated ({int(np.sum(mask))} samples)")
+
+
+def _projection_note(result) -> str:
+    """``x-y projection of (x, y, z)`` for a system with more than two position states."""
+    names = tuple(result.system.position_names)
+    return f"{names[0]}-{names[1]} projection of ({', '.join(names)})" if len(names) > 2 else ""
 
 
 def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks=True,
                     legend=True, index: int = 0, note: bool = True):
-    """Path in the plane with the regions and the times each Eventually task was met.
+    """Path in the plane with the regions, the times each Eventually task was met and the
+    samples where an Always task is violated.
 
     A system with one position coordinate is drawn as position against time instead (with
-    the regions' intervals shaded); a system without declared positions draws its states.
+    the regions' intervals shaded); a system without declared positions draws its states;
+    a system with three or more position coordinates is drawn as the projection on its first
+    two, said so in the title.
     """
     regions = _regions_of(result, regions)
     pos = result.positions()
@@ -458,19 +535,97 @@ def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks
     if marks:
         _draw_decisions(ax, result, lambda k: (pos[k, 0], pos[k, 1]),
                         float(np.ptp(pos[:, :2], axis=0).max()))
+        draw_violations(ax, result, lambda m: (pos[m, 0], pos[m, 1]))
     ax.set_aspect("equal")
     ax.margins(0.08)  # room for the region names written above the discs
     ax.autoscale_view()
+    pad_short_axis(ax)
     names = result.system.position_names
     ax.set_xlabel(f"{names[0]} [m]")
     ax.set_ylabel(f"{names[1]} [m]")
-    ax.set_title(_title("trajectory", result, note))
+    proj = _projection_note(result)
+    ax.set_title(_title("trajectory", result, note) + (f"\n{proj}" if proj else ""))
     ax.grid(alpha=0.3)
     fit_halfplanes(ax, regions)
     label_halfplanes(ax, regions)
     if legend:
         legend_outside(ax, _region_legend_handles(regions))
     return ax
+
+
+#: Margin around the regions and starts framed by the comparison figure, as a fraction of
+#: the frame's larger side.
+FRAME_MARGIN = 0.1
+#: A comparison frames the regions when a path reaches farther than this fraction of the
+#: frame's larger side outside it; otherwise the view holds every path.
+FRAME_SLACK = 0.25
+
+
+def region_frame(regions, starts) -> tuple[float, float, float, float] | None:
+    """(x0, x1, y0, y1) of the bounded regions that are not safe sets (balls, boxes) and the
+    start points; None when there is no such region."""
+    xs, ys = [], []
+    for r in regions or ():
+        if _region_dim(r) < 2 or r.kind == "safe":
+            continue
+        if _shape(r) == "box":
+            xs += list(r.bounds[0:2])
+            ys += list(r.bounds[2:4])
+        elif _shape(r) == "ball":
+            xs += [r.center[0] - r.radius, r.center[0] + r.radius]
+            ys += [r.center[1] - r.radius, r.center[1] + r.radius]
+    if not xs:
+        return None
+    for p in starts:
+        xs.append(float(p[0]))
+        ys.append(float(p[1]))
+    return min(xs), max(xs), min(ys), max(ys)
+
+
+def framed_limits(frame, margin: float = FRAME_MARGIN):
+    """The frame widened by ``margin`` times its larger side on every edge."""
+    x0, x1, y0, y1 = frame
+    m = margin * max(x1 - x0, y1 - y0, 1e-9)
+    return x0 - m, x1 + m, y0 - m, y1 + m
+
+
+def frame_paths(ax, paths: dict, regions) -> list[str]:
+    """Frame a comparison on the regions and starts when a path goes far outside them.
+
+    ``paths`` maps a method name to its (K, 2) positions and colour. When every path stays
+    within :data:`FRAME_SLACK` of the frame, nothing changes. Otherwise the limits become the
+    frame plus :data:`FRAME_MARGIN`, each path that leaves gets an arrow at the point where it
+    crosses the frame's edge, and a note "path leaves the frame: NAME" goes under the axes.
+    Returns the names of the paths that leave.
+    """
+    frame = region_frame(regions, [p[0] for p, _ in paths.values() if len(p)])
+    if frame is None:
+        return []
+    x0, x1, y0, y1 = frame
+    slack = FRAME_SLACK * max(x1 - x0, y1 - y0)
+    far = [n for n, (p, _) in paths.items() if len(p) and (
+        p[:, 0].min() < x0 - slack or p[:, 0].max() > x1 + slack
+        or p[:, 1].min() < y0 - slack or p[:, 1].max() > y1 + slack)]
+    if not far:
+        return []
+    lx0, lx1, ly0, ly1 = framed_limits(frame)
+    ax.set_xlim(lx0, lx1)
+    ax.set_ylim(ly0, ly1)
+    for name in far:
+        p, color = paths[name]
+        inside = ((p[:, 0] >= lx0) & (p[:, 0] <= lx1) & (p[:, 1] >= ly0) & (p[:, 1] <= ly1))
+        exits = np.flatnonzero(inside[:-1] & ~inside[1:])
+        for k in exits:
+            a, b = p[k], p[k + 1]
+            # the arrow points from the last sample inside along the path's direction
+            d = (b - a) / (np.linalg.norm(b - a) or 1.0)
+            ax.annotate("", xy=(a[0], a[1]), xytext=(a[0] - 0.04 * (lx1 - lx0) * d[0],
+                                                   a[1] - 0.04 * (ly1 - ly0) * d[1]),
+                        arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.5},
+                        zorder=6, annotation_clip=False)
+    ax.text(0.5, -0.1, "path leaves the frame: " + ", ".join(far), transform=ax.transAxes,
+            ha="center", va="top", fontsize=8, color="0.2")
+    return far
 
 
 def _draw_intervals(ax, regions, names) -> None:
@@ -602,33 +757,63 @@ def plot_cbf(result, ax=None, regions=None, legend=True, index: int = 0, marks: 
     return ax
 
 
+def task_label(task) -> str:
+    """Legend name of a task: its name, then its operator and window once
+    (``reach1: F[40, 60]``, ``G2: G[0, 8]``; a task named ``F1`` is not ``F F1``)."""
+    op = "F" if task.kind == "eventually" else "G"
+    return f"{task.name}: {op}[{task.a:g}, {task.b:g}]"
+
+
+def robustness_limits(curves) -> tuple[float, float, bool]:
+    """y-limits that show every finite value of every curve, and whether the axis should be
+    symmetric-log (the spread exceeds :data:`SYMLOG_SPREAD`). The range always includes
+    [-3, 3] around 0 so that the zero line and small values stay readable."""
+    finite = [r[np.isfinite(r)] for r in curves if np.any(np.isfinite(r))]
+    lo = min([-3.0, *(float(f.min()) for f in finite)])
+    hi = max([3.0, *(float(f.max()) for f in finite)])
+    log = hi - lo > SYMLOG_SPREAD
+    if log:  # symlog: pad by a factor, not by a fraction of a huge span
+        return lo * 1.3 if lo < 0 else lo, hi * 1.3 if hi > 0 else hi, True
+    pad = 0.05 * (hi - lo)
+    return lo - pad, hi + pad, False
+
+
 def plot_robustness(result, ax=None, regions=None, legend=True, index: int = 0,
                     legend_where: str = "right", marks: bool = True):
-    """rho(psi_i, t) of every task (F solid, G dashed), each Eventually task's window shaded
-    in the task's colour (Always windows are given in the labels)."""
+    """rho(psi_i, t) of every task (F solid, G dashed), each Eventually task's window a
+    hatched outline in the task's colour (Always windows are given in the labels).
+
+    Every curve is drawn in full: the y-axis is linear, or symmetric-log when the values
+    spread over more than :data:`SYMLOG_SPREAD` (a far target, a MILP's long detour).
+    """
     from ..stl.decompose import decompose
 
     ax = _axes(ax, (7, 3.5))
     dec = decompose(result.spec, result.until)
     curves = result.task_robustness()
+    n_f = 0
     for j, ((_, rho), task) in enumerate(zip(curves.items(), dec.tasks, strict=True)):
         color = OKABE_ITO[j % len(OKABE_ITO)]
-        op = "F" if task.kind == "eventually" else "G"
-        ax.plot(result.times, rho, lw=1.2, color=color, ls="-" if op == "F" else "--",
-                label=f"{op} {task.name}, window [{task.a:g}, {task.b:g}] s")
-        if op == "F":
-            ax.axvspan(task.a, task.b, color=color, alpha=0.12, lw=0,
-                       label=f"window of F {task.name}")
+        eventually = task.kind == "eventually"
+        ax.plot(result.times, rho, lw=1.2, color=color, ls="-" if eventually else "--",
+                label=task_label(task))
+        if eventually:
+            ax.axvspan(task.a, task.b, facecolor="none", edgecolor=color, lw=0.8,
+                       hatch=WINDOW_HATCHES[n_f % len(WINDOW_HATCHES)], alpha=0.45,
+                       label=f"window of {task.name}")
+            n_f += 1
     ax.axhline(0, color="k", lw=0.8)
     if marks:
         draw_decision_lines(ax, result)
         draw_solver_marks(ax, result)
-    finite = [np.nanmin(r[np.isfinite(r)]) for r in curves.values() if np.any(np.isfinite(r))]
-    lo = min(-3.0, float(min(finite))) if finite else -3.0
-    ax.set_ylim(max(lo, -20), None)
+    lo, hi, log = robustness_limits(list(curves.values()))
+    if log:
+        ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylim(lo, hi)
     ax.set_xlim(result.times[0], result.times[-1])
     ax.set_xlabel("t [s]")
-    ax.set_ylabel(f"rho(psi, t) [{_value_unit(result)}]")
+    scale = ", symlog scale" if log else ""
+    ax.set_ylabel(f"rho(psi, t) [{_value_unit(result)}]{scale}")
     ax.set_title(f"task robustness ({result.controller_name})")
     ax.grid(alpha=0.3)
     if legend:
@@ -663,6 +848,16 @@ def _is_1d(result) -> bool:
     return pos is None or pos.shape[1] < 2
 
 
+def _paths(results: dict) -> dict:
+    """Method name -> (positions in the plane, colour) of the results drawn in the plane."""
+    out = {}
+    for i, (name, r) in enumerate(results.items()):
+        pos = r.positions()
+        if pos is not None and pos.shape[1] >= 2:
+            out[name] = (pos[:, :2], method_color(r.controller_name, i))
+    return out
+
+
 def save_comparison_figures(results: dict, outdir, regions=None) -> list:
     """trajectories.png (every method's path overlaid) and panels.png (one column per
     method: trajectory, CBF value, task robustness); return the paths."""
@@ -678,9 +873,10 @@ def save_comparison_figures(results: dict, outdir, regions=None) -> list:
         plot_trajectory(r, ax=ax, regions=(), marks=False, legend=False, index=i, note=False)
         if _no_solution_note(r):
             notes.append(f"{r.controller_name}: {_no_solution_note(r)}")
+    far = frame_paths(ax, _paths(results), regions)
     if notes:
-        ax.text(0.5, -0.12, "\n".join(notes), transform=ax.transAxes, ha="center", va="top",
-                fontsize=8)
+        ax.text(0.5, -0.16 if far else -0.12, "\n".join(notes), transform=ax.transAxes,
+                ha="center", va="top", fontsize=8)
     ax.set_title("trajectories of every method")
     fit_halfplanes(ax, regions)
     label_halfplanes(ax, regions)
@@ -688,8 +884,9 @@ def save_comparison_figures(results: dict, outdir, regions=None) -> list:
     paths = [_save(fig, outdir / "trajectories.png")]
     n = len(results)
     fig, axes = file_axes((4.6 * n, 13), 3, n)
-    for col, r in enumerate(results.values()):
+    for col, (k, r) in enumerate(results.items()):
         plot_trajectory(r, ax=axes[0][col], regions=regions, index=col, legend=False)
+        frame_paths(axes[0][col], _paths({k: r}), regions)
         legend_outside(axes[0][col], _region_legend_handles(regions), where="below", ncol=2)
         plot_cbf(r, ax=axes[1][col], index=col, legend=False)
         legend_outside(axes[1][col], where="below")

@@ -59,9 +59,38 @@ def _param_values(rows: list[dict], col: str):
     return vals
 
 
-def plot_success_vs(rows: list[dict], col: str, ax=None, bins: int = 6):
+def param_unit(name: str, position_names=("x", "y", "z")) -> str:
+    """Unit of a swept parameter (a ``[sweep.vary]`` name), for the axis label: metres for a
+    start position, seconds for times, steps for horizons; a noise level is in the units of
+    the states it is added to; anything else is in the scenario's own units."""
+    last = name.rsplit(".", 1)[-1]
+    if name.startswith("x0.") and last in tuple(position_names):
+        return "m"
+    if name.startswith("x0"):
+        return "state units"
+    if name.startswith("uncertainty.") and last.endswith("noise"):
+        return "std, state units" if last != "input_noise" else "std, input units"
+    if last in ("step_dt", "dt", "t_final", "lead", "min_ramp"):
+        return "s"
+    if last == "horizon":
+        return "steps"
+    if last == "input_gain":
+        return "factor"
+    return "scenario units"
+
+
+def _count(ax, x: float, n: int) -> None:
+    """Write ``n = <runs>`` above a point at the top of the axes."""
+    ax.annotate(f"n = {n}", (x, 1.0), xycoords=("data", "axes fraction"), xytext=(0, -2),
+                textcoords="offset points", ha="center", va="top", fontsize=7, color="0.3")
+
+
+def plot_success_vs(rows: list[dict], col: str, ax=None, bins: int = 6,
+                    position_names=("x", "y", "z")):
     """Success rate with 95% Wilson intervals against one swept parameter (binned when the
-    parameter takes more than ``bins`` distinct values)."""
+    parameter takes more than ``bins`` distinct values), the number of runs of each point
+    (``n = ...``) written at the top, the parameter's unit (:func:`param_unit`) on the
+    x-axis."""
     if ax is None:
         ax = Figure(figsize=(6, 4)).add_subplot()
     vals = _param_values(rows, col)
@@ -88,6 +117,9 @@ def plot_success_vs(rows: list[dict], col: str, ax=None, bins: int = 6):
             lo.append(k / n - a)
             hi.append(b - k / n)
         ax.errorbar(centres, rates, yerr=[lo, hi], fmt="o-", color="#7570b3", capsize=3)
+        for c, mask in groups:
+            if mask.sum():
+                _count(ax, c, int(mask.sum()))
     else:
         labels = sorted({str(v) for v in vals})
         for i, lab in enumerate(labels):
@@ -96,10 +128,12 @@ def plot_success_vs(rows: list[dict], col: str, ax=None, bins: int = 6):
             a, b = wilson_interval(k, n)
             ax.errorbar([i], [k / n], yerr=[[k / n - a], [b - k / n]], fmt="o", capsize=3,
                         color="#7570b3")
+            _count(ax, i, n)
         ax.set_xticks(range(len(labels)), labels, rotation=30, fontsize=7)
-    ax.set_ylim(-0.05, 1.05)
-    ax.set_xlabel(col.removeprefix("param:"))
-    ax.set_ylabel("success rate (95% Wilson interval)")
+    ax.set_ylim(-0.05, 1.12)  # room for the counts above a rate of 1
+    name = col.removeprefix("param:")
+    ax.set_xlabel(f"{name} [{param_unit(name, position_names)}]")
+    ax.set_ylabel("success rate [fraction of runs] (95% Wilson interval)")
     ax.set_title(f"success rate against {col.removeprefix('param:')}")
     ax.grid(alpha=0.3)
     return ax

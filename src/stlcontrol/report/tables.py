@@ -66,11 +66,21 @@ _METRIC_ROWS: tuple[tuple[str, str, Callable, str, str], ...] = (
 )
 
 
+def per_step_solves(result) -> bool:
+    """Does the method solve a program at most control steps? The MILP plans once (or every
+    few steps in its receding-horizon mode) and reports 0 s on the other steps, so its
+    per-step times would print as 0.00 ms; the table prints "n/a" for it instead."""
+    steps = result.steps
+    return bool(steps) and 2 * sum(s.solve_time_s > 0 for s in steps) > len(steps)
+
+
 def table_rows(results: dict) -> list[TableRow]:
     """Table I rows for ``results`` (method name -> SimulationResult), one cell per method.
 
     Task times first (when each Eventually task was met inside its window, and when its
-    region was first entered at all), then the trajectory's measurements, then times. A MILP
+    region was first entered at all; "not met" and "never" when it was not), then the
+    trajectory's measurements, then times (the per-step solve times "n/a" for a method that
+    does not solve at most steps, :func:`per_step_solves`; other missing values "n/a"). A MILP
     result with ``solver_info["time_to_first_plan_s"]`` adds the row "time to first plan".
     """
     runs = list(results.values())
@@ -84,12 +94,17 @@ def table_rows(results: dict) -> list[TableRow]:
             for r in runs:
                 tt = r.metrics.task_times.get(task)
                 vals.append(None if tt is None else getattr(tt, key))
+            missing = "not met" if key == "satisfied_at" else "never"
             rows.append(TableRow(f"t({task}) {label} [s]", f"{task}.{key}",
-                                 tuple(_fmt(v, "g", "None") for v in vals),
+                                 tuple(_fmt(v, "g", missing) for v in vals),
                                  tuple(_fmt(v, "g", "") for v in vals)))
     for label, key, fn, shown, exact in _METRIC_ROWS:
         vals = [fn(r) for r in runs]
-        rows.append(TableRow(label, key, tuple(_fmt(v, shown, "None") for v in vals),
+        cells = [_fmt(v, shown, "n/a") for v in vals]
+        if key.startswith("solve_time_ms."):
+            cells = ["n/a" if not per_step_solves(r) else c for r, c in zip(runs, cells,
+                                                                             strict=True)]
+        rows.append(TableRow(label, key, tuple(cells),
                              tuple(_fmt(v, exact, "") for v in vals)))
     firsts = [r.solver_info.get("time_to_first_plan_s") for r in runs]
     if any(v is not None for v in firsts):
