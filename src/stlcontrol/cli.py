@@ -34,7 +34,8 @@ console = Console(soft_wrap=True)
 err_console = Console(stderr=True, soft_wrap=True)
 
 #: Files ``run`` writes (results.json is moved into place last) and its figures.
-RUN_FIGURES = ("trajectory.png", "cbf.png", "robustness.png")
+RUN_FIGURES = ("trajectory.png", "cbf.png", "robustness.png", "trajectory.gif",
+               "trajectory.mp4")
 RUN_FILES = ("results.json", "trajectory.csv", *RUN_FIGURES)
 #: Files ``compare`` writes.
 COMPARE_FIGURES = ("trajectories.png", "panels.png")
@@ -354,9 +355,11 @@ def _write_outputs(outdir: Path, write, last: str, candidates: tuple) -> list[Pa
               help="The controller: decomposition, cbf_only, robustness or milp (one method"
                    " of `compare`, alone; its settings as `compare` runs it with --preset"
                    " shared).")
+@click.option("--animate", is_flag=True,
+              help="Also write trajectory.gif (and trajectory.mp4 where ffmpeg exists).")
 @_command
 def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: str | None,
-        no_figures: bool, method: str) -> None:
+        no_figures: bool, method: str, animate: bool) -> None:
     """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller,
     or with the one method given by --method."""
     from .outputs import check_output_dir
@@ -385,6 +388,10 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: s
         paths = [d / "results.json", d / "trajectory.csv"]
         if not no_figures:
             paths += save_run_figures(result, d, scen.regions)
+        if animate:
+            from .report.animate import save_animation
+
+            paths += save_animation(result, d, scen.regions)
         return paths
 
     written = _write_outputs(outdir, write, "results.json", RUN_FIGURES)

@@ -82,6 +82,18 @@ def _region_dim(region) -> int:
     return len(region.center)
 
 
+def _in_plane(region) -> bool:
+    """Is the region drawable in the plane of the first two position coordinates? A
+    half-plane whose normal has a component along a third coordinate is not a half-plane of
+    that plane (nor is one with no component in it)."""
+    if _region_dim(region) < 2:
+        return False
+    if _shape(region) == "halfplane":
+        a = np.asarray(region.a, dtype=float)
+        return bool(np.any(a[:2] != 0) and not np.any(a[2:] != 0))
+    return True
+
+
 def _style(region, first: set) -> dict:
     """Fill style of a region; the first region of each kind carries the legend label."""
     kind = region.kind if region.kind in COLORS else "target"
@@ -143,7 +155,7 @@ def draw_regions(ax, regions) -> None:
     """
     first: set = set()
     for r in regions or ():
-        if _region_dim(r) < 2:
+        if not _in_plane(r):
             continue
         shape = _shape(r)
         style = _style(r, first)
@@ -191,7 +203,7 @@ def fit_halfplanes(ax, regions) -> None:
             for edge in r.bounds[2:4]:
                 lo, hi = ax.get_ylim()
                 ax.set_ylim(*_widened(lo, hi, edge))
-        if _shape(r) != "halfplane" or _region_dim(r) < 2:
+        if _shape(r) != "halfplane" or not _in_plane(r):
             continue
         a1, a2 = r.a[:2]
         if a2 == 0:
@@ -208,7 +220,7 @@ def label_halfplanes(ax, regions) -> None:
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
     for r in regions or ():
-        if _shape(r) != "halfplane" or _region_dim(r) < 2:
+        if _shape(r) != "halfplane" or not _in_plane(r):
             continue
         poly = clip_halfplane(r.a[:2], r.b, (x0, x1, y0, y1))
         if len(poly) >= 3:
@@ -300,7 +312,7 @@ TANGENT_KINDS = ("tangent_on", "tangent_off")
 TANGENT_STRIP = 0.02
 #: Hatches of the Eventually tasks' windows on the robustness figure, in task order: two
 #: overlapping windows cross their hatches instead of mixing two fills.
-WINDOW_HATCHES = ("////", "\\\\", "||", "--", "++", "xx")
+WINDOW_HATCHES = ("//", "\\\\", "||", "--", "++", "xx")
 #: Above this spread of the curves (max - min, in the values' units) the robustness figure
 #: uses a symmetric-log y-axis, so that a far target's curve is drawn without flattening
 #: the others.
@@ -799,7 +811,7 @@ def plot_robustness(result, ax=None, regions=None, legend=True, index: int = 0,
                 label=task_label(task))
         if eventually:
             ax.axvspan(task.a, task.b, facecolor="none", edgecolor=color, lw=0.8,
-                       hatch=WINDOW_HATCHES[n_f % len(WINDOW_HATCHES)], alpha=0.45,
+                       hatch=WINDOW_HATCHES[n_f % len(WINDOW_HATCHES)], alpha=0.3,
                        label=f"window of {task.name}")
             n_f += 1
     ax.axhline(0, color="k", lw=0.8)
@@ -858,14 +870,15 @@ def _paths(results: dict) -> dict:
     return out
 
 
-def save_comparison_figures(results: dict, outdir, regions=None) -> list:
-    """trajectories.png (every method's path overlaid) and panels.png (one column per
-    method: trajectory, CBF value, task robustness); return the paths."""
-    outdir = Path(outdir)
+def plot_trajectories(results: dict, ax=None, regions=None):
+    """Every method's path overlaid on the regions (method name -> SimulationResult).
+
+    When one path goes far outside the regions and the starts, the view frames them instead
+    and the path is marked where it leaves (:func:`frame_paths`).
+    """
+    ax = _axes(ax, (6.5, 6))
     if results:
         regions = _regions_of(next(iter(results.values())), regions)
-    fig, axs = file_axes((6.5, 6))
-    ax = axs[0][0]
     draw_regions(ax, regions)
     notes = []
     for i, r in enumerate(results.values()):
@@ -881,6 +894,17 @@ def save_comparison_figures(results: dict, outdir, regions=None) -> list:
     fit_halfplanes(ax, regions)
     label_halfplanes(ax, regions)
     legend_outside(ax, _region_legend_handles(regions))
+    return ax
+
+
+def save_comparison_figures(results: dict, outdir, regions=None) -> list:
+    """trajectories.png (every method's path overlaid) and panels.png (one column per
+    method: trajectory, CBF value, task robustness); return the paths."""
+    outdir = Path(outdir)
+    if results:
+        regions = _regions_of(next(iter(results.values())), regions)
+    fig, axs = file_axes((6.5, 6))
+    plot_trajectories(results, ax=axs[0][0], regions=regions)
     paths = [_save(fig, outdir / "trajectories.png")]
     n = len(results)
     fig, axes = file_axes((4.6 * n, 13), 3, n)

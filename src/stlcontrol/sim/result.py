@@ -192,3 +192,14 @@ class SimulationResult:
         if kind not in kinds:
             raise ConfigError(f"unknown plot kind {kind!r}; use one of {sorted(kinds)}")
         return kinds[kind](self, ax=ax, regions=regions)
+
+    def animate(self, path: str | Path | None = None, fps: int = 20, stride: int | None = None,
+                regions=None):
+        """Animate the run in the plane (:func:`stlcontrol.report.animate.animate`): the
+        robot, its trail, the regions coloured by their task's state, the time and the latest
+        decisions. Writes a ``.gif`` (or ``.mp4`` where ffmpeg exists) to ``path`` if given;
+        ``stride`` draws every stride-th sample (by default at most 300 frames). Returns the
+        matplotlib ``FuncAnimation``."""
+        from ..report.animate import animate
+
+        return animate(self, path, fps=fps, stride=stride, regions=regions)
