@@ -332,3 +332,28 @@ def test_patches_are_not_rectangles_of_full_height_for_the_tangential_term():
     box = strip.get_window_extent(ax.figure.canvas.get_renderer())
     assert box.height <= 0.05 * ax.get_window_extent().height
     _close(ax)
+
+
+def test_mp4_path_grabs_every_blitted_frame(tmp_path, monkeypatch):
+    # no ffmpeg needed: a writer with FFMpegWriter's interface that keeps the frames
+    import matplotlib.animation as mpl_anim
+
+    grabbed = []
+
+    class Recorder(mpl_anim.AbstractMovieWriter):
+        def setup(self, fig, outfile, dpi=None):
+            super().setup(fig, outfile, dpi)
+
+        def grab_frame(self, **kw):
+            buf = io.BytesIO()
+            self.fig.savefig(buf, format="rgba", dpi=self.dpi)
+            grabbed.append(buf.getvalue())
+
+        def finish(self):
+            pass
+
+    monkeypatch.setattr(mpl_anim, "FFMpegWriter", Recorder)
+    res = _run(ANIM_SPEC, _line([0, 0], [4, 0]))
+    anim.write_animation(res, tmp_path / "run.mp4", stride=10)
+    assert len(grabbed) == 6
+    assert len(set(grabbed)) == 6  # the robot moves: every frame differs

@@ -32,10 +32,19 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 
 from ..errors import ConfigError
-
-from .plots import (OBSTACLE_COLOR, OBSTACLE_HATCH, TANGENT_KINDS, TARGET_COLOR,
-                    _in_plane, _regions_of, _shape, clip_halfplane, decision_marks,
-                    pad_short_axis, violation_masks)
+from .plots import (
+    OBSTACLE_COLOR,
+    OBSTACLE_HATCH,
+    TANGENT_KINDS,
+    TARGET_COLOR,
+    _in_plane,
+    _regions_of,
+    _shape,
+    clip_halfplane,
+    decision_marks,
+    pad_short_axis,
+    violation_masks,
+)
 
 #: Most frames of an animation when no stride is given.
 MAX_FRAMES = 300
@@ -278,11 +287,16 @@ def write_animation(result, path, fps: int = 20, stride: int | None = None, regi
                                    0, 1).convert("RGB")
 
     if path.suffix.lower() == ".mp4":
+        # FFMpegWriter grabs a frame by saving its figure: a figure holding only the blitted
+        # frame as an image (no text, no axes) saves in a fraction of a full redraw
+        film = Figure(figsize=figsize, dpi=dpi)
+        FigureCanvasAgg(film)
+        image = film.figimage(np.zeros((size[1], size[0], 3), np.uint8), origin="upper")
         writer = FFMpegWriter(fps=fps)
-        with writer.saving(fig, str(path), dpi):
+        with writer.saving(film, str(path), dpi):
             for img in frames():
-                # the blitted frame, not a full redraw (FFMpegWriter.grab_frame redraws)
-                writer._proc.stdin.write(img.convert("RGBA").tobytes())  # noqa: SLF001
+                image.set_data(np.asarray(img))
+                writer.grab_frame()
         return path
     images = list(frames())
     # one palette for every frame: quantizing each frame on its own is the slow part
@@ -344,7 +358,7 @@ def animate(result, path=None, fps: int = 20, stride: int | None = None, regions
         write_animation(result, path, fps=fps, stride=stride, regions=regions, dpi=dpi,
                         figsize=figsize)
         # written: matplotlib's warning about an animation deleted unrendered would be noise
-        out._draw_was_started = True  # noqa: SLF001
+        out._draw_was_started = True  # type: ignore[attr-defined]
     return out
 
 

@@ -231,10 +231,10 @@ def label_halfplanes(ax, regions) -> None:
                         rotation=90 if h > w else 0, clip_on=True)
 
 
-def _region_legend_handles(regions) -> list:
+def _region_legend_handles(regions, plane: bool = True) -> list:
     """Legend keys of the region kinds present (patches added with add_artist are not
-    collected by matplotlib's legend)."""
-    kinds = {r.kind for r in regions or ()}
+    collected by matplotlib's legend); with ``plane``, of the regions drawn in the plane."""
+    kinds = {r.kind for r in regions or () if not plane or _in_plane(r)}
     out = []
     if "target" in kinds:
         out.append(Patch(facecolor=TARGET_COLOR, edgecolor=TARGET_COLOR, alpha=0.3,
@@ -704,7 +704,7 @@ def plot_position_time(result, ax=None, regions=None, label=None, color=None, ma
     ax.grid(alpha=0.3)
     if legend:
         legend_outside(ax, _region_legend_handles([r for r in regions or ()
-                                                   if _region_dim(r) == 1]))
+                                                   if _region_dim(r) == 1], plane=False))
     return ax
 
 
