@@ -165,6 +165,8 @@ ALLOWED_UPWARD = {
     # layer, imported inside the method at call time; report never imports sim, so this is
     # not a cycle (test_no_import_cycles checks that).
     ("stlcontrol.sim.result", "stlcontrol.report.plots"),
+    # ``result.animate()`` likewise (stlcontrol.report.animate)
+    ("stlcontrol.sim.result", "stlcontrol.report.animate"),
 }
 
 
