@@ -164,11 +164,29 @@ def test_comparison_without_a_far_path_shows_every_path():
 
 # 6. a 3-D system ---------------------------------------------------------------------------
 
-def test_three_position_states_say_which_projection():
-    res = _run("F[0, 5] (z >= 1)", _line([0, 0, 0], [1, 1, 2]), system=double_integrator(3))
-    ax = plots.plot_trajectory(res)
-    assert "x-y projection of (x, y, z)" in ax.get_title()
+SPEC_3D = ("F[0, 5] (norm([x, y, z] - [1, 1, 2]) <= 0.3) & G[0, 5] (norm([x, y, z]"
+           " - [0.5, 0.5, 1]) >= 0.2) & G[0, 5] (z >= -1)")
+
+
+def test_three_position_states_are_drawn_in_3d(tmp_path):
+    res = _run(SPEC_3D, _line([0, 0, 0], [1, 1, 2]), system=double_integrator(3))
+    ax = res.plot("trajectory")
+    assert ax.name == "3d"
+    assert ax.get_zlabel() == "z [m]"
+    (path,) = [ln for ln in ax.lines if ln.get_label() == "decomposition"]
+    np.testing.assert_allclose(path.get_data_3d()[2], res.states[:, 2])
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(lab.startswith("G2 violated (") for lab in labels)  # through the sphere
     _close(ax)
+    paths = plots.save_run_figures(res, tmp_path)
+    assert (tmp_path / "trajectory.png") in paths
+
+
+def test_three_position_states_on_plane_axes_say_which_projection():
+    res = _run("F[0, 5] (z >= 1)", _line([0, 0, 0], [1, 1, 2]), system=double_integrator(3))
+    fig, axs = plots.file_axes((6, 5))
+    ax = plots.plot_trajectory(res, ax=axs[0][0])
+    assert "x-y projection of (x, y, z)" in ax.get_title()
     flat = _run("F[0, 5] (y >= 1)", _line([0, 0], [1, 2]), system=double_integrator(2))
     ax = plots.plot_trajectory(flat)
     assert "projection" not in ax.get_title()
@@ -357,3 +375,11 @@ def test_mp4_path_grabs_every_blitted_frame(tmp_path, monkeypatch):
     anim.write_animation(res, tmp_path / "run.mp4", stride=10)
     assert len(grabbed) == 6
     assert len(set(grabbed)) == 6  # the robot moves: every frame differs
+
+
+def test_animation_of_a_3d_run_names_its_projection(tmp_path):
+    res = _run(SPEC_3D, _line([0, 0, 0], [1, 1, 2]), system=double_integrator(3))
+    animation = anim.animate(res, tmp_path / "run.gif", stride=25, pyplot=False)
+    assert "x-y projection of (x, y, z)" in animation._fig.axes[0].texts[-1].get_text()
+    with Image.open(tmp_path / "run.gif") as im:
+        assert im.n_frames == 3

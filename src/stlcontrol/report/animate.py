@@ -1,5 +1,7 @@
 """An animation of a run in the plane: the robot, its trail, the regions coloured by the
-state of their task, the time, and the supervisor's latest decisions as a caption.
+state of their task, the time, and the supervisor's latest decisions as a caption. A system
+with three or more position coordinates is animated in the plane of its first two, said so
+in the title.
 
 A region takes the state of the task whose predicate it was read from (matched by the
 predicate's text, else by name):
@@ -38,6 +40,7 @@ from .plots import (
     TANGENT_KINDS,
     TARGET_COLOR,
     _in_plane,
+    _projection_note,
     _regions_of,
     _shape,
     clip_halfplane,
@@ -225,6 +228,7 @@ def _scene(result, regions, stride, figsize, fig) -> _Scene:
               frameon=False, title="task state", title_fontsize=7)
     marks = [m for m in decision_marks(result) if m.kind not in TANGENT_KINDS]
     times = np.asarray(result.times)
+    proj = f" ({_projection_note(result)})" if len(names) > 2 else ""
 
     def update(k: int) -> tuple:
         t = float(times[k])
@@ -235,7 +239,7 @@ def _scene(result, regions, stride, figsize, fig) -> _Scene:
             task = owner.get(r.name)
             now.append(states[task][k] if task in states else None)
             _style(p, r, now[-1])
-        title.set_text(f"{result.controller_name}: t = {t:.1f} s")
+        title.set_text(f"{result.controller_name}: t = {t:.1f} s{proj}")
         latest = [m for m in marks if m.t <= t + 1e-9][-CAPTION_LINES:]
         caption.set_text("\n".join(f"t = {m.t:g} s: {m.text}" for m in latest))
         return (*now, caption.get_text())

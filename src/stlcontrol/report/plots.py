@@ -508,11 +508,12 @@ def violation_masks(result) -> dict[str, np.ndarray]:
 
 def draw_violations(ax, result, xy) -> None:
     """Mark the samples where an Always task is violated (``xy(mask)`` gives their
-    coordinates), one legend entry per violated task with the count of samples."""
+    coordinates, two or three arrays), one legend entry per violated task with the count of
+    samples."""
     masks = [(n, m) for n, m in violation_masks(result).items() if np.any(m)]
     for j, (name, mask) in enumerate(masks):
-        x, y = xy(np.asarray(mask, bool))
-        ax.plot(x, y, ls="none", marker=VIOLATION_MARKERS[j % len(VIOLATION_MARKERS)],
+        ax.plot(*xy(np.asarray(mask, bool)), ls="none",
+                marker=VIOLATION_MARKERS[j % len(VIOLATION_MARKERS)],
                 mfc="none", mec=VIOLATION_COLOR, ms=4, mew=0.9, zorder=4,
                 label=f"{name} violated ({int(np.sum(mask))} samples)")
 
@@ -529,14 +530,19 @@ def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks
     samples where an Always task is violated.
 
     A system with one position coordinate is drawn as position against time instead (with
-    the regions' intervals shaded); a system without declared positions draws its states;
-    a system with three or more position coordinates is drawn as the projection on its first
-    two, said so in the title.
+    the regions' intervals shaded); a system without declared positions draws its states.
+    A system with three or more position coordinates is drawn in 3-D
+    (:func:`plot_trajectory_3d`) on new axes or on 3-D axes given; on 2-D axes (the
+    comparison's overlay) it is drawn as the projection on its first two coordinates, said
+    so in the title.
     """
     regions = _regions_of(result, regions)
     pos = result.positions()
     if pos is None or pos.shape[1] < 2:
         return plot_position_time(result, ax=ax, regions=regions, label=label, color=color,
+                                  marks=marks, legend=legend, index=index, note=note)
+    if pos.shape[1] >= 3 and (ax is None or getattr(ax, "name", "") == "3d"):
+        return plot_trajectory_3d(result, ax=ax, regions=regions, label=label, color=color,
                                   marks=marks, legend=legend, index=index, note=note)
     ax = _axes(ax)
     name = label or result.controller_name
@@ -562,6 +568,72 @@ def plot_trajectory(result, ax=None, regions=None, label=None, color=None, marks
     label_halfplanes(ax, regions)
     if legend:
         legend_outside(ax, _region_legend_handles(regions))
+    return ax
+
+
+def _sphere(ax, center, radius: float, color: str) -> None:
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+    ax.plot_surface(center[0] + radius * np.cos(u) * np.sin(v),
+                    center[1] + radius * np.sin(u) * np.sin(v),
+                    center[2] + radius * np.cos(v), color=color, alpha=0.25, lw=0,
+                    shade=False)
+
+
+def _box_edges(ax, bounds, color: str, ls: str) -> None:
+    lo, hi = np.asarray(bounds[0::2][:3], float), np.asarray(bounds[1::2][:3], float)
+    corners = np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
+                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    for a in range(8):
+        for b in range(a + 1, 8):
+            if np.sum(np.abs(corners[a] - corners[b]) > 0) == 1:  # an edge: one coordinate
+                ax.plot(*zip(corners[a], corners[b], strict=True), color=color, lw=0.8,
+                        ls=ls)
+
+
+def plot_trajectory_3d(result, ax=None, regions=None, label=None, color=None, marks=True,
+                       legend=True, index: int = 0, note: bool = True):
+    """The path of a system with three position coordinates in 3-D axes (mplot3d): balls as
+    translucent spheres, boxes as their edges (half-spaces are not drawn), the start, the
+    times the Eventually tasks were met (stars, numbered in the legend as on the plane) and
+    the samples where an Always task is violated."""
+    regions = _regions_of(result, regions)
+    pos = result.positions()
+    if ax is None:
+        import matplotlib.pyplot as plt  # interactive use only: the user's backend
+
+        fig = plt.figure(figsize=(7, 5.5), layout="constrained")
+        ax = fig.add_subplot(projection="3d")
+    name = label or result.controller_name
+    color = color or method_color(result.controller_name, index)
+    kinds = set()
+    for r in regions or ():
+        if _region_dim(r) < 3 or _shape(r) == "halfplane":
+            continue
+        c = COLORS.get(r.kind, TARGET_COLOR)
+        kinds.add(r.kind)
+        if _shape(r) == "box":
+            _box_edges(ax, r.bounds, c, "--" if r.kind == "safe" else "-")
+        else:
+            _sphere(ax, r.center, r.radius, c)
+            ax.text(r.center[0], r.center[1], r.center[2] + r.radius, r.name, fontsize=7,
+                    ha="center", va="bottom")
+    ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], lw=1.5, color=color, label=name)
+    ax.plot([pos[0, 0]], [pos[0, 1]], [pos[0, 2]], "o", color="k", ms=4, label="start")
+    if marks:
+        for i, m in _numbered(decision_marks(result)):
+            marker, mcolor, _, _ = DECISION_STYLE[m.kind]
+            k = _sample(result, m.t)
+            ax.plot([pos[k, 0]], [pos[k, 1]], [pos[k, 2]], marker, color=mcolor, ls="none",
+                    ms=9 if m.kind == "met" else 6, label=f"({i}) {m.text}")
+        draw_violations(ax, result, lambda msk: (pos[msk, 0], pos[msk, 1], pos[msk, 2]))
+    names = result.system.position_names
+    ax.set_xlabel(f"{names[0]} [m]")
+    ax.set_ylabel(f"{names[1]} [m]")
+    ax.set_zlabel(f"{names[2]} [m]")
+    ax.set_title(_title("trajectory", result, note))
+    if legend:
+        legend_outside(ax, [h for h in _region_legend_handles(regions, plane=False)
+                            if h.get_label() in {_KIND_LABELS[k] for k in kinds}])
     return ax
 
 
@@ -849,10 +921,20 @@ def save_run_figures(result, outdir, regions=None) -> list:
                            ("robustness", plot_robustness, (7, 3.5))):
         if kind == "trajectory" and _is_1d(result):
             size = (7, 3.5)
+        if kind == "trajectory" and _is_3d(result):
+            fig = Figure(figsize=(7, 5.5))
+            plot_trajectory_3d(result, ax=fig.add_subplot(projection="3d"), regions=regions)
+            paths.append(_save(fig, outdir / f"{kind}.png"))
+            continue
         fig, axes = file_axes(size)
         fn(result, ax=axes[0][0], regions=regions)
         paths.append(_save(fig, outdir / f"{kind}.png"))
     return paths
+
+
+def _is_3d(result) -> bool:
+    pos = result.positions()
+    return pos is not None and pos.shape[1] >= 3
 
 
 def _is_1d(result) -> bool:
