@@ -673,14 +673,15 @@ def framed_limits(frame, margin: float = FRAME_MARGIN):
     return x0 - m, x1 + m, y0 - m, y1 + m
 
 
-def frame_paths(ax, paths: dict, regions) -> list[str]:
+def frame_paths(ax, paths: dict, regions, note: str = "below") -> list[str]:
     """Frame a comparison on the regions and starts when a path goes far outside them.
 
     ``paths`` maps a method name to its (K, 2) positions and colour. When every path stays
     within :data:`FRAME_SLACK` of the frame, nothing changes. Otherwise the limits become the
     frame plus :data:`FRAME_MARGIN`, each path that leaves gets an arrow at the point where it
-    crosses the frame's edge, and a note "path leaves the frame: NAME" goes under the axes.
-    Returns the names of the paths that leave.
+    crosses the frame's edge, and a note "path leaves the frame: NAME" goes under the axes
+    (``note="below"``) or on a second line of the title (``note="title"``). Returns the names
+    of the paths that leave.
     """
     frame = region_frame(regions, [p[0] for p, _ in paths.values() if len(p)])
     if frame is None:
@@ -707,8 +708,12 @@ def frame_paths(ax, paths: dict, regions) -> list[str]:
                                                    a[1] - 0.04 * (ly1 - ly0) * d[1]),
                         arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.5},
                         zorder=6, annotation_clip=False)
-    ax.text(0.5, -0.1, "path leaves the frame: " + ", ".join(far), transform=ax.transAxes,
-            ha="center", va="top", fontsize=8, color="0.2")
+    text = "path leaves the frame: " + ", ".join(far)
+    if note == "title":  # the space under the axes holds a legend
+        ax.set_title(f"{ax.get_title()}\n{text}")
+    else:
+        ax.text(0.5, -0.13, text, transform=ax.transAxes, ha="center", va="top", fontsize=8,
+                color="0.2")
     return far
 
 
@@ -970,7 +975,7 @@ def plot_trajectories(results: dict, ax=None, regions=None):
             notes.append(f"{r.controller_name}: {_no_solution_note(r)}")
     far = frame_paths(ax, _paths(results), regions)
     if notes:
-        ax.text(0.5, -0.16 if far else -0.12, "\n".join(notes), transform=ax.transAxes,
+        ax.text(0.5, -0.18 if far else -0.12, "\n".join(notes), transform=ax.transAxes,
                 ha="center", va="top", fontsize=8)
     ax.set_title("trajectories of every method")
     fit_halfplanes(ax, regions)
@@ -992,8 +997,8 @@ def save_comparison_figures(results: dict, outdir, regions=None) -> list:
     fig, axes = file_axes((4.6 * n, 13), 3, n)
     for col, (k, r) in enumerate(results.items()):
         plot_trajectory(r, ax=axes[0][col], regions=regions, index=col, legend=False)
-        frame_paths(axes[0][col], _paths({k: r}), regions)
-        legend_outside(axes[0][col], _region_legend_handles(regions), where="below", ncol=2)
+        frame_paths(axes[0][col], _paths({k: r}), regions, note="title")
+        legend_outside(axes[0][col], _region_legend_handles(regions), where="below")
         plot_cbf(r, ax=axes[1][col], index=col, legend=False)
         legend_outside(axes[1][col], where="below")
         plot_robustness(r, ax=axes[2][col], index=col, legend_where="below")
