@@ -34,7 +34,7 @@ LAYERS = {
     "sim": 4,
     "report": 5,
     "scenario": 6, "runner": 6,
-    "sweeps": 7,
+    "sweeps": 7, "problems": 7,
     "cli": 8, "cli_sweep": 8, "": 8,  # "" is stlcontrol/__init__.py, the public facade
 }
 LAYER_NAMES = ("errors/interrupt/leaves < stl < dynamics < control < sim < report"
