@@ -4,9 +4,12 @@ baseline as the feasibility witness, then the decomposition controller with its 
 Instances ``S, S+1, ..., S+N-1`` are spread over the families round-robin (instance ``S + i``
 is family ``i mod F`` with seed ``S + i``). For each one:
 
-- ``milp_feasible``: the MILP baseline (``run_scenario(scen, "milp", time_limit=...)``, the
-  instance's ``[milp]`` table; ``--milp-time-limit`` overrides its time limit) applied open
-  loop satisfies the spec with 0 violating samples;
+- ``milp_feasible``: the MILP baseline (``run_scenario(scen, "milp", time_limit=...,
+  objective=...)``, the instance's ``[milp]`` table; ``--milp-time-limit`` overrides its time
+  limit) applied open loop satisfies the spec with 0 violating samples. By default the MILP
+  has no objective (``--milp-objective none``): it stops at its first plan, whose margin is
+  then about ``rho_min``, so its robustness is not a best value; with the robustness
+  objective HiGHS missed plans of feasible instances within 30 s;
 - ``success``: the decomposition controller (``run_scenario(scen, solver=...)``, defaults)
   satisfies the spec with 0 violating samples and 0 solver failures, within
   ``--run-time-limit`` seconds of wall time (checked after each step).
@@ -124,10 +127,12 @@ def run_instance(family: str, seed: int, args) -> tuple[dict, object, object]:
         row["milp_feasible"] = None
     else:
         limit = args.milp_time_limit or float(scen.milp.get("time_limit", 30.0))
-        milp = _run(scen, "milp", 10 * limit + 60, time_limit=limit)
+        milp = _run(scen, "milp", 10 * limit + 60, time_limit=limit,
+                    objective=args.milp_objective)
         milp_res = milp.pop("_result", None)
         row["milp_feasible"] = bool(milp.get("satisfied") and milp["violating_samples"] == 0)
         row["milp_time_limit"] = limit
+        row["milp_objective"] = args.milp_objective
         row.update({f"milp_{k}": v for k, v in milp.items()})
     ours = _run(scen, "decomposition", args.run_time_limit, solver=args.solver)
     res = ours.pop("_result", None)
@@ -263,6 +268,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-milp", action="store_true", help="skip the MILP witness")
     ap.add_argument("--milp-time-limit", type=float, default=None,
                     help="HiGHS seconds per instance (default: the instance's [milp])")
+    ap.add_argument("--milp-objective", choices=("none", "robustness", "input"),
+                    default="none",
+                    help="the MILP's objective (default none: stop at the first plan with"
+                    " margin rho_min; maximising robustness missed plans within 30 s)")
     ap.add_argument("--run-time-limit", type=float, default=60.0,
                     help="wall seconds of one controller run before it counts as failed")
     ap.add_argument("--save", help="directory for each instance's scenario TOML")
