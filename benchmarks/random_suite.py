@@ -112,6 +112,10 @@ def _run(scen, method: str, limit: float, **kw) -> dict:
             "satisfied": bool(m.satisfied), "robustness": float(m.robustness["standard"]),
             "distance": float(m.distance), "violating_samples": int(m.violating_samples),
             "solver_failures": int(m.solver_failures), "max_slack": float(m.max_slack),
+            "solver_retries": int(m.solver_retries),
+            "status": res.solver_info.get("status"),
+            "stalls": [f"{st.task} {st.t_start:g}-{st.t_end:g} s" for st in
+                       res.diagnostics.stalls] if method != "milp" else [],
             "_result": res}
 
 
