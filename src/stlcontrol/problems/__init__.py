@@ -51,7 +51,8 @@ narrow-passage
 either-or
     stlpy EitherOr: an obstacle about the middle, the start near one corner, the goal near the
     opposite one, two targets off the line (one on each side of the obstacle, or one on the
-    goal's side); dwell 3-5 s in one target before ``T - dwell``; slack 1.4-1.7.
+    goal's side); dwell 3-5 s in one target before ``T - dwell``; ``L`` through the nearer
+    target, detour 1.2, slack 1.4-1.7, plus the dwell.
 door-puzzle
     stlpy DoorPuzzle, 15 x 10 m: 1-3 key/door pairs (``!door_i U[0, T] key_i``), the goal at
     the end of the corridor behind the doors; the corridor's walls, the three inner walls,
