@@ -15,7 +15,9 @@ is family ``i mod F`` with seed ``S + i``). For each one:
   ``--run-time-limit`` seconds of wall time (checked after each step).
 
 Robustness and distance are also reported divided by the instance's unit scale (base
-metres), so that instances drawn at different scales can be compared.
+metres), so that instances drawn at different scales can be compared. The medians of the
+table are over the runs that finished (a run stopped at ``--run-time-limit`` has none); the
+MILP's are over the MILP-feasible instances.
 
 Tune on ``stlcontrol.problems.TUNING_SEEDS`` only; ``HELD_OUT_SEEDS`` are for reporting.
 
@@ -294,6 +296,7 @@ def main(argv=None) -> int:
         print(f"note: seeds {args.seed}-{last} are outside the tuning range", file=sys.stderr)
 
     rows = []
+    tree = commit()  # before the runs: the code they ran with
     t_start = time.perf_counter()
     for i in range(args.count):
         fam, seed = fams[i % len(fams)], args.seed + i
@@ -313,7 +316,7 @@ def main(argv=None) -> int:
     print(f"\ntotal {time.perf_counter() - t_start:.0f} s")
     doc = {"instances": rows, "summary": summ,
            "command": " ".join(shlex.quote(a) for a in [sys.argv[0], *(argv or sys.argv[1:])]),
-           "machine": machine(), "commit": commit(),
+           "machine": machine(), "commit": tree,
            "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
