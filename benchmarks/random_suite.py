@@ -217,7 +217,7 @@ def summary(rows: list[dict]) -> list[dict]:
 
 
 COLUMNS = (("family", "family", "{}"), ("instances", "n", "{}"),
-           ("milp_feasible", "MILP ok", "{}"), ("success_of_feasible", "ours ok | MILP ok", "{}"),
+           ("milp_feasible", "MILP ok", "{}"), ("success_of_feasible", "ours ok of MILP ok", "{}"),
            ("success", "ours ok", "{}"), ("rho", "rho/s", "{:.3f}"),
            ("milp_rho", "MILP rho/s", "{:.3f}"), ("dist", "dist/s", "{:.2f}"),
            ("milp_dist", "MILP dist/s", "{:.2f}"), ("wall_med", "wall med s", "{:.1f}"),
