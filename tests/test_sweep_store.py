@@ -31,7 +31,8 @@ EXPECTED_TYPES = {
     "worker_pid": pa.int64(), "satisfied": pa.bool_(), "robustness": pa.float64(),
     "distance": pa.float64(), "solve_ms_median": pa.float64(), "solve_ms_p99": pa.float64(),
     "total_time_s": pa.float64(), "violating_samples": pa.int64(),
-    "solver_failures": pa.int64(), "error": pa.string(), "error_traceback": pa.string(),
+    "solver_failures": pa.int64(), "solver_retries": pa.int64(), "error": pa.string(),
+    "error_traceback": pa.string(),
     "trace_x": pa.list_(pa.float64()), "trace_y": pa.list_(pa.float64()),
     "param:x0.y": pa.float64(), "param:uncertainty.process_noise": pa.float64(),
 }

@@ -147,7 +147,8 @@ def _own_value(section: str, key: str, table: dict):
 
 #: Columns of every row, so that the table has one schema whatever the outcomes.
 METRIC_COLUMNS = ("satisfied", "robustness", "violating_samples", "distance",
-                  "solve_ms_median", "solve_ms_p99", "solver_failures", "total_time_s",
+                  "solve_ms_median", "solve_ms_p99", "solver_failures", "solver_retries",
+                  "total_time_s",
                   "error", "error_traceback", "trace_x", "trace_y")
 
 
@@ -226,6 +227,7 @@ def run_job(job: Job) -> dict:
             "solve_ms_median": float(m.solve_time_ms["median"]),
             "solve_ms_p99": float(m.solve_time_ms["p99"]),
             "solver_failures": int(m.solver_failures),
+            "solver_retries": int(m.solver_retries),
             "total_time_s": float(res.wall_time_s + setup),
             "error": None,
         })
