@@ -52,3 +52,43 @@ def test_a_failing_compiler_leaves_the_interpreted_function(tmp_path):
     f.args[0][:] = 1.0
     f.call()
     assert np.all(np.isfinite(f.out))
+
+
+def _other_fn():
+    x = ca.SX.sym("x", 2)
+    return ca.Function("bg_other", [x], [ca.exp(x) + 1])
+
+
+@needs_cc
+def test_one_background_compile_at_a_time_and_a_second_run_waits_for_the_same_library(
+        tmp_path):
+    first = BackgroundCompiled(_fn(), True, directory=tmp_path)
+    assert first.pending
+    # the same function in another run: it watches for the library being built
+    same = BackgroundCompiled(_fn(), True, directory=tmp_path)
+    assert same.pending and same._proc is None and "another process" in same.note
+    # another function while a compile runs: interpreted, no second compiler
+    other = BackgroundCompiled(_other_fn(), True, directory=tmp_path)
+    assert not other.pending and "already running" in other.note
+    first._proc.wait(timeout=120)
+    assert first.refresh()
+    assert same.refresh() and same.note.startswith("compiled")
+    # once nothing runs, the other function gets its compile
+    again = BackgroundCompiled(_other_fn(), True, directory=tmp_path)
+    assert again.pending
+    again._proc.wait(timeout=120)
+    assert again.refresh()
+
+
+def test_a_dead_compilers_work_folder_is_removed(tmp_path):
+    import subprocess
+
+    from stlcontrol.control.codegen import _running_compiles
+
+    proc = subprocess.Popen(["true"])
+    proc.wait()
+    work = tmp_path / "stlcontrol-cg-dead"
+    work.mkdir()
+    (work / "pid").write_text(f"{proc.pid} x.so\n")
+    assert _running_compiles(tmp_path) == {}
+    assert not work.exists()

@@ -28,6 +28,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -38,6 +39,11 @@ import numpy as np
 #: (interpreted: 108 us); `warehouse` 11.6 / 33.4 / 36.1 s and 121 / 28 / 41 us (interpreted
 #: 437 us). -O1 is as fast as -O2 and compiles sooner.
 CFLAGS = ("-O1", "-fPIC", "-shared")
+#: Background compiles that may run at once per cache folder: one, so that a run (or several
+#: runs of edited programs) never fills both cores of a small machine with compilers.
+MAX_BACKGROUND_COMPILES = 1
+#: A background compile's work folder older than this is stale whatever its process id says.
+STALE_COMPILE_S = 3600.0
 
 
 def cache_dir() -> Path:
@@ -183,6 +189,7 @@ class BackgroundCompiled:
         self.out = np.zeros(fn.nnz_out(0))
         self._proc: subprocess.Popen | None = None
         self._lib: Path | None = None
+        self._watch = False  # waiting for a library another process is building
         self._bind(fn)
         if not compile_:
             self.note = "interpreted: code generation not asked for"
@@ -222,6 +229,18 @@ class BackgroundCompiled:
             except RuntimeError:  # damaged: compile again
                 lib.unlink(missing_ok=True)
         directory.mkdir(parents=True, exist_ok=True)
+        running = _running_compiles(directory)
+        if lib.name in running.values():
+            # the same library is being built by another run: wait for its file
+            self._lib = lib
+            self._watch = True
+            self.note = (f"interpreted until compiled: another process is building {lib.name}"
+                         " in the background")
+            return
+        if len(running) >= MAX_BACKGROUND_COMPILES:
+            self.note = (f"interpreted: {len(running)} background compile(s) already running in"
+                         f" {directory} (at most {MAX_BACKGROUND_COMPILES} at once)")
+            return
         tmp = Path(tempfile.mkdtemp(prefix="stlcontrol-cg-", dir=directory))
         src = tmp / f"{self.fn.name()}.c"
         src.write_text(source)
@@ -234,6 +253,7 @@ class BackgroundCompiled:
             ["sh", "-c", script, compiler, *CFLAGS, "-o", str(out), str(src), "-lm"],
             env={**os.environ, "OUT": str(out), "LIB": str(lib), "TMP": str(tmp)},
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        (tmp / "pid").write_text(f"{self._proc.pid} {lib.name}\n")
         self._lib = lib
         self.note = (f"interpreted until compiled: {compiler} is building {lib.name} in the"
                      " background")
@@ -241,10 +261,22 @@ class BackgroundCompiled:
     @property
     def pending(self) -> bool:
         """The compiler is still running for this function."""
-        return self._proc is not None
+        return self._proc is not None or self._watch
 
     def refresh(self) -> bool:
         """Swap in the compiled library if the compiler has finished; True when it did."""
+        if self._watch:
+            lib = self._lib
+            if lib is None or not lib.exists():
+                return False
+            self._watch = False
+            try:
+                self._bind(ca.external(self.fn.name(), str(lib)))
+                self.note = f"compiled: {self.fn.name()} (built by another process)"
+                return True
+            except RuntimeError as exc:
+                self.note = f"interpreted: the compiled library did not load ({exc})"
+                return False
         if self._proc is None or self._proc.poll() is None:
             return False
         code, self._proc = self._proc.returncode, None
@@ -259,3 +291,28 @@ class BackgroundCompiled:
                 return False
         self.note = f"interpreted: the compiler failed (exit {code})"
         return False
+
+
+def _running_compiles(directory: Path) -> dict[int, str]:
+    """Background compiles running in ``directory``: process id -> library name. Work
+    folders whose compiler is gone (killed, machine restarted) are removed."""
+    out: dict[int, str] = {}
+    for work in Path(directory).glob("stlcontrol-cg-*"):
+        pid_file = work / "pid"
+        try:
+            pid_text, name = pid_file.read_text().split()
+            pid = int(pid_text)
+        except (OSError, ValueError):
+            continue  # a folder being created, or a synchronous compile's: not ours to judge
+        try:
+            os.kill(pid, 0)
+            # a process id reused after an hour is not our compiler any more
+            if time.time() - pid_file.stat().st_mtime > STALE_COMPILE_S:
+                raise ProcessLookupError
+        except (ProcessLookupError, FileNotFoundError):
+            shutil.rmtree(work, ignore_errors=True)
+            continue
+        except PermissionError:
+            pass  # alive, another user's
+        out[pid] = name
+    return out
