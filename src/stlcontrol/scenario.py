@@ -87,6 +87,8 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "solver": (str, "'ipopt' or 'sqp'"),
         "sqp": (dict, "a table of SQP options (docs/scenarios.md)"),
         "pull_max": (_NUM, "a number >= 1 (cap of the pull that grows near a deadline)"),
+        "margin_goal": (_NUM, "a number >= 0 (soft margin beyond the barrier's; 0: off)"),
+        "margin_weight": (_NUM, "a positive number (weight of the soft margin)"),
     },
     "supervisor": {
         "tangent_on": (_NUM, "a number (composed barrier value switching the tangent on)"),

@@ -68,6 +68,12 @@ class ProgramConfig:
     #: Largest multiplier w of the potential the supervisor may set as a deadline nears
     #: (docs/method.md "Defaults"); 1 keeps the potential's weight fixed at K_F.
     pull_max: float = 4.0
+    #: Margin the program aims for beyond the barrier margin where time allows: a soft
+    #: term pulls every active barrier term towards h >= margin_goal (spec units), weighted
+    #: by ``margin_weight * K_F / w`` so that it fades as the pull w grows near a deadline.
+    #: 0 turns it off (the paper's program).
+    margin_goal: float = 0.0
+    margin_weight: float = 1.0
 
     def __post_init__(self):
         if self.cbf not in CBF_KINDS:
@@ -94,6 +100,11 @@ class ProgramConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.01):
                 raise ConfigError(f"{name} must be a number >= 0.01, got {v!r}")
+        if not (np.isfinite(self.margin_goal) and self.margin_goal >= 0):
+            raise ConfigError(f"margin_goal must be a number >= 0, got {self.margin_goal!r}")
+        if not (np.isfinite(self.margin_weight) and self.margin_weight > 0):
+            raise ConfigError(f"margin_weight must be a positive number, got"
+                              f" {self.margin_weight!r}")
         if not (np.isfinite(self.pull_max) and self.pull_max >= 1):
             raise ConfigError(f"pull_max must be a number >= 1, got {self.pull_max!r}")
         if not np.isfinite(self.target):

@@ -18,6 +18,9 @@ with the residuals (each stage k, N stages)
   multiplier. The paper's eq. (15) uses |r* - rho~|, whose kink at rho~ = r* makes the
   objective non-smooth; the square (its eq. 11) is smooth, and the one-sided max stops the
   pull once the target is reached;
+* ``sqrt(K_F m_w / (N w_pull)) M_jk max(0, m_goal - h_j(x_k))`` for every barrier term j on
+  at stage k (mask M), only when ``margin_goal > 0``: a soft margin beyond the barrier's
+  hard one, which fades as the pull grows near a deadline (``ProgramConfig.margin_goal``);
 * ``sqrt(2 K_v / N) dp_k / step_dt``: the motion cost on the predicted speed of the motion
   states (the paper has none; without it a double integrator orbits each target: the
   potential is a spring with no damper);
@@ -208,6 +211,13 @@ class StepProblem:
                 vals = self.obj_terms.h(xs[k]) + (1 - sym["objective_mask"]) * OFF
                 rho = smooth_min_sx(vals, cfg.eta1)
                 res.append(ca.sqrt(cfg.K_F * sym["pull"] / N) * ca.fmax(0, cfg.target - rho))
+        if cfg.margin_goal > 0 and self.n_c > 0:
+            # the soft margin (ProgramConfig.margin_goal): every barrier term on at stage k
+            # is pulled towards h >= margin_goal, more weakly as the pull w grows
+            weight = ca.sqrt(cfg.K_F * cfg.margin_weight / (N * sym["pull"]))
+            for k in range(1, N + 1):
+                h = self.cbf_terms.h(xs[k])
+                res.append(weight * sym["barrier_mask"][:, k] * ca.fmax(0, cfg.margin_goal - h))
         if cfg.K_v > 0:
             idx = [list(self.system.state_names).index(s) for s in self.motion_states]
             for k in range(N):
