@@ -64,10 +64,10 @@ def main(argv=None) -> int:
         with open(args.json, "w") as f:
             json.dump({"command": cmd, "rows": rows}, f, indent=2)
     if args.markdown:
-        _report.write_markdown(args.markdown, cmd, table,
-                               notes=["ok: satisfied with 0 violating samples and 0 solver failures;"
-                               " rho: standard robustness of the spec; s: wall time of the"
-                               " run (set-up and closed loop), same invocation."])
+        note = ("ok: satisfied with 0 violating samples and 0 solver failures; rho: standard"
+                " robustness of the spec; s: wall time of the run (set-up and closed loop),"
+                " same invocation.")
+        _report.write_markdown(args.markdown, cmd, table, notes=[note])
     return 0
 
 
