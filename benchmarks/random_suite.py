@@ -19,6 +19,37 @@ metres), so that instances drawn at different scales can be compared. The median
 table are over the runs that finished (a run stopped at ``--run-time-limit`` has none); the
 MILP's are over the MILP-feasible instances.
 
+Closed loop against open loop under noise (``--noise STD``)
+------------------------------------------------------------
+Every instance is run with Gaussian process noise ``w`` on the state derivative
+(:class:`stlcontrol.sim.uncertainty.Uncertainty`, ``process_noise``, drawn once per sample
+and held over it) by three methods:
+
+- ``ours``: the decomposition controller, closed loop, defaults;
+- ``open_loop``: the MILP's plan from ``x0`` replayed whatever the state (the MILP
+  baseline's default mode). The plan is solved once and replayed twice, without noise (the
+  witness ``milp_feasible``) and with it;
+- ``mpc``: the MILP in receding-horizon mode (``mode="mpc"``): a re-solve at every grid step
+  (``[milp] grid_dt``) with the measured states at the past grid times fixed. Its horizon is
+  ``--mpc-horizon-fraction`` (default 0.5) of the instance's deadline ``T``, rounded up to
+  whole grid steps; its per-solve HiGHS time limit is ``--mpc-time-limit`` seconds
+  (default: one grid step, the period between re-solves, so that a re-solve could run in
+  real time). Its objective is ``--milp-objective`` like the open-loop plan's.
+
+``STD`` is in base units: the level given to the simulator is ``STD * s`` on every state,
+with ``s`` the instance's unit scale (``Instance.transform.scale``; positions, velocities
+and accelerations all scale with ``s``, so ``w`` has the same effect relative to the layout
+at every scale). The noise seed of an instance is its seed, the same for its three methods:
+every method sees the same sequence of draws. ``--noise 0`` runs the same three methods
+without noise.
+
+Per method: ``success`` (satisfied, 0 violating samples, 0 solver failures; for the MILP a
+failure is a step without a MILP solution), ``robustness`` (also ``/ s``), and
+``compute_per_s``: the sum of the steps' solve times (the MILP's HiGHS time of every solve;
+the controller's per-step solve time) divided by ``t_final``, seconds of compute per second
+of motion. The table gives per family and overall the successes of each method out of the
+instances, and medians over the runs that finished.
+
 Tune on ``stlcontrol.problems.TUNING_SEEDS`` only; ``HELD_OUT_SEEDS`` are for reporting.
 
 Usage::
@@ -26,6 +57,7 @@ Usage::
     python benchmarks/random_suite.py --count 30 --seed 0 --solver ipopt --json out.json
     python benchmarks/random_suite.py --count 8 --seed 0 --families corridor --no-milp
     python benchmarks/random_suite.py --count 3 --seed 0 --save out/toml --figures out/fig
+    python benchmarks/random_suite.py --count 16 --seed 100 --solver sqp --noise 0.05
 """
 
 from __future__ import annotations
@@ -46,7 +78,9 @@ import numpy as np
 
 from stlcontrol.jsonsafe import json_safe
 from stlcontrol.problems import FAMILIES, HELD_OUT_SEEDS, TUNING_SEEDS, Box, Disc, instance
-from stlcontrol.runner import run_scenario
+from stlcontrol.runner import build_controller, run_scenario
+from stlcontrol.sim.simulate import simulate
+from stlcontrol.sim.uncertainty import Uncertainty
 
 
 class RunTimeout(Exception):
@@ -157,6 +191,147 @@ def run_instance(family: str, seed: int, args) -> tuple[dict, object, object]:
     return row, res, milp_res
 
 
+#: The methods of a ``--noise`` run, in the table's order.
+NOISE_METHODS = ("ours", "open_loop", "mpc")
+
+
+class _Replay:
+    """An open-loop MILP controller whose plan is already solved: ``init`` returns it."""
+
+    def __init__(self, ctrl, state):
+        self.ctrl, self.state0, self.name, self.system = ctrl, state, ctrl.name, ctrl.system
+
+    def init(self, x0, t0: float = 0.0):
+        return self.state0
+
+    def step(self, state, x, t: float):
+        return self.ctrl.step(state, x, t)
+
+
+def _simulate(scen, ctrl, limit: float, unc: Uncertainty | None) -> dict:
+    """One closed-loop run of ``ctrl`` as a method row (``error`` set when it raised)."""
+    t0 = time.perf_counter()
+    try:
+        res = simulate(ctrl.system, ctrl, np.asarray(scen.x0), scen.t_final, scen.dt,
+                       spec=scen.formula(), until=scen.until, progress=_timer(limit),
+                       uncertainty=unc)
+    except RunTimeout as exc:
+        return {"wall_s": time.perf_counter() - t0, "timeout": True, "error": str(exc),
+                "success": False}
+    except Exception as exc:  # a bug or a refusal: recorded, the suite goes on
+        return {"wall_s": time.perf_counter() - t0, "timeout": False,
+                "error": f"{type(exc).__name__}: {exc}", "success": False}
+    m = res.metrics
+    solve_s = float(sum(st.solve_time_s for st in res.steps))
+    row = {"wall_s": time.perf_counter() - t0, "timeout": False, "error": None,
+           "satisfied": bool(m.satisfied), "robustness": float(m.robustness["standard"]),
+           "violating_samples": int(m.violating_samples),
+           "solver_failures": int(m.solver_failures), "solve_s": solve_s,
+           "compute_per_s": solve_s / float(scen.t_final)}
+    row["success"] = bool(row["satisfied"] and row["violating_samples"] == 0
+                          and row["solver_failures"] == 0)
+    solves = getattr(res.final_state, "solves", None)
+    if solves is not None:
+        row["milp_solves"] = len(solves)
+        row["milp_solves_without_solution"] = sum(not r.has_solution for r in solves)
+    return row
+
+
+def mpc_settings(scen, args) -> tuple[float, float]:
+    """The MPC horizon (s, whole grid steps) and per-solve time limit (s) of an instance."""
+    grid = float(scen.milp.get("grid_dt", 1.0))
+    steps = max(1, math.ceil(args.mpc_horizon_fraction * scen.t_final / grid - 1e-9))
+    horizon = min(steps * grid, float(scen.t_final))
+    return horizon, (args.mpc_time_limit if args.mpc_time_limit else grid)
+
+
+def run_noise_instance(family: str, seed: int, args) -> tuple[dict, list[dict]]:
+    """Row of one instance under ``--noise``, and one row per method."""
+    inst = instance(family, seed)
+    scen, s = inst.scenario, inst.transform.scale
+    unc = Uncertainty(process_noise=args.noise * s, seed=int(seed))
+    row: dict = {"name": inst.name, "family": family, "seed": seed,
+                 "transform": inst.transform.to_dict(), "system": inst.layout.system,
+                 "horizon_s": inst.layout.horizon, "scale": s, "noise_std_base": args.noise,
+                 "process_noise": args.noise * s, "noise_seed": int(seed)}
+    runs: dict[str, dict] = {}
+    ours = build_controller(scen, "decomposition", solver=args.solver)
+    runs["ours"] = _simulate(scen, ours, args.run_time_limit, unc)
+    limit = args.milp_time_limit or float(scen.milp.get("time_limit", 30.0))
+    row["milp_time_limit"] = limit
+    t0 = time.perf_counter()
+    try:
+        milp = build_controller(scen, "milp", time_limit=limit, objective=args.milp_objective)
+        plan = milp.init(np.asarray(scen.x0))
+    except Exception as exc:  # recorded, the suite goes on
+        err = {"wall_s": time.perf_counter() - t0, "timeout": False,
+               "error": f"{type(exc).__name__}: {exc}", "success": False}
+        runs["open_loop"], row["milp_feasible"] = err, False
+    else:
+        replay = _Replay(milp, plan)
+        clean = _simulate(scen, replay, 10 * limit + 60, None)
+        row["milp_feasible"] = bool(clean.get("satisfied")
+                                    and clean.get("violating_samples") == 0)
+        runs["open_loop"] = (clean if args.noise == 0 else
+                             _simulate(scen, replay, 10 * limit + 60, unc))
+        if "solve_s" in runs["open_loop"]:  # the plan's solve, counted in each replay
+            runs["open_loop"]["milp_solves"] = 1
+    horizon, per_solve = mpc_settings(scen, args)
+    row["mpc_horizon_s"], row["mpc_time_limit"] = horizon, per_solve
+    try:
+        mpc = build_controller(scen, "milp", mode="mpc", mpc_horizon=horizon,
+                               time_limit=per_solve, objective=args.milp_objective)
+    except Exception as exc:
+        runs["mpc"] = {"wall_s": 0.0, "timeout": False,
+                       "error": f"{type(exc).__name__}: {exc}", "success": False}
+    else:
+        n_solves = math.ceil(scen.t_final / float(scen.milp.get("grid_dt", 1.0))) + 1
+        runs["mpc"] = _simulate(scen, mpc, 3 * n_solves * per_solve + 60, unc)
+    methods = []
+    for name in NOISE_METHODS:
+        r = runs[name]
+        if r.get("robustness") is not None:
+            r["robustness_base"] = r["robustness"] / s
+        row[f"{name}_success"] = r["success"]
+        methods.append({"name": inst.name, "family": family, "seed": seed, "method": name,
+                        "noise_std_base": args.noise, "process_noise": args.noise * s,
+                        "noise_seed": int(seed), "scale": s, "t_final": float(scen.t_final),
+                        **r})
+    if args.save:
+        out = Path(args.save)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f"{inst.name}.toml").write_text(inst.toml)
+    return row, methods
+
+
+def noise_summary(rows: list[dict], methods: list[dict]) -> list[dict]:
+    """Per family, then all: successes of each method, median robustness (base units) and
+    median compute per second of motion."""
+    out = []
+    for fam in [*dict.fromkeys(r["family"] for r in rows), "all"]:
+        rs = [r for r in rows if fam in ("all", r["family"])]
+        entry = {"family": fam, "instances": len(rs),
+                 "milp_feasible": sum(bool(r["milp_feasible"]) for r in rs)}
+        for name in NOISE_METHODS:
+            ms = [m for m in methods if m["method"] == name and fam in ("all", m["family"])]
+            entry[f"{name}_success"] = sum(bool(m["success"]) for m in ms)
+            entry[f"{name}_rho"] = _median(m.get("robustness_base") for m in ms)
+            entry[f"{name}_cps"] = _median(m.get("compute_per_s") for m in ms)
+        out.append(entry)
+    return out
+
+
+NOISE_COLUMNS = (("family", "family", "{}"), ("instances", "n", "{}"),
+                 ("milp_feasible", "MILP plan ok", "{}"),
+                 ("ours_success", "ours ok", "{}"), ("open_loop_success", "open loop ok", "{}"),
+                 ("mpc_success", "MPC ok", "{}"), ("ours_rho", "ours rho/s", "{:.3f}"),
+                 ("open_loop_rho", "open loop rho/s", "{:.3f}"),
+                 ("mpc_rho", "MPC rho/s", "{:.3f}"),
+                 ("ours_cps", "ours compute s/s", "{:.3f}"),
+                 ("open_loop_cps", "open loop compute s/s", "{:.3f}"),
+                 ("mpc_cps", "MPC compute s/s", "{:.3f}"))
+
+
 def draw(inst, res, milp_res, path: Path) -> None:
     """The instance's shapes (turned boxes included) and both trajectories."""
     import matplotlib
@@ -224,22 +399,22 @@ COLUMNS = (("family", "family", "{}"), ("instances", "n", "{}"),
            ("wall_max", "wall max s", "{:.1f}"))
 
 
-def table_text(summ: list[dict]) -> str:
+def table_text(summ: list[dict], columns=COLUMNS) -> str:
     """The summary as a fixed-width text table."""
-    cells = [[head for _, head, _ in COLUMNS]]
-    cells += [[fmt.format(row[key]) for key, _, fmt in COLUMNS] for row in summ]
-    widths = [max(len(r[i]) for r in cells) for i in range(len(COLUMNS))]
+    cells = [[head for _, head, _ in columns]]
+    cells += [[fmt.format(row[key]) for key, _, fmt in columns] for row in summ]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(columns))]
     lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in
                        enumerate(zip(r, widths, strict=True))) for r in cells]
     lines.insert(1, "-" * len(lines[0]))
     return "\n".join(lines)
 
 
-def table_markdown(summ: list[dict]) -> str:
+def table_markdown(summ: list[dict], columns=COLUMNS) -> str:
     """The summary as a Markdown table."""
-    head = "| " + " | ".join(h for _, h, _ in COLUMNS) + " |"
-    sep = "|" + "|".join("---" if i == 0 else "---:" for i in range(len(COLUMNS))) + "|"
-    body = ["| " + " | ".join(fmt.format(r[k]) for k, _, fmt in COLUMNS) + " |"
+    head = "| " + " | ".join(h for _, h, _ in columns) + " |"
+    sep = "|" + "|".join("---" if i == 0 else "---:" for i in range(len(columns))) + "|"
+    body = ["| " + " | ".join(fmt.format(r[k]) for k, _, fmt in columns) + " |"
             for r in summ]
     return "\n".join([head, sep, *body])
 
@@ -280,6 +455,13 @@ def main(argv=None) -> int:
                     " margin rho_min; maximising robustness missed plans within 30 s)")
     ap.add_argument("--run-time-limit", type=float, default=60.0,
                     help="wall seconds of one controller run before it counts as failed")
+    ap.add_argument("--noise", type=float, default=None, metavar="STD",
+                    help="run ours, the open-loop MILP plan and the MILP in MPC mode under"
+                    " Gaussian process noise of this std (base units, times the unit scale)")
+    ap.add_argument("--mpc-horizon-fraction", type=float, default=0.5,
+                    help="with --noise: the MPC horizon as a fraction of T (whole grid steps)")
+    ap.add_argument("--mpc-time-limit", type=float, default=None,
+                    help="with --noise: HiGHS seconds per MPC solve (default: one grid step)")
     ap.add_argument("--save", help="directory for each instance's scenario TOML")
     ap.add_argument("--figures", help="directory for a trajectory figure per instance")
     args = ap.parse_args(argv)
@@ -288,6 +470,12 @@ def main(argv=None) -> int:
     if bad or not fams or args.count < 1:
         ap.error(f"--families: unknown {bad}; families: {', '.join(FAMILIES)}" if bad
                  else "--count must be >= 1 and --families not empty")
+    if args.noise is not None and not (math.isfinite(args.noise) and args.noise >= 0):
+        ap.error(f"--noise {args.noise!r} must be a number >= 0")
+    if not 0 < args.mpc_horizon_fraction <= 1:
+        ap.error(f"--mpc-horizon-fraction {args.mpc_horizon_fraction!r} must be in (0, 1]")
+    if args.noise is not None and (args.no_milp or args.figures):
+        ap.error("--noise runs the MILP (no --no-milp) and draws no figures")
     last = args.seed + args.count - 1
     if args.seed < HELD_OUT_SEEDS.stop and last >= HELD_OUT_SEEDS.start:
         print(f"note: seeds {args.seed}-{last} include held-out seeds (report only, never"
@@ -295,6 +483,8 @@ def main(argv=None) -> int:
     elif not (args.seed in TUNING_SEEDS and last in TUNING_SEEDS):
         print(f"note: seeds {args.seed}-{last} are outside the tuning range", file=sys.stderr)
 
+    if args.noise is not None:
+        return main_noise(args, fams, argv)
     rows = []
     tree = commit()  # before the runs: the code they ran with
     t_start = time.perf_counter()
@@ -324,6 +514,48 @@ def main(argv=None) -> int:
     if args.markdown:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
         Path(args.markdown).write_text(table_markdown(summ) + "\n")
+    return 0
+
+
+def _write(args, doc: dict, table_md: str) -> None:
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(json_safe(doc), indent=1))
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(table_md + "\n")
+
+
+def main_noise(args, fams: list[str], argv) -> int:
+    """The ``--noise`` run: three methods per instance under the same noise draws."""
+    rows: list[dict] = []
+    methods: list[dict] = []
+    tree = commit()
+    t_start = time.perf_counter()
+    command = " ".join(shlex.quote(a) for a in [sys.argv[0], *(argv or sys.argv[1:])])
+    for i in range(args.count):
+        fam, seed = fams[i % len(fams)], args.seed + i
+        row, ms = run_noise_instance(fam, seed, args)
+        rows.append(row)
+        methods.extend(ms)
+        cells = "  ".join(
+            f"{m['method']} {'ok' if m['success'] else 'FAIL'}"
+            f" rho/s {m.get('robustness_base', math.nan):7.3f}"
+            f" {m.get('compute_per_s', math.nan):6.3f} s/s" for m in ms)
+        print(f"{row['name']:<22} {row['system'][:6]:<6} scale {row['scale']:9.3g}"
+              f"  plan {'ok' if row['milp_feasible'] else 'no':<3} {cells}", flush=True)
+        summ = noise_summary(rows, methods)
+        # written after every instance, so that a stopped run leaves its finished rows
+        _write(args, {"instances": rows, "methods": methods, "summary": summ,
+                      "complete": i + 1 == args.count, "command": command,
+                      "machine": machine(), "commit": tree,
+                      "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())},
+               table_markdown(summ, NOISE_COLUMNS))
+    summ = noise_summary(rows, methods)
+    print()
+    print(table_text(summ, NOISE_COLUMNS))
+    print(f"\nnoise std {args.noise:g} base units; compute s/s: solve time per second of"
+          f" motion; total {time.perf_counter() - t_start:.0f} s")
     return 0
 
 
