@@ -34,7 +34,11 @@ and held over it) by three methods:
   ``--mpc-horizon-fraction`` (default 0.5) of the instance's deadline ``T``, rounded up to
   whole grid steps; its per-solve HiGHS time limit is ``--mpc-time-limit`` seconds
   (default: one grid step, the period between re-solves, so that a re-solve could run in
-  real time). Its objective is ``--milp-objective`` like the open-loop plan's.
+  real time). Its objective is ``--mpc-objective`` (default ``robustness``, the MILP's own
+  default): each re-solve fixes the measured past, whose predicates must keep the margin
+  ``rho_min``, and with ``none`` a plan has only that margin, so a measured state a little
+  off it left later re-solves infeasible (even without noise, by solver tolerance); with
+  ``robustness`` the plan keeps what margin it can.
 
 ``STD`` is in base units: the level given to the simulator is ``STD * s`` on every state,
 with ``s`` the instance's unit scale (``Instance.transform.scale``; positions, velocities
@@ -278,9 +282,10 @@ def run_noise_instance(family: str, seed: int, args) -> tuple[dict, list[dict]]:
             runs["open_loop"]["milp_solves"] = 1
     horizon, per_solve = mpc_settings(scen, args)
     row["mpc_horizon_s"], row["mpc_time_limit"] = horizon, per_solve
+    row["mpc_objective"], row["milp_objective"] = args.mpc_objective, args.milp_objective
     try:
         mpc = build_controller(scen, "milp", mode="mpc", mpc_horizon=horizon,
-                               time_limit=per_solve, objective=args.milp_objective)
+                               time_limit=per_solve, objective=args.mpc_objective)
     except Exception as exc:
         runs["mpc"] = {"wall_s": 0.0, "timeout": False,
                        "error": f"{type(exc).__name__}: {exc}", "success": False}
@@ -462,6 +467,8 @@ def main(argv=None) -> int:
                     help="with --noise: the MPC horizon as a fraction of T (whole grid steps)")
     ap.add_argument("--mpc-time-limit", type=float, default=None,
                     help="with --noise: HiGHS seconds per MPC solve (default: one grid step)")
+    ap.add_argument("--mpc-objective", choices=("none", "robustness", "input"),
+                    default="robustness", help="with --noise: the MPC re-solves' objective")
     ap.add_argument("--save", help="directory for each instance's scenario TOML")
     ap.add_argument("--figures", help="directory for a trajectory figure per instance")
     args = ap.parse_args(argv)
