@@ -469,9 +469,17 @@ def main(argv=None) -> int:
                     help="with --noise: HiGHS seconds per MPC solve (default: one grid step)")
     ap.add_argument("--mpc-objective", choices=("none", "robustness", "input"),
                     default="robustness", help="with --noise: the MPC re-solves' objective")
+    ap.add_argument("--render", metavar="JSON",
+                    help="only write --markdown from the JSON of a finished --noise run")
     ap.add_argument("--save", help="directory for each instance's scenario TOML")
     ap.add_argument("--figures", help="directory for a trajectory figure per instance")
     args = ap.parse_args(argv)
+    if args.render:
+        if not args.markdown:
+            ap.error("--render needs --markdown")
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(noise_markdown(json.loads(Path(args.render).read_text())))
+        return 0
     fams = [f.strip() for f in args.families.split(",") if f.strip()]
     bad = [f for f in fams if f not in FAMILIES]
     if bad or not fams or args.count < 1:
@@ -524,13 +532,42 @@ def main(argv=None) -> int:
     return 0
 
 
-def _write(args, doc: dict, table_md: str) -> None:
+def _span(values: list[float]) -> str:
+    return "-" if not values else (f"{values[0]:.2f}" if values[0] == values[-1] else
+                                   f"{values[0]:.2f}-{values[-1]:.2f}")
+
+
+def noise_markdown(doc: dict) -> str:
+    """The table file of a ``--noise`` run's JSON document: a header line (command, commit,
+    date, machine), the table, a note on the settings."""
+    mach = doc["machine"]
+    rows = doc["instances"]
+    grids = sorted({r["mpc_horizon_s"] / r["horizon_s"] for r in rows if "mpc_horizon_s" in r})
+    limits = sorted({r["mpc_time_limit"] for r in rows if "mpc_time_limit" in r})
+    head = (f"Measured with `python {doc['command']}` at commit `{doc['commit']}`,"
+            f" {doc['date_utc']} UTC, on {mach['cpu']} ({mach['cpus']} cores), Python"
+            f" {mach['python']}" + "".join(f", {k} {v}" for k, v in mach["versions"].items()
+                                           if v) + ".")
+    std = rows[0]["noise_std_base"] if rows else math.nan
+    note = (f"Process noise std {std:g} base units (times each instance's unit scale), the"
+            " same draws for the three methods of an instance. Successes are counted out of"
+            " the n instances; MILP plan ok: the open-loop plan satisfies the spec without"
+            f" noise. MPC: horizon {_span(grids)} of the deadline T (whole grid steps),"
+            f" {', '.join(f'{v:g}' for v in limits)} s per solve,"
+            f" objective {rows[0].get('mpc_objective', '-') if rows else '-'}. compute s/s:"
+            " solve time per second of motion (median).")
+    if not doc.get("complete", True):
+        note += f" Stopped after {len(rows)} instances."
+    return "\n\n".join([head, table_markdown(doc["summary"], NOISE_COLUMNS), note]) + "\n"
+
+
+def _write(args, doc: dict) -> None:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(json_safe(doc), indent=1))
     if args.markdown:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(table_md + "\n")
+        Path(args.markdown).write_text(noise_markdown(json_safe(doc)))
 
 
 def main_noise(args, fams: list[str], argv) -> int:
@@ -556,8 +593,7 @@ def main_noise(args, fams: list[str], argv) -> int:
         _write(args, {"instances": rows, "methods": methods, "summary": summ,
                       "complete": i + 1 == args.count, "command": command,
                       "machine": machine(), "commit": tree,
-                      "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())},
-               table_markdown(summ, NOISE_COLUMNS))
+                      "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())})
     summ = noise_summary(rows, methods)
     print()
     print(table_text(summ, NOISE_COLUMNS))
