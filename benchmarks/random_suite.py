@@ -469,8 +469,9 @@ def main(argv=None) -> int:
                     help="with --noise: HiGHS seconds per MPC solve (default: one grid step)")
     ap.add_argument("--mpc-objective", choices=("none", "robustness", "input"),
                     default="robustness", help="with --noise: the MPC re-solves' objective")
-    ap.add_argument("--render", metavar="JSON",
-                    help="only write --markdown from the JSON of a finished --noise run")
+    ap.add_argument("--render", metavar="JSON[,JSON...]",
+                    help="only write --markdown from the JSON of finished --noise runs (one"
+                    " header, table and note each, in the order given)")
     ap.add_argument("--save", help="directory for each instance's scenario TOML")
     ap.add_argument("--figures", help="directory for a trajectory figure per instance")
     args = ap.parse_args(argv)
@@ -478,7 +479,8 @@ def main(argv=None) -> int:
         if not args.markdown:
             ap.error("--render needs --markdown")
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(noise_markdown(json.loads(Path(args.render).read_text())))
+        docs = [json.loads(Path(f).read_text()) for f in args.render.split(",") if f]
+        Path(args.markdown).write_text("\n".join(noise_markdown(d) for d in docs))
         return 0
     fams = [f.strip() for f in args.families.split(",") if f.strip()]
     bad = [f for f in fams if f not in FAMILIES]
@@ -549,8 +551,9 @@ def noise_markdown(doc: dict) -> str:
             f" {mach['python']}" + "".join(f", {k} {v}" for k, v in mach["versions"].items()
                                            if v) + ".")
     std = rows[0]["noise_std_base"] if rows else math.nan
-    note = (f"Process noise std {std:g} base units (times each instance's unit scale), the"
-            " same draws for the three methods of an instance. Successes are counted out of"
+    note = (f"Process noise std {std:g} base units (times each instance's unit scale)"
+            + (", the same draws for the three methods of an instance." if std else ".")
+            + " Successes are counted out of"
             " the n instances; MILP plan ok: the open-loop plan satisfies the spec without"
             f" noise. MPC: horizon {_span(grids)} of the deadline T (whole grid steps),"
             f" {', '.join(f'{v:g}' for v in limits)} s per solve,"
