@@ -46,6 +46,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 from stlcontrol.runner import run_scenario  # noqa: E402
 from stlcontrol.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import cpu_model  # noqa: E402
+
 SPACING = 4.0        # m between consecutive targets (and between rows)
 PER_ROW = 8          # targets per row of the serpentine
 TARGET_R = 1.0
@@ -114,33 +117,17 @@ def chain_scenario(k: int, T: float | None = None, milp_time_limit: float | None
     milp["grid_dt"] = 1.0
     if milp_time_limit is not None:
         milp["time_limit"] = float(milp_time_limit)
-    regions = ([{"name": f"R{i}", "center": list(c), "radius": TARGET_R, "kind": "target"}
-                for i, c in enumerate(targets, 1)]
-               + [{"name": f"O{i}", "center": list(c), "radius": OBSTACLE_R, "kind": "obstacle"}
-                  for i, c in enumerate(obstacles, 1)])
     data = {
         "name": f"chain_k{k}_T{T:g}",
         "description": f"{k} sequential reach tasks and {k} obstacles (benchmarks/scaling.py)",
         "system": {"kind": "double_integrator", "dim": 2, "u_max": 1.0},
         "simulation": {"x0": [0.0, 0.0, 0.0, 0.0], "t_final": T, "dt": 0.1},
         "spec": {"text": "\n".join(lines), "until": "standard"},
-        "regions": regions,
         "controller": dict(paper.controller),
         "cbf_design": dict(paper.cbf_design),
         "milp": milp,
     }
     return parse_scenario(data, f"chain(k={k}, T={T:g})")
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def run_row(method: str, k: int, T: float, args) -> dict:
