@@ -3,9 +3,10 @@ returns one :class:`SolveResult`.
 
 Two backends exist: :class:`IpoptBackend` (here; the reference, an interior-point method
 through CasADi's ``nlpsol``) and :class:`~stlcontrol.control.sqp.SQPBackend` (the real-time
-SQP fast path). Both report the objective J and the CBF rows g at the plan they return,
-evaluated by the problem's own ``evaluate`` function, so candidates from either backend are
-ranked by the same numbers (:func:`rank`).
+SQP fast path). Both report the objective J and the CBF rows g of the problem at the plan
+they return, so candidates from either backend are ranked by the same numbers (:func:`rank`):
+IPOPT returns J and g at its solution itself; the SQP backend evaluates them once after its
+last QP (:class:`PlanEvaluator`, the problem's ``evaluate`` function).
 """
 
 from __future__ import annotations
@@ -114,7 +115,6 @@ class IpoptBackend:
         self.options = opts
         self.solver = ca.nlpsol("step", "ipopt", {"x": problem.w, "p": problem.p,
                                                   "f": problem.J, "g": problem.g}, opts)
-        self.evaluate = PlanEvaluator(problem)
 
     def solve(self, p: np.ndarray, start: WarmStart | None = None) -> SolveResult:
         pr = self.problem
@@ -129,8 +129,12 @@ class IpoptBackend:
         elapsed = time.perf_counter() - t0
         stats = self.solver.stats()
         w = np.asarray(sol["x"]).ravel()
-        objective, slack, violation = self.evaluate(w, p)
-        U, _ = pr.plan(w)
+        # IPOPT returns J and g at the plan it returns: no second evaluation
+        objective = float(sol["f"])
+        g = np.asarray(sol["g"]).ravel()
+        violation = max(0.0, float(-g.min())) if g.size else 0.0
+        U, S = pr.plan(w)
+        slack = max(0.0, float(S.max())) if S.size else 0.0
         return SolveResult(
             U=U, success=bool(stats.get("success", False)),
             status=str(stats.get("return_status", "unknown")),
