@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError, ControllerError
+from .scales import ProblemScales
 
 CBF_KINDS = ("hocbf", "dcbf", "none")
 #: HOCBF row layouts: one row per relative degree on the composed b, or one row per term.
@@ -74,8 +75,14 @@ class ProgramConfig:
     #: 0 turns it off (the paper's program).
     margin_goal: float = 0.0
     margin_weight: float = 1.0
+    #: The units every other number is read in (:mod:`~.scales`): None keeps the spec's own
+    #: units (lengths in the spec's units, times in seconds, inputs as they are);
+    #: :func:`~.defaults.default_config` sets the problem's derived scales.
+    scales: ProblemScales | None = None
 
     def __post_init__(self):
+        if self.scales is not None and not isinstance(self.scales, ProblemScales):
+            raise ConfigError(f"scales must be a ProblemScales or None, got {self.scales!r}")
         if self.cbf not in CBF_KINDS:
             raise ConfigError(f"cbf must be one of {CBF_KINDS}, got {self.cbf!r}")
         if self.cbf_rows not in CBF_ROWS:

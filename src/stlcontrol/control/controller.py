@@ -29,6 +29,7 @@ from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
 from .problem import StepParameters, WarmStart
 from .program import ProgramConfig, StepProgram, travel_scales
+from .scales import ProblemScales
 from .supervisor import (
     CBFDesign,
     Supervisor,
@@ -148,12 +149,17 @@ class StepController:
             raise ControllerError(
                 f"method {self.method.name!r} enforces {names} by CBF rows, but cbf = 'none'"
                 " builds no rows: these tasks would be ignored. Use cbf = 'hocbf' or 'dcbf'")
-        self.ev_terms: TermSet = build_terms(dec.eventually, system, "h_ev")
-        self.obj_terms: TermSet = build_terms(self.obj_tasks, system, "h_obj")
-        self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf")
+        # every value the supervisor and the program see is in the problem's scales
+        # (control/scales.py): robustness in units of l, times in units of tau
+        self.scales = scales = config.scales if config.scales is not None else ProblemScales()
+        length, tau = scales.length, scales.time
+        self.ev_terms: TermSet = build_terms(dec.eventually, system, "h_ev", length=length)
+        self.obj_terms: TermSet = build_terms(self.obj_tasks, system, "h_obj", length=length)
+        self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf", length=length)
         # every task of a choice's branches, measured for the commitment rule (either kind)
         self.choice_terms: TermSet | None = (
-            build_terms(tuple(t for t in dec.tasks if t.choice is not None), system, "h_choice")
+            build_terms(tuple(t for t in dec.tasks if t.choice is not None), system, "h_choice",
+                        length=length)
             if dec.choices else None)
         self.program = StepProgram(
             system, self.obj_terms, self.cbf_terms, config,
@@ -164,16 +170,20 @@ class StepController:
         )
         pos = [list(system.state_names).index(n) for n in
                (tuple(getattr(system, "position_names", ()) or ()))]
+        self.supervisor_config = supervisor_config
+        speed, accel = travel_scales(system, np.zeros(system.n))
         self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,
                                      self.cbf_terms, config.horizon, step_dt,
-                                     self.cbf_design,
-                                     config=supervisor_config,
+                                     # the rules compare times in seconds
+                                     self.cbf_design.in_seconds(tau),
+                                     config=supervisor_config.in_seconds(tau),
                                      dt=self.dt, exact_until=exact_until,
                                      position_index=pos if len(pos) == 2 else None,
                                      eta=config.eta2, target=config.target,
                                      choice_terms=self.choice_terms,
                                      pull_max=config.pull_max,
-                                     travel=travel_scales(system, np.zeros(system.n)))
+                                     # distances are in units of l
+                                     travel=(speed / length, accel / length))
 
     @property
     def settings(self) -> dict:
@@ -191,7 +201,8 @@ class StepController:
             out[f.name] = getattr(self.cbf_design, f.name)
         out["attempts"] = asdict(self.attempts)
         out.update(self.method.assignment())
-        out["supervisor"] = self.supervisor.config.to_dict()
+        out["supervisor"] = self.supervisor_config.to_dict()
+        out["scales"] = self.scales.to_dict()
         return out
 
     # -- explicit state -------------------------------------------------------------------

@@ -33,9 +33,11 @@ def _state_of(p: ca.SX, pos: list[int], base) -> ca.SX:
 
 def _robustness_nlp(terms: TermSet, rows: list[int], pos: list[int], base, eta: float,
                     name: str, options: dict):
-    """IPOPT maximising the smooth minimum of ``terms`` rows over the position states."""
+    """IPOPT maximising the smooth minimum of ``terms`` rows over the position states, in
+    units of the terms' length scale (its variable is the position over ``terms.length``:
+    the same numbers in any units)."""
     p = ca.SX.sym("p", len(pos))
-    vals = terms.h(_state_of(p, pos, base))
+    vals = terms.h(_state_of(p * terms.length, pos, base))
     rho = smooth_min_sx(vals[rows], eta)
     return ca.nlpsol(name, "ipopt", {"x": p, "f": -rho}, {**_QUIET, **options})
 
@@ -70,6 +72,7 @@ class BestPoints:
     def __init__(self, terms: TermSet, tasks, position_index, eta: float,
                  options: dict | None = None):
         self.position_index = list(position_index)
+        self.length = terms.length
         n = terms.h.size_in(0)[0]
         base = ca.DM(np.zeros(n))
         self._nlp = {}
@@ -86,7 +89,7 @@ class BestPoints:
                                   f" {sorted(self._nlp)})")
         nlp = self._nlp[i]
         start = np.asarray(start, float)
-        out = np.asarray(nlp(x0=start)["x"]).ravel()
+        out = np.asarray(nlp(x0=start / self.length)["x"]).ravel() * self.length
         stats = nlp.stats()
         ok = bool(stats.get("success", False))
         if not ok and not np.all(np.isfinite(out)):
@@ -97,7 +100,8 @@ class BestPoints:
 def max_robustness(terms: TermSet, position_index, x0: np.ndarray, box: float,
                    eta: float, max_iter: int = 100) -> float:
     """Largest smooth robustness of all of ``terms`` over the position states (others at
-    x0), within ``box`` of x0; inf when it reaches ``box / 2`` (unbounded there).
+    x0), within ``box`` (in units of ``terms.length``) of x0; inf when it reaches ``box / 2``
+    (unbounded there). The value is in the terms' units.
 
     Raises
     ------
@@ -108,7 +112,7 @@ def max_robustness(terms: TermSet, position_index, x0: np.ndarray, box: float,
     x0 = np.asarray(x0, float)
     solver = _robustness_nlp(terms, list(range(terms.n_terms)), pos, ca.SX(x0), eta,
                              "rho_max", {"ipopt.max_iter": max_iter})
-    start = x0[pos]
+    start = x0[pos] / terms.length
     sol = solver(x0=start, lbx=start - box, ubx=start + box)
     stats = solver.stats()
     if not stats.get("success", False):

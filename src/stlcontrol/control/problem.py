@@ -42,6 +42,14 @@ the active terms (``cbf_rows = "composed"``: one row per relative degree) or on 
 
 The parameters ``p`` are named (:class:`StepParameters`) and packed by :meth:`StepProblem.pack`
 in the layout :attr:`StepProblem.layout` records.
+
+**Units.** The program is written in the problem's scales (:class:`~.scales.ProblemScales`):
+the terms arrive divided by the length scale ``l`` (their TermSets are built so), the
+decision variables are the inputs divided by their scales (``U = diag(u_scale) U~``, bounds
+likewise), speeds are measured in ``l / tau`` and each HOCBF row of order k is multiplied
+by ``tau^k`` (with ``k1``, ``k2`` read in units of ``1 / tau``). Every number the solver sees
+is then unit-free, and the same problem written in other units is the same NLP. With unit
+scales (the default) the program is in the spec's own units.
 """
 
 from __future__ import annotations
@@ -54,6 +62,7 @@ import numpy as np
 from ..errors import ConfigError, ControllerError
 from .config import ProgramConfig, motion_state_names
 from .degree import relative_degrees
+from .scales import ProblemScales
 from .terms import OFF, TermSet, smooth_min_sx
 
 
@@ -109,6 +118,9 @@ class StepProblem:
         ``(x, u) -> x_next`` over one stage.
     warm_shift : int
         Stages of the previous plan used up by one control step.
+    scales : ProblemScales, optional
+        The units of the program (module docstring); default unit scales. The TermSets must
+        have been built with ``length = scales.length``.
 
     Attributes
     ----------
@@ -123,10 +135,17 @@ class StepProblem:
     """
 
     def __init__(self, system, objective_terms: TermSet, cbf_terms: TermSet,
-                 config: ProgramConfig, discrete_fn: ca.Function, warm_shift: int = 1):
+                 config: ProgramConfig, discrete_fn: ca.Function, warm_shift: int = 1,
+                 scales: ProblemScales | None = None):
         if config.step_dt is None:
             raise ConfigError("config.step_dt must be set (controllers default it to their dt)")
         self.system, self.config = system, config
+        self.scales = scales if scales is not None else ProblemScales()
+        for terms in (objective_terms, cbf_terms):
+            if terms.n_terms and not np.isclose(terms.length, self.scales.length, rtol=1e-12):
+                raise ConfigError(f"terms built with length {terms.length} for a program in"
+                                  f" length scale {self.scales.length}")
+        self.u_scale = self.scales.input_scale(system.m)
         self.obj_terms, self.cbf_terms = objective_terms, cbf_terms
         n, m, N = system.n, system.m, int(config.horizon)
         self.n, self.m, self.N = n, m, N
@@ -154,7 +173,9 @@ class StepProblem:
             self.layout[key] = (offset, tuple(s.shape))
             offset += int(s.numel())
         self.n_p = offset
-        U = sx.sym("U", m, N)
+        U_scaled = sx.sym("U", m, N)  # the decision variables: inputs over their scales
+        U = ca.diag(ca.DM(self.u_scale)) @ U_scaled if not np.all(self.u_scale == 1) else (
+            U_scaled)
         self.n_rows = N * self.n_groups  # stage-major: every group of stage 0, then 1, ...
         S = sx.sym("S", self.n_rows)
         xs = [sym["x0"]]
@@ -164,14 +185,14 @@ class StepProblem:
         self.residuals = self._residuals(xs, U, sym)
         self.J_extra = self._tangent_reward(xs, sym)
         self.g = self._rows(xs, U, S, sym)
-        self.w = ca.vertcat(ca.vec(U), S)
+        self.w = ca.vertcat(ca.vec(U_scaled), S)
         self.p = ca.vertcat(*[ca.vec(s) for s in sym.values()])
         self.linear_cost = np.concatenate([np.zeros(m * N),
                                            np.full(self.n_rows, config.slack_penalty)])
         self.J = (0.5 * ca.sumsqr(self.residuals) + ca.dot(ca.DM(self.linear_cost), self.w)
                   + self.J_extra)
-        lo = np.broadcast_to(np.asarray(system.u_min, float), (m,))
-        hi = np.broadcast_to(np.asarray(system.u_max, float), (m,))
+        lo = np.broadcast_to(np.asarray(system.u_min, float), (m,)) / self.u_scale
+        hi = np.broadcast_to(np.asarray(system.u_max, float), (m,)) / self.u_scale
         self.lbw = np.concatenate([np.tile(lo, N), np.zeros(self.n_rows)])
         self.ubw = np.concatenate([np.tile(hi, N), np.full(self.n_rows, np.inf)])
         self.lbg = np.zeros(self.n_rows)
@@ -205,7 +226,9 @@ class StepProblem:
     def _residuals(self, xs, U, sym) -> ca.SX:
         cfg, N = self.config, self.N
         Q = np.broadcast_to(np.asarray(cfg.Q, dtype=float), (self.m,))
-        res = [ca.sqrt(2 * Q / N) * U[:, k] for k in range(N)]
+        # the input cost on the inputs over their scales (unit scales: the inputs themselves)
+        U_scaled = U / ca.DM(self.u_scale)
+        res = [ca.sqrt(2 * Q / N) * U_scaled[:, k] for k in range(N)]
         if self.n_e > 0:
             for k in range(1, N + 1):
                 vals = self.obj_terms.h(xs[k]) + (1 - sym["objective_mask"]) * OFF
@@ -221,7 +244,7 @@ class StepProblem:
         if cfg.K_v > 0:
             idx = [list(self.system.state_names).index(s) for s in self.motion_states]
             for k in range(N):
-                dp = (xs[k + 1][idx] - xs[k][idx]) / cfg.step_dt
+                dp = (xs[k + 1][idx] - xs[k][idx]) / (cfg.step_dt * self.scales.speed)
                 res.append(np.sqrt(2 * cfg.K_v / N) * dp)
         return ca.vertcat(*res) if res else ca.SX(0, 1)
 
@@ -229,7 +252,7 @@ class StepProblem:
         cfg, pos = self.config, self.position_index
         out = ca.SX(0)
         for k in range(self.N):
-            dp = (xs[k + 1][pos] - xs[k][pos]) / cfg.step_dt
+            dp = (xs[k + 1][pos] - xs[k][pos]) / (cfg.step_dt * self.scales.speed)
             out -= (cfg.K_F * sym["pull"] * sym["tangent_weight"]
                     * ca.dot(sym["tangent_direction"], dp) / self.N)
         return out
@@ -271,8 +294,10 @@ class StepProblem:
         f = self.system.f_casadi(x)
         xdot = f + ca.mtimes(self.system.g_casadi(x), u)
 
+        T = self.scales.time  # derivatives in units of 1 / tau: the row is unit-free
+
         def ddt(expr, flow):
-            return ca.mtimes(ca.jacobian(expr, x), flow) + ca.jacobian(expr, tau)
+            return T * (ca.mtimes(ca.jacobian(expr, x), flow) + ca.jacobian(expr, tau))
 
         if order == 1:
             row = ddt(b, xdot) + cfg.k1 * b
@@ -320,14 +345,15 @@ class StepProblem:
         return p
 
     def plan(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(inputs U as N x m, slacks S) of a decision vector."""
+        """(inputs U as N x m in the inputs' own units, slacks S) of a decision vector."""
         k = self.m * self.N
-        return w[:k].reshape(self.N, self.m), w[k:]
+        return w[:k].reshape(self.N, self.m) * self.u_scale, w[k:]
 
     def start_from(self, U: np.ndarray) -> WarmStart:
-        """A starting point from the inputs ``U`` (N x m) with zero slacks and multipliers."""
+        """A starting point from the inputs ``U`` (N x m, the inputs' own units) with zero
+        slacks and multipliers."""
         w0 = np.zeros(int(self.w.numel()))
-        w0[:U.size] = np.asarray(U, float).ravel()
+        w0[:U.size] = (np.asarray(U, float).reshape(-1, self.m) / self.u_scale).ravel()
         return WarmStart(np.clip(w0, self.lbw, self.ubw), {})
 
     def cold_start(self) -> WarmStart:

@@ -50,7 +50,7 @@ class StepProgram:
                  config: ProgramConfig, discrete_fn: ca.Function, warm_shift: int = 1):
         self.config = config
         self.problem = problem = StepProblem(system, objective_terms, cbf_terms, config,
-                                             discrete_fn, warm_shift)
+                                             discrete_fn, warm_shift, config.scales)
         self.N, self.m = problem.N, problem.m
         self.backend: Backend
         if config.solver == "sqp":
@@ -92,7 +92,8 @@ class StepProgram:
         gamma_arg[:] = gamma
         mask_arg[:] = mask
         self._b_call()
-        return float(self._b_out[0])
+        # in the spec's units (the program's b is measured in the length scale)
+        return float(self._b_out[0]) * self.problem.scales.length
 
 
 def travel_scales(system, x: np.ndarray) -> tuple[float, float]:

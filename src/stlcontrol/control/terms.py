@@ -78,11 +78,13 @@ def smooth_max_under_sx(values: ca.SX, eta: float) -> ca.SX:
 
 
 def compose(node, env: dict, eta: float, exact: bool = False,
-            smooth_norm: float | None = None):
-    """CasADi value of a Boolean tree in NNF: literals evaluated, ``&`` a smooth minimum,
-    ``|`` the under-approximating smooth maximum (``exact``: the true min and max, and exact
-    norms). ``smooth_norm``: the literals' norms smoothed on that length so that the value
-    stays a lower bound (``Expr.evaluate(..., smooth_norm=...)``); ignored when ``exact``."""
+            smooth_norm: float | None = None, length: float = 1.0):
+    """CasADi value of a Boolean tree in NNF: literals evaluated (divided by ``length``,
+    the problem's length scale, so that ``eta`` is unit-free), ``&`` a smooth minimum, ``|``
+    the under-approximating smooth maximum (``exact``: the true min and max, and exact
+    norms). ``smooth_norm``: the literals' norms smoothed on that length (spec units) so that
+    the value stays a lower bound (``Expr.evaluate(..., smooth_norm=...)``); ignored when
+    ``exact``."""
     from ..stl.ast import And, Or
     from ..stl.decompose import is_literal, literal_h
 
@@ -91,9 +93,11 @@ def compose(node, env: dict, eta: float, exact: bool = False,
             val = literal_h(node).evaluate(env, "casadi")
         else:
             val = literal_h(node).evaluate(env, "casadi", smooth_norm=smooth_norm)
-        return ca.SX(val) if not isinstance(val, ca.SX) else val
+        val = ca.SX(val) if not isinstance(val, ca.SX) else val
+        return val / length if length != 1.0 else val
     if isinstance(node, And | Or):
-        vals = ca.vertcat(*[compose(c, env, eta, exact, smooth_norm) for c in node.operands])
+        vals = ca.vertcat(*[compose(c, env, eta, exact, smooth_norm, length)
+                            for c in node.operands])
         if exact:
             return ca.mmin(vals) if isinstance(node, And) else ca.mmax(vals)
         return smooth_min_sx(vals, eta) if isinstance(node, And) else (
@@ -112,15 +116,18 @@ class TermSet:
         ``task_of_term[j]`` is the index (into ``tasks``) of the task term j belongs to.
     h : casadi.Function
         ``h(x) -> (n_terms, 1)``: every term's value (a tree composed smoothly, see
-        :func:`compose`: a lower bound of its robustness).
+        :func:`compose`: a lower bound of its robustness), divided by ``length``.
     rho : casadi.Function
-        The same with the true min and max: every term's robustness.
+        The same with the true min and max: every term's robustness, divided by ``length``.
+    length : float
+        The length scale the values are measured in (1: the spec's own units).
     """
 
     tasks: tuple[Task, ...]
     task_of_term: np.ndarray
     h: ca.Function
     rho: ca.Function | None = None
+    length: float = 1.0
 
     @property
     def n_terms(self) -> int:
@@ -171,12 +178,17 @@ class TermSet:
         )
 
 
-def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = TREE_ETA) -> TermSet:
+def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = TREE_ETA,
+                length: float = 1.0) -> TermSet:
     """Compile the terms of ``tasks`` for ``system`` into CasADi Functions.
 
     ``eta`` is the sharpness of the smooth min/max inside a tree term (literal terms do not
-    use it; the program composes terms with its own eta1/eta2).
+    use it; the program composes terms with its own eta1/eta2), on values divided by
+    ``length`` (the problem's length scale, :mod:`~.scales`; 1 keeps the spec's units).
     """
+    length = float(length)
+    if not (np.isfinite(length) and length > 0):
+        raise ControllerError(f"the length scale must be a positive number, got {length!r}")
     x = ca.SX.sym("x", system.n)
     env = system.signal_env(x)
     exprs = []
@@ -192,10 +204,11 @@ def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = TREE_ET
                 )
             # the solver's value: a smooth lower bound (trees composed smoothly, norms
             # smoothed); the exact robustness is kept apart for deciding when a task is met
-            exprs.append(compose(conjunct, env, eta, smooth_norm=SOLVER_NORM_EPS))
-            exact.append(compose(conjunct, env, eta, exact=True))
+            exprs.append(compose(conjunct, env, eta, smooth_norm=SOLVER_NORM_EPS * length,
+                                 length=length))
+            exact.append(compose(conjunct, env, eta, exact=True, length=length))
             owner.append(i)
     out = ca.vertcat(*exprs) if exprs else ca.SX(0, 1)
     out_exact = ca.vertcat(*exact) if exact else ca.SX(0, 1)
     return TermSet(tuple(tasks), np.asarray(owner, dtype=int), ca.Function(name, [x], [out]),
-                   ca.Function(name + "_rho", [x], [out_exact]))
+                   ca.Function(name + "_rho", [x], [out_exact]), length)

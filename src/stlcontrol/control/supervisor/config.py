@@ -1,14 +1,18 @@
 """Every threshold of the supervisor, in one validated frozen dataclass.
 
 :class:`SupervisorConfig` holds the numbers the run-time rules compare against; each rule
-reads only its own fields. The defaults are absolute (metres of robustness, seconds): they
-are the values the rules were measured with (docs/supervisor.md, "Configuration").
+reads only its own fields. The numbers are in the problem's scales
+(:mod:`stlcontrol.control.scales`): robustness and barrier values in units of the length
+scale ``l`` (the controller measures every term in it), times in units of the time scale
+``tau``; :meth:`SupervisorConfig.in_seconds` converts the times for the rules, which compare
+with the clock (docs/supervisor.md, "Configuration"). With unit scales every number is in
+the spec's own units.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 from ...errors import ConfigError
 
@@ -36,7 +40,7 @@ class SupervisorConfig:
         along it (cosine) is at least this, else clockwise; the small negative value makes
         a head-on approach turn counter-clockwise.
     stall_window : float
-        Stall rule: the window (s) over which the pursued task's progress is measured, and
+        Stall rule: the window (in units of tau) over which the pursued task's progress is measured, and
         the shortest time between two restarts.
     stall_gain : float
         Stalled when the pursued task's robustness rose by less than this over the window.
@@ -47,7 +51,7 @@ class SupervisorConfig:
         gamma of the stay barrier during a committed dwell (below ``commit_margin``).
     choice_margin : float
         Choice rule: an uncommitted branch is replaced only by one whose value (robustness
-        per second left) is larger by this.
+        per unit of time left, in l per tau) is larger by this.
     pull_slack : float
         Pull rule: the potential grows once less than this many times the full-speed travel
         time is left before the pursued task's deadline.
@@ -60,15 +64,15 @@ class SupervisorConfig:
         A field that is not a finite number in its range; the message names it and its value.
     """
 
-    tangent_on: float = 1.5
-    tangent_hysteresis: float = 0.3
+    tangent_on: float = 4.0
+    tangent_hysteresis: float = 1.0
     tangent_weight: float = 0.5
     head_on_tie: float = -0.05
-    stall_window: float = 1.5
-    stall_gain: float = 0.05
-    commit_margin: float = 0.05
-    stay_margin: float = 0.03
-    choice_margin: float = 0.05
+    stall_window: float = 2.0
+    stall_gain: float = 0.15
+    commit_margin: float = 0.15
+    stay_margin: float = 0.1
+    choice_margin: float = 0.15
     pull_slack: float = 2.0
     time_tol: float = TIME_TOL
 
@@ -92,6 +96,18 @@ class SupervisorConfig:
             if (isinstance(value, bool) or not isinstance(value, int | float)
                     or not math.isfinite(value) or not ok(value)):
                 raise ConfigError(f"SupervisorConfig.{f.name} must be {what}, got {value!r}")
+
+    #: Fields measured in units of time (multiplied by tau) and per unit of time (divided).
+    TIME_FIELDS = ("stall_window",)
+    RATE_FIELDS = ("choice_margin",)
+
+    def in_seconds(self, tau: float) -> SupervisorConfig:
+        """The copy the rules read: times in seconds for a time scale of ``tau`` seconds."""
+        if tau == 1.0:
+            return self
+        changes = {k: getattr(self, k) * tau for k in self.TIME_FIELDS}
+        changes.update({k: getattr(self, k) / tau for k in self.RATE_FIELDS})
+        return replace(self, **changes)
 
     def to_dict(self) -> dict:
         """The fields as a plain dict (what the controller's ``settings`` record)."""

@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,6 +18,10 @@ from .stall import StallState
 @dataclass(frozen=True)
 class CBFDesign:
     """How gamma(t) is chosen for each Always predicate (see :func:`design_ramp`).
+
+    Lengths are in units of the problem's length scale ``l`` and times in units of its time
+    scale ``tau`` (:mod:`stlcontrol.control.scales`); :meth:`in_seconds` gives the copy the
+    supervisor reads. With unit scales they are in the spec's own units and seconds.
 
     Attributes
     ----------
@@ -34,10 +38,10 @@ class CBFDesign:
         predicate need not hold before a).
     """
 
-    margin: float = 0.05
-    relax: float = 0.5
-    min_ramp: float = 5.0
-    lead: float = 10.0
+    margin: float = 0.15
+    relax: float = 1.5
+    min_ramp: float = 6.0
+    lead: float = 12.0
 
     def __post_init__(self):
         checks = (("margin", self.margin >= 0, "a number >= 0"),
@@ -47,6 +51,12 @@ class CBFDesign:
         for name, ok, what in checks:
             if not (ok and np.isfinite(getattr(self, name))):
                 raise ControllerError(f"{name} must be {what}, got {getattr(self, name)!r}")
+
+    def in_seconds(self, tau: float) -> CBFDesign:
+        """The copy with ``min_ramp`` and ``lead`` in seconds for a time scale ``tau``."""
+        if tau == 1.0:
+            return self
+        return replace(self, min_ramp=self.min_ramp * tau, lead=self.lead * tau)
 
 
 @dataclass(frozen=True)
