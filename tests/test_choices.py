@@ -297,8 +297,9 @@ def test_closed_loop_choice_with_different_intervals(method, tmp_path):
     events = [(t, e) for t, s in zip(res.times, res.steps, strict=False) for e in s.events
               if e.startswith("choice")]
     # branch 1 (goal at distance 1.5, deadline 9 s) asks a lower approach speed at t = 0
-    # (1.5 / 9 = 0.167) than branch 0 (2 / 5 = 0.4)
-    assert events[0] == (0.0, "choice 2: branch 1 chosen at 0 s (values -0.4, -0.167)")
+    # (1.5 / 9 = 0.167) than branch 0 (2 / 5 = 0.4); the supervisor measures robustness in
+    # units of the length scale, here the goals' radius 0.5
+    assert events[0] == (0.0, "choice 2: branch 1 chosen at 0 s (values -0.8, -0.333)")
     assert any("committed to branch 1" in e for _, e in events)
     # the chosen branch did the work
     (b1,) = decompose(scen.formula()).branch_tasks(2, 1)
@@ -322,7 +323,8 @@ def test_closed_loop_choice_between_a_goal_and_a_goal_then_a_region():
     res = run_scenario(scen, "decomposition")
     assert robustness(scen.formula(), res.trace(), scen.dt)[0] >= 0
     events = [e for s in res.steps for e in s.events if e.startswith("choice")]
-    assert events[0] == "choice 2: branch 1 chosen at 0 s (values -0.625, -0.167)"
+    # robustness per second left in units of l = 0.5 (the goals' radius)
+    assert events[0] == "choice 2: branch 1 chosen at 0 s (values -1.25, -0.333)"
     assert events[1].startswith("choice 2: committed to branch 1 at")
     dec = decompose(scen.formula())
     assert all(sc.satisfied(t.formula, res.trace(), scen.dt) for t in dec.branch_tasks(2, 1))

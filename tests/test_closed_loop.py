@@ -147,7 +147,8 @@ def test_failed_solve_applies_the_solver_iterate():
     sup = ctrl.supervisor
     decision, _ = sup.step(state.supervisor, sup.measure(np.zeros(4)), 0.0)
     again = ctrl.program.solve(StepParameters(np.zeros(4), decision.objective_mask,
-                                              decision.gamma, decision.barrier_mask))
+                                              decision.gamma, decision.barrier_mask,
+                                              decision.tangent, decision.pull))
     assert np.array_equal(out.u, again.U[0])
     assert np.any(out.u != 0)
 
@@ -220,7 +221,7 @@ def test_result_json_has_stable_keys(paper_result, tmp_path):
     solves = sum(s.solve_time_s for s in paper_result.steps)
     assert paper_result.setup_time_s > 0
     assert data["total_time_s"] >= solves + paper_result.setup_time_s
-    assert data["settings"]["K_v"] == 2.0 and data["settings"]["objective"] == ["eventually"]
+    assert data["settings"]["K_v"] == 5.0 and data["settings"]["objective"] == ["eventually"]
     assert set(data["task_times"]) == {"reach1", "reach2", "reach3"}
     replace(paper_result)  # frozen dataclass stays copyable
 

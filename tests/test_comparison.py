@@ -41,10 +41,8 @@ TWO_REACH = {
     "spec": {"text": "let p = [x, y];\n"
              "F[5, 10] (norm(p - [4, 0]) <= 0.6) & F[14, 20] (norm(p - [4, 6]) <= 0.6) & "
              "G[0, 20] (norm(p - [4.3, 3]) >= 1)"},
-    # shared by every NLP method (no per-method table); K_F, Q and target as measured
-    # before the problem-derived defaults (control/defaults.py) existed
-    "controller": {"horizon": 5, "step_dt": 0.2, "K_v": 0.5, "K_F": 1.0, "Q": 1.0,
-                   "target": 1.0},
+    # no [controller] table: every NLP method runs on the problem-derived defaults
+    # (control/defaults.py), shared
     "milp": {"grid_dt": 1.0, "sides": 8, "time_limit": 30.0},
 }
 
@@ -55,7 +53,6 @@ UNTIL = {
     "simulation": {"x0": [0.0, 0.0, 0.0, 0.0], "t_final": 20.0, "dt": 0.1},
     "spec": {"text": "let p = [x, y];\n"
                      "(norm(p - [3, 1.2]) >= 1) U[8, 20] (norm(p - [6, 2]) <= 1)"},
-    "controller": {"horizon": 10, "K_v": 0.5, "K_F": 1.0, "Q": 1.0, "target": 1.0},
     "milp": {"grid_dt": 1.0, "sides": 8, "time_limit": 30.0},
 }
 UNTIL_OBSTACLE = ((3.0, 1.2), 1.0)
@@ -103,17 +100,15 @@ def _task_times(res, table) -> dict:
 def test_decomposition_and_cbf_only_both_meet_each_task_in_its_window():
     """Measured on TWO_REACH with shared settings and CBF-only's default ramp
     (deadline_fraction = 0: the region by the window's opening): both methods meet F1 at
-    5.0 s, the window's first sample, and both satisfy the whole spec with every sample
-    outside the obstacle. F2 (window [14, 20]): CBF-only meets it at 14.0 s; the
-    decomposition, whose supervisor switches its tangential term on to get round the
-    obstacle on the way, at 15.3 s. Task times are no advantage of the decomposition under
-    fair settings (on `paper` CBF-only meets R3 4.2 s earlier, docs/method.md)."""
+    5.0 s, the window's first sample, and F2 (window [14, 20]) at 14.0 s, and both satisfy
+    the whole spec with every sample outside the obstacle. Task times are no advantage of
+    the decomposition under fair settings (on `paper` CBF-only meets R3 earlier,
+    docs/method.md)."""
     dec, cbf = _run("two_reach", "decomposition"), _run("two_reach", "cbf_only")
     t_dec, t_cbf = _task_times(dec, TWO_REACH), _task_times(cbf, TWO_REACH)
     assert set(t_dec) == set(t_cbf) == {"F1", "F2"}
     assert t_dec["F1"] == t_cbf["F1"] == 5.0
     assert t_cbf["F2"] == 14.0 and 14.0 <= t_dec["F2"] <= 20.0
-    assert t_cbf["F2"] <= t_dec["F2"]
     phi = parse_scenario(TWO_REACH, "<test>").formula()
     for res in (dec, cbf):
         assert sc.satisfied(phi, res.trace(), res.dt)
@@ -122,7 +117,7 @@ def test_decomposition_and_cbf_only_both_meet_each_task_in_its_window():
 
 def test_decomposition_keeps_a_larger_robustness_margin_on_two_reach():
     """The one measurable advantage of the decomposition on TWO_REACH under fair settings:
-    rho(phi) at t = 0 (semantics module, on the states) is 0.20 against 0.079 for CBF-only,
+    rho(phi) at t = 0 (semantics module, on the states) is 0.186 against 0.091 for CBF-only,
     whose rows pull each region in only as far as the margin. This is this scenario's
     measurement, not a property of the method: on `paper` CBF-only's rho is the larger
     (docs/method.md)."""
@@ -172,7 +167,7 @@ def test_methods_run_with_the_same_settings_except_the_task_assignment():
     runs = {m: _run("two_reach", m) for m in ("decomposition", "cbf_only", "robustness")}
     assignment = {"objective", "barrier", "deadline_fraction"}
     ref = runs["decomposition"].settings
-    assert ref["K_v"] == 0.5 and ref["horizon"] == 5 and ref["step_dt"] == 0.2
+    assert ref["K_v"] == 5.0  # the default rule's K_F / 2, shared by every method
     for name, res in runs.items():
         s = res.settings
         differing = {k for k in set(ref) | set(s) if s.get(k) != ref.get(k)}
@@ -292,7 +287,7 @@ def test_scenario_overrides_a_setting_for_one_method(tmp_path):
     scen = parse_scenario(table, "<test>")
     assert build_controller(scen, "cbf_only").settings["K_v"] == 1.5
     assert build_controller(scen, "cbf_only").config.horizon == 4
-    assert build_controller(scen, "decomposition").settings["K_v"] == 0.5
+    assert build_controller(scen, "decomposition").settings["K_v"] == 5.0  # the default
     for bad, text in (({"magic": {"K_v": 1.0}}, "unknown method [methods.magic]"),
                       ({"cbf_only": {"K_w": 1.0}}, "methods.cbf_only.'K_w'"),
                       ({"cbf_only": {"K_v": "x"}}, "methods.cbf_only.K_v = 'x'"),
@@ -342,18 +337,21 @@ def test_pure_form_inherits_its_family_table_then_sets_k_v_to_zero():
     # the pure table's k1 = 2 does not leak: the shared k1 is the default rule's
     default_k1 = build_controller(scen, "decomposition").config.k1
     assert shared.config.k1 == default_k1 != 2.0 and shared.config.K_v == 3.0
-    assert build_controller(scen, "decomposition", preset="paper-pure").config.horizon == 5
+    # [methods.cbf_only] does not leak into the other families
+    default_horizon = build_controller(scen, "decomposition").config.horizon
+    assert build_controller(scen, "decomposition", preset="paper-pure").config.horizon == (
+        default_horizon) != 8
 
 
 def test_cbf_settings_of_a_method_without_rows_are_marked_as_without_effect():
-    scen = parse_scenario({**TWO_REACH, "methods": {"robustness": {"k1": 3.0, "K_F": 2.0}}},
+    scen = parse_scenario({**TWO_REACH, "methods": {"robustness": {"k1": 2.0, "K_F": 2.0}}},
                           "<test>")
     runs = {m: SimpleNamespace(settings=build_controller(scen, m).settings)
             for m in ("decomposition", "robustness")}
     line = next(x for x in settings_differences(runs) if x.startswith("robustness:"))
-    # decomposition: the default rule's k1 = sqrt(u_max / 0.05) = 4.47214 (control/defaults.py)
-    assert "k1 = 3 (decomposition: 4.47214) (no effect: no CBF rows)" in line
-    assert "K_F = 2 (decomposition: 1);" in line  # the objective's setting does matter
+    # decomposition: the default rule's k1 = 3 (per tau) and K_F = 10 (control/defaults.py)
+    assert "k1 = 2 (decomposition: 3) (no effect: no CBF rows)" in line
+    assert "K_F = 2 (decomposition: 10);" in line  # the objective's setting does matter
 
 
 def test_motion_states_are_a_program_setting():
@@ -398,7 +396,7 @@ K_v = 1.0
     assert "no CBF rows, by its definition" in res.output
     data = json.loads((out / "comparison.json").read_text())
     assert data["cbf_only"]["settings"]["K_v"] == 1.0
-    assert data["decomposition"]["settings"]["k1"] == pytest.approx(np.sqrt(1 / 0.05))
+    assert data["decomposition"]["settings"]["k1"] == 3.0  # the default rule's, per tau
     res = CliRunner().invoke(main, ["compare", str(p), "--methods", "decomposition",
                                     "--preset", "paper-pure", "--out", str(out),
                                     "--no-figures"])

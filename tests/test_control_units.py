@@ -88,7 +88,7 @@ def test_supervisor_decisions_are_a_pure_function_of_state_and_values():
     assert d.record.switched_on == (dec.always[0].name,)
     assert d.record.barrier_on == (dec.always[0].name,)
     ramp = s3.ramps[0]
-    assert (ramp.t0, ramp.t1, ramp.r) == (15.0, 25.0, 0.05)
+    assert (ramp.t0, ramp.t1, ramp.r) == (15.0, 25.0, 0.15)  # the default margin
     assert d.barrier_mask[0].tolist() == [1.0] * 4
     assert np.allclose(d.gamma[:, 0, 0], ramp.derivatives(15.0))
     # CBF-only: an Eventually term gets its ramp when the task becomes active
@@ -97,7 +97,7 @@ def test_supervisor_decisions_are_a_pure_function_of_state_and_values():
     d, s = sup.step(sup.init(vals, 0.0), vals, 0.0)
     assert d.record.switched_on == (f1,) and d.objective_mask.size == 0
     assert s.ramps[0] is not None and s.ramps[1] is None  # F2 not active yet
-    assert s.ramps[0].t1 == 5.0  # max(a + 0 (b - a), t_on + min_ramp): default rule
+    assert s.ramps[0].t1 == 6.0  # max(a + 0 (b - a), t_on + min_ramp = 6 tau): default rule
     assert d.barrier_mask[:, 0].tolist() == [1.0, 0.0, 0.0]
 
 

@@ -54,6 +54,7 @@ EXPECTED = {
 DOCTEST_MODULES = [
     "stlcontrol.errors",
     "stlcontrol.jsonsafe",
+    "stlcontrol.problems.transform",
     "stlcontrol.stats",
     "stlcontrol.stl.ast",
     "stlcontrol.stl.expr",

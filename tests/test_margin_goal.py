@@ -32,14 +32,15 @@ def _always_rho(res):
 
 
 def test_the_soft_margin_raises_the_robustness_where_time_allows():
-    """Without it the robot drives at the speed limit less the barrier margin (0.05); with
-    it, slower, where the deadline leaves time. (The spec's robustness is then bound by how
+    """Without it the robot drives at the speed limit less the barrier margin (0.15 l, with
+    the length scale l = 0.5, the goal's radius); with it (0.6 l = 0.3), slower, where the
+    deadline leaves time. (The spec's robustness is then bound by how
     deep the goal is entered: the task counts as met at its first sample inside.)"""
     plain, _ = _run()
-    soft, _ = _run(margin_goal=0.3, margin_weight=100.0)
+    soft, _ = _run(margin_goal=0.6, margin_weight=100.0)
     assert plain.metrics.satisfied and soft.metrics.satisfied
     assert soft.metrics.violating_samples == 0 and soft.metrics.solver_failures == 0
-    assert _always_rho(plain) == pytest.approx(0.05, abs=0.01)
+    assert _always_rho(plain) == pytest.approx(0.15 * 0.5, abs=0.01)
     assert _always_rho(soft) > 0.2
     assert soft.metrics.robustness["standard"] >= plain.metrics.robustness["standard"]
 

@@ -9,7 +9,8 @@ import stlcontrol as sc
 from stlcontrol.control.decomposition import DecompositionController
 from stlcontrol.control.defaults import default_config
 from stlcontrol.control.problem import StepParameters
-from stlcontrol.control.program import ProgramConfig, travel_scales
+from stlcontrol.control.program import ProgramConfig
+from stlcontrol.control.scales import travel_scales
 from stlcontrol.control.supervisor import PULL_SLACK, pull_weight
 from stlcontrol.dynamics.models import double_integrator, single_integrator, unicycle
 from stlcontrol.errors import ConfigError
@@ -74,13 +75,13 @@ def test_the_multiplier_scales_the_potential_and_its_residual():
 
 
 def _tight(pull_max):
-    """A double integrator 8 m from a goal with 5 s to get there: the motion cost (the
-    damper, K_v = K_F / 2, the default when this was measured; K_F / 4 now) slows the fixed
-    pull too much."""
+    """A double integrator 8 m from a goal with 5 s to get there: a strong motion cost (the
+    damper K_v = K_F on speeds in units of l / tau, twice the default) slows the fixed pull
+    too much."""
     text = "F[0, 5] (norm([x, y] - [8, 0]) <= 0.5)"
     system = double_integrator(2)
     cfg = default_config(system, decompose(text), np.zeros(4), 0.1, pull_max=pull_max,
-                         K_v=5.0)
+                         K_v=10.0)
     ctrl = DecompositionController(system, text, 0.1, cfg)
     res = sc.simulate(system, ctrl, np.zeros(4), 6.0, 0.1)
     return float(sc.robustness(sc.parse(text), res.trace(), 0.1)[0]), res

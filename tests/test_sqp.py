@@ -140,7 +140,8 @@ def test_scenario_solver_key(tmp_path):
     scen = load_scenario("paper")
     assert scen.program_config(solver="sqp").solver == "sqp"
     text = (resources.files("stlcontrol") / "scenarios" / "paper.toml").read_text()
-    bad = text.replace('cbf = "hocbf"', 'cbf = "hocbf"\nsolver = "fast"')
+    bad = text + '\n[controller]\nsolver = "fast"\n'
+    assert "\n[controller]" not in text  # the table added is the only one
     p = tmp_path / "bad.toml"
     p.write_text(bad)
     with pytest.raises(ScenarioError, match="solver"):

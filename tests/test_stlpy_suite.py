@@ -41,31 +41,42 @@ def test_defaults_follow_the_problem():
     di = double_integrator(2, u_max=0.5)
     dec = decompose("F[0, 15] (norm([x, y] - [7.5, 8.5]) <= 0.75)")
     cfg = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1)
-    assert cfg.Q == pytest.approx((1e-3 * cfg.K_F / 0.25,) * 2)  # normalised by u_max^2
-    assert cfg.K_v > 0  # relative degree 2: a damper
-    # HOCBF gains from the acceleration bound: k = sqrt(a / 0.05 m), one row per term
-    assert (cfg.k1, cfg.k2) == (pytest.approx(np.sqrt(0.5 / 0.05)),) * 2
+    # scales: l = the goal's radius, tau = sqrt(l / a) with a the largest acceleration at the
+    # input box's corners (0.5 sqrt(2)), inputs scaled by their bounds
+    assert cfg.scales.length == pytest.approx(0.75, abs=1e-6)
+    assert cfg.scales.time == pytest.approx(np.sqrt(0.75 / (0.5 * np.sqrt(2))), rel=1e-6)
+    assert cfg.scales.inputs == (0.5, 0.5)
+    assert cfg.Q == pytest.approx((1e-3 * cfg.K_F,) * 2)  # on the inputs over their bounds
+    assert cfg.K_v == pytest.approx(cfg.K_F / 2)  # relative degree 2: a damper
+    # HOCBF gains 3 / tau (the program measures time in tau), one row per term
+    assert (cfg.k1, cfg.k2) == (3.0, 3.0)
     assert cfg.cbf_rows == "per_term"
     # the rule does not depend on the backend: both solve the same program
     sqp = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1, solver="sqp")
     assert replace(sqp, solver="ipopt") == cfg
-    # half the goal's radius as the solver sees it (its norm is smoothed by 1 cm)
-    assert cfg.target == pytest.approx(0.5 * (0.75 - 0.01), abs=1e-3)
-    # lookahead sqrt(d / u_max) with d the distance to the goal's boundary, cut to [1, 3] s
-    # and into 10 steps: from (1, 2), d = 9.19 - 0.75 = 8.44, sqrt(8.44 / 0.5) = 4.1 -> 3 s
-    assert (cfg.horizon, cfg.step_dt) == (10, pytest.approx(0.3))
+    assert cfg.target == 0.5  # half the goal's radius, in units of l
+    # lookahead sqrt(d / u_max) with d the distance to the goal's boundary, cut to
+    # [1.3, 4] tau and into 10 steps: from (1, 2), d = 9.19 - 0.75 = 8.44,
+    # sqrt(8.44 / 0.5) = 4.1 s -> 4 tau = 4.12 s -> 10 steps of 0.4 s
+    assert (cfg.horizon, cfg.step_dt) == (10, pytest.approx(0.4))
     # from (4.75, 8.5), d = 2.75 - 0.75 = 2, sqrt(2 / 0.5) = 2 s: 10 steps of 0.2 s
     cfg_near = default_config(di, dec, np.array([4.75, 8.5, 0, 0]), 0.1)
     assert (cfg_near.horizon, cfg_near.step_dt) == (10, pytest.approx(0.2))
     uni = unicycle(v_max=10.0, v_min=0.0, omega_max=5.0)
     cfg_u = default_config(uni, dec, np.array([1.0, 2.0, 0.0]), 0.1)
-    assert cfg_u.K_v == 0.0 and cfg_u.Q == pytest.approx((1e-4, 4e-4))
+    assert cfg_u.K_v == 0.0 and cfg_u.Q == pytest.approx((1e-2, 1e-2))
+    assert cfg_u.scales.time == pytest.approx(0.75 / 10)  # tau = l / v at degree 1
     # relative degree 1: the ProgramConfig gains and the composed rows are kept
     assert (cfg_u.k1, cfg_u.cbf_rows) == (1.0, "composed")
-    assert cfg_u.horizon * cfg_u.step_dt == pytest.approx(1.0)
+    # d / v = 0.84 s, cut to 4 tau = 0.3 s: 3 steps of the control period
+    assert cfg_u.horizon * cfg_u.step_dt == pytest.approx(0.3)
     # a value given is kept; a horizon in steps keeps the control period as step
     cfg_o = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1, K_v=0.25, horizon=7)
     assert (cfg_o.K_v, cfg_o.horizon, cfg_o.step_dt) == (0.25, 7, 0.1)
+    # length and time scales can be set
+    cfg_s = default_config(di, dec, np.array([1.0, 2.0, 0, 0]), 0.1, length_scale=2.0,
+                           time_scale=3.0)
+    assert (cfg_s.scales.length, cfg_s.scales.time) == (2.0, 3.0)
     with pytest.raises(ValueError, match="unknown ProgramConfig fields"):
         default_config(di, dec, np.zeros(4), 0.1, speed=3)
 

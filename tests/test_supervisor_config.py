@@ -16,10 +16,10 @@ from stlcontrol.dynamics import single_integrator
 def test_defaults_are_the_measured_thresholds():
     c = SupervisorConfig()
     assert (c.tangent_on, c.tangent_hysteresis, c.tangent_weight, c.head_on_tie) == (
-        1.5, 0.3, 0.5, -0.05)
-    assert (c.stall_window, c.stall_gain) == (1.5, 0.05)
+        4.0, 1.0, 0.5, -0.05)
+    assert (c.stall_window, c.stall_gain) == (2.0, 0.15)  # in tau and l
     assert (c.commit_margin, c.stay_margin, c.choice_margin, c.pull_slack) == (
-        0.05, 0.03, 0.05, 2.0)
+        0.15, 0.1, 0.15, 2.0)
     assert c.time_tol == 1e-9
 
 

@@ -31,7 +31,9 @@ def test_a_supervisor_table_sets_the_thresholds_and_the_results_record_them(tmp_
     ctrl = build_controller(scen)
     sup = ctrl.settings["supervisor"]
     assert (sup["stall_window"], sup["commit_margin"], sup["tangent_weight"]) == (2.5, 0.1, 0.0)
-    assert ctrl.supervisor.config.stall_window == 2.5
+    # the rules read the window in seconds: 2.5 time scales
+    tau = ctrl.settings["scales"]["time"]
+    assert ctrl.supervisor.config.stall_window == pytest.approx(2.5 * tau)
 
 
 def test_an_unknown_supervisor_key_is_named(tmp_path):

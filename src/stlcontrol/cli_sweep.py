@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import click
 from rich.console import Console
@@ -61,7 +62,9 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
 
     def on_start(done, total):
         state["resumed"] = done
-        state["task"] = progress.add_task(f"sweep {scenario}", total=total, completed=done,
+        # the file name, not the path: the line must fit a narrow terminal
+        state["task"] = progress.add_task(f"sweep {Path(scenario).name}", total=total,
+                                          completed=done,
                                           failed_text=failed_text())
 
     def on_row(row, finished, total):
@@ -90,7 +93,6 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
                           highlight=False)
         sys.exit(2)
     import json
-    from pathlib import Path
 
     s = json.loads((Path(out) / "summary.json").read_text())
     lo, hi = s["success_rate_wilson95"]

@@ -28,8 +28,8 @@ from .attempts import AttemptPolicy, StepSolve, constant_input_guesses
 from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
 from .problem import StepParameters, WarmStart
-from .program import ProgramConfig, StepProgram, travel_scales
-from .scales import ProblemScales
+from .program import ProgramConfig, StepProgram
+from .scales import ProblemScales, travel_scales
 from .supervisor import (
     CBFDesign,
     Supervisor,

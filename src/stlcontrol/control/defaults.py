@@ -13,14 +13,13 @@ config carries, so the rule gives the same program in any units (docs/method.md,
 * **Input cost** ``Q_i = q_rel K_F`` on the inputs over their scales, ``q_rel = 1e-3``: using
   the whole range of an input costs a thousandth of the potential at a robustness error of
   ``l``, so the pull wins wherever the task is unmet, whatever the units of the inputs.
-* **Target robustness** ``r* = rho_max / 2`` (in units of l; 1/2 when ``l`` is the smallest
-  target's size) with ``rho_max`` the smallest, over the Eventually tasks, of the largest
-  robustness the task's conjunction reaches: the paper's ``rho(True) = 1`` asks a goal of
-  radius 0.75 for a robustness it can never have, which keeps the pull at full strength
-  inside the goal and stalls IPOPT at its iteration limit; half the attainable robustness
-  puts the target well inside the region.
+* **Target robustness** ``r* = l / 2``: when ``l`` is the smallest target's size (its
+  largest robustness, the rule of :mod:`~.scales`), half the robustness that target can
+  reach. The paper's ``rho(True) = 1`` asks a goal of radius 0.75 for a robustness it can
+  never have, which keeps the pull at full strength inside the goal and stalls IPOPT at its
+  iteration limit; half the attainable robustness puts the target well inside the region.
 * **Motion cost** ``K_v``: 0 when the position predicates have relative degree 1 (the input
-  sets the velocity: nothing to damp), ``K_F / 4`` on speeds in units of ``l / tau`` at
+  sets the velocity: nothing to damp), ``K_F / 2`` on speeds in units of ``l / tau`` at
   relative degree 2 (the potential is a spring; without a damper a double integrator orbits
   its target).
 * **HOCBF gains** at relative degree 2: ``k1 = k2 = 3 / tau``. With ``k1 = k2 = k`` the
@@ -48,41 +47,22 @@ from dataclasses import fields
 
 import numpy as np
 
-from . import geometry
 from .config import ProgramConfig
 from .degree import relative_degrees
-from .program import travel_scales
-from .scales import ProblemScales, problem_scales
+from .scales import ProblemScales, problem_scales, travel_scales
 from .terms import build_terms
 
 K_F_DEFAULT = 10.0
 Q_REL = 1.0e-3
 K_V_REL = 0.5
+#: Target robustness of the pull, in units of the length scale l.
+TARGET_REL = 0.5
 HORIZON_STEPS = 10
 #: The lookahead's range, in units of the time scale tau.
 LOOKAHEAD_TAU = (1.3, 4.0)
 #: HOCBF gains k1 = k2 at relative degree 2, in units of 1 / tau: the row's speed bound
 #: touches the braking curve at a distance l / 9 from the boundary.
 HOCBF_GAIN = 3.0
-
-
-def _position_index(system) -> list[int]:
-    names = tuple(getattr(system, "position_names", ()) or ()) or tuple(system.state_names)
-    return [list(system.state_names).index(n) for n in names]
-
-
-def max_robustness(system, task, x0: np.ndarray, box: float = 100.0) -> float:
-    """Largest robustness of ``task``'s conjunction over the position states (others at x0),
-    within ``box`` of x0; a smooth lower bound found by IPOPT (inf if unbounded there).
-
-    Raises
-    ------
-    ControllerError
-        IPOPT did not succeed (:func:`~stlcontrol.control.geometry.max_robustness`).
-    """
-    terms = build_terms((task,), system, "rho_max", eta=10.0)
-    # the smooth minimum of the terms (eta 10): a lower bound of the conjunction's robustness
-    return geometry.max_robustness(terms, _position_index(system), x0, box, eta=10.0)
 
 
 def _degree(system, tasks) -> int:
@@ -132,9 +112,8 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
         dist = float(np.max(np.maximum(0.0, -rho0)))
     else:
         dist = 0.0
-    # the smallest target's size is the length scale when the rule chose it
-    rho_max = scales.length if scales.rule.startswith("smallest target") else float("inf")
-    target = 0.5 * rho_max / scales.length if np.isfinite(rho_max) else 0.5
+    # half the smallest target's size when the rule chose it as l, else half of l
+    target = TARGET_REL
 
     tau = scales.time
     if degree >= 2 and finite.size and dist > 0:

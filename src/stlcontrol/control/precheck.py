@@ -11,7 +11,7 @@ say the run will likely fail, each naming the task and the numbers:
   than its deadline leaves: ``T_need > b - t0``, with ``T_need = d / v`` when the input sets
   the velocity, and otherwise the time to cover ``d`` accelerating all the way from the
   start's speed ``v0`` (``v0 T + a T^2 / 2 = d``, no braking) (``v``, ``a`` the largest over
-  the input box, from :func:`~stlcontrol.control.program.travel_scales`). ``T_need`` is a
+  the input box, from :func:`~stlcontrol.control.scales.travel_scales`). ``T_need`` is a
   lower bound of the time any controller needs, so the finding is sound: such a task cannot
   be met. Tasks pursued one
   after another are checked one at a time from the start, which misses a chain that is too
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import FeasibilityWarning, PrecheckError
-from .program import travel_scales
+from .scales import travel_scales
 from .terms import build_terms
 
 #: Tolerance on times (windows are compared with the start time).

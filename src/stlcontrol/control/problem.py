@@ -140,6 +140,7 @@ class StepProblem:
         if config.step_dt is None:
             raise ConfigError("config.step_dt must be set (controllers default it to their dt)")
         self.system, self.config = system, config
+        self.step_dt = float(config.step_dt)
         self.scales = scales if scales is not None else ProblemScales()
         for terms in (objective_terms, cbf_terms):
             if terms.n_terms and not np.isclose(terms.length, self.scales.length, rtol=1e-12):
@@ -244,7 +245,7 @@ class StepProblem:
         if cfg.K_v > 0:
             idx = [list(self.system.state_names).index(s) for s in self.motion_states]
             for k in range(N):
-                dp = (xs[k + 1][idx] - xs[k][idx]) / (cfg.step_dt * self.scales.speed)
+                dp = (xs[k + 1][idx] - xs[k][idx]) / (self.step_dt * self.scales.speed)
                 res.append(np.sqrt(2 * cfg.K_v / N) * dp)
         return ca.vertcat(*res) if res else ca.SX(0, 1)
 
@@ -252,7 +253,7 @@ class StepProblem:
         cfg, pos = self.config, self.position_index
         out = ca.SX(0)
         for k in range(self.N):
-            dp = (xs[k + 1][pos] - xs[k][pos]) / (cfg.step_dt * self.scales.speed)
+            dp = (xs[k + 1][pos] - xs[k][pos]) / (self.step_dt * self.scales.speed)
             out -= (cfg.K_F * sym["pull"] * sym["tangent_weight"]
                     * ca.dot(sym["tangent_direction"], dp) / self.N)
         return out

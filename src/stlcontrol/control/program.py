@@ -94,31 +94,3 @@ class StepProgram:
         self._b_call()
         # in the spec's units (the program's b is measured in the length scale)
         return float(self._b_out[0]) * self.problem.scales.length
-
-
-def travel_scales(system, x: np.ndarray) -> tuple[float, float]:
-    """(speed, acceleration) of the position states at full input from state x: the largest
-    ``|dp/dt|`` over the corners of the input box when the input reaches the positions
-    directly (relative degree 1; acceleration nan), else the largest ``|d2p/dt2|`` from rest
-    (speed nan). inf when an input bound is infinite; (nan, nan) without position states."""
-    names = tuple(getattr(system, "position_names", ()) or ())
-    if not names:
-        return float("nan"), float("nan")
-    pos = [list(system.state_names).index(n) for n in names]
-    lo = np.broadcast_to(np.asarray(system.u_min, float), (system.m,))
-    hi = np.broadcast_to(np.asarray(system.u_max, float), (system.m,))
-    xs = ca.SX.sym("x", system.n)
-    g = system.g_casadi(xs)
-    lglf = ca.mtimes(ca.jacobian(system.f_casadi(xs)[pos], xs), g)
-    fn = ca.Function("scales", [xs], [g[pos, :], lglf])
-    gp, a = (np.asarray(v.full()) for v in fn(np.asarray(x, float)))
-    rows, index = (gp, 0) if np.abs(gp).max() > 1e-10 else (a, 1)
-    if not np.all(np.isfinite(np.concatenate([lo, hi]))):
-        value = float("inf")
-    else:
-        corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).reshape(system.m, -1)
-        value = float(np.linalg.norm(rows @ corners, axis=0).max())
-    out = [float("nan"), float("nan")]
-    out[index] = value
-    return out[0], out[1]
-

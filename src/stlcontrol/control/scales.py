@@ -11,13 +11,14 @@ millimetres or kilometres, in seconds or hours (docs/method.md, "Problem scales"
   robustness the task's conjunction reaches, found by a small NLP
   over the position states on the predicates divided by a scale, so that its own numbers
   are unit-free: from ``d0`` (the largest ``|h_j(x0)|``), divided by 10 while the smooth
-  value is not positive, then twice by the value found. Without a bounded Eventually task, ``d0`` itself; without any term, 1.
+  value is not positive, then twice by the value found. Without a bounded Eventually
+  task, ``d0`` itself; without any term, 1.
 * **inputs** ``u_i``: the larger of ``|u_min_i|`` and ``|u_max_i|`` (1 for an unbounded
   input: its units cannot be told).
 * **time** ``tau``: the time to cross ``l`` at full input from rest, ``sqrt(l / a)`` where
   the input sets the acceleration of the position states (relative degree 2), ``l / v``
   where it sets their velocity (degree 1), with ``a`` / ``v`` the largest acceleration or
-  speed of the positions at the corners of the input box (:func:`~.program.travel_scales`).
+  speed of the positions at the corners of the input box (:func:`travel_scales`).
   Unknown (no position states, an unbounded input): a tenth of the shortest task window,
   else 1.
 * **speed** ``l / tau``: the unit of the motion cost and of the tangential reward.
@@ -33,6 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
@@ -176,7 +178,6 @@ def length_scale(system, decomposition, x0: np.ndarray) -> tuple[float, str]:
 
 def problem_scales(system, decomposition, x0) -> ProblemScales:
     """The :class:`ProblemScales` of a problem by the module rule."""
-    from .program import travel_scales
 
     length, rule = length_scale(system, decomposition, x0)
     speed, accel = travel_scales(system, np.asarray(x0, float))
@@ -189,3 +190,31 @@ def problem_scales(system, decomposition, x0) -> ProblemScales:
                   and t.b > t.a]
         time, trule = (0.1 * min(widths), "window / 10") if widths else (1.0, "1 s")
     return ProblemScales(length, time, input_scales(system), f"{rule}; tau = {trule}")
+
+
+def travel_scales(system, x: np.ndarray) -> tuple[float, float]:
+    """(speed, acceleration) of the position states at full input from state x: the largest
+    ``|dp/dt|`` over the corners of the input box when the input reaches the positions
+    directly (relative degree 1; acceleration nan), else the largest ``|d2p/dt2|`` from rest
+    (speed nan). inf when an input bound is infinite; (nan, nan) without position states."""
+    names = tuple(getattr(system, "position_names", ()) or ())
+    if not names:
+        return float("nan"), float("nan")
+    pos = [list(system.state_names).index(n) for n in names]
+    lo = np.broadcast_to(np.asarray(system.u_min, float), (system.m,))
+    hi = np.broadcast_to(np.asarray(system.u_max, float), (system.m,))
+    xs = ca.SX.sym("x", system.n)
+    g = system.g_casadi(xs)
+    lglf = ca.mtimes(ca.jacobian(system.f_casadi(xs)[pos], xs), g)
+    fn = ca.Function("scales", [xs], [g[pos, :], lglf])
+    gp, a = (np.asarray(v.full()) for v in fn(np.asarray(x, float)))
+    rows, index = (gp, 0) if np.abs(gp).max() > 1e-10 else (a, 1)
+    if not np.all(np.isfinite(np.concatenate([lo, hi]))):
+        value = float("inf")
+    else:
+        corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).reshape(system.m, -1)
+        value = float(np.linalg.norm(rows @ corners, axis=0).max())
+    out = [float("nan"), float("nan")]
+    out[index] = value
+    return out[0], out[1]
+

@@ -40,8 +40,8 @@ class SupervisorConfig:
         along it (cosine) is at least this, else clockwise; the small negative value makes
         a head-on approach turn counter-clockwise.
     stall_window : float
-        Stall rule: the window (in units of tau) over which the pursued task's progress is measured, and
-        the shortest time between two restarts.
+        Stall rule: the window (in units of tau) over which the pursued task's progress is
+        measured, and the shortest time between two restarts.
     stall_gain : float
         Stalled when the pursued task's robustness rose by less than this over the window.
     commit_margin : float
