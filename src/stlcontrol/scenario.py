@@ -103,6 +103,8 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "stay_margin": (_NUM, "a number >= 0"),
         "choice_margin": (_NUM, "a number >= 0"),
         "pull_slack": (_NUM, "a positive number"),
+        "guidance": (str, "\"geodesic\" or \"none\" (the side of a tangential term)"),
+        "guide_lookahead": (_NUM, "a positive number (in units of the length scale)"),
     },
     "cbf_design": {
         "margin": (_NUM, "a number >= 0"),

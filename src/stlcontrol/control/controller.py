@@ -29,6 +29,7 @@ from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
 from .problem import StepParameters, WarmStart
 from .program import ProgramConfig, StepProgram
+from .routes import RouteGuides
 from .scales import ProblemScales, travel_scales
 from .supervisor import (
     CBFDesign,
@@ -38,7 +39,7 @@ from .supervisor import (
     branch_tasks,
     stay_tasks,
 )
-from .terms import TermSet, build_terms
+from .terms import POLYTOPE_BARRIERS, TermSet, build_terms
 
 
 @dataclass(frozen=True)
@@ -155,7 +156,8 @@ class StepController:
         length, tau = scales.length, scales.time
         self.ev_terms: TermSet = build_terms(dec.eventually, system, "h_ev", length=length)
         self.obj_terms: TermSet = build_terms(self.obj_tasks, system, "h_obj", length=length)
-        self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf", length=length)
+        self.cbf_terms: TermSet = build_terms(self.cbf_tasks, system, "h_cbf", length=length,
+                                              polytope=POLYTOPE_BARRIERS)
         # every task of a choice's branches, measured for the commitment rule (either kind)
         self.choice_terms: TermSet | None = (
             build_terms(tuple(t for t in dec.tasks if t.choice is not None), system, "h_choice",
@@ -172,6 +174,11 @@ class StepController:
                (tuple(getattr(system, "position_names", ()) or ()))]
         self.supervisor_config = supervisor_config
         speed, accel = travel_scales(system, np.zeros(system.n))
+        # the geodesic routes the tangential term's side is read from (planar positions)
+        self.routes = (RouteGuides(system, dec.eventually, self.cbf_terms.tasks, pos, length,
+                                   supervisor_config.guide_lookahead)
+                       if len(pos) == 2 and supervisor_config.guidance == "geodesic"
+                       else None)
         self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,
                                      self.cbf_terms, config.horizon, step_dt,
                                      # the rules compare times in seconds
@@ -183,7 +190,8 @@ class StepController:
                                      choice_terms=self.choice_terms,
                                      pull_max=config.pull_max,
                                      # distances are in units of l
-                                     travel=(speed / length, accel / length))
+                                     travel=(speed / length, accel / length),
+                                     route=self.routes, length=length)
 
     @property
     def settings(self) -> dict:

@@ -77,14 +77,57 @@ def smooth_max_under_sx(values: ca.SX, eta: float) -> ca.SX:
     return m + ca.log(ca.sum1(ca.exp(eta * (values - m)))) / eta - np.log(k) / eta
 
 
+#: Barrier terms of polytope obstacles as smooth signed distances (:func:`compose`).
+POLYTOPE_BARRIERS = False
+#: Smoothing length (in units of the length scale) of the signed distance to a polytope
+#: (:func:`polytope_distance_sx`): the barrier is conservative by about 0.4 of it.
+POLYTOPE_EPS = 0.02
+
+
+def _affine_normal(val: ca.SX) -> float | None:
+    """The gradient norm of ``val`` when it is affine in its symbols (else None)."""
+    syms = ca.symvar(val)
+    if not syms:
+        return None
+    v = ca.vertcat(*syms)
+    grad = ca.jacobian(val, v)
+    if ca.depends_on(grad, v):
+        return None
+    norm = float(np.linalg.norm(np.asarray(ca.DM(ca.evalf(grad))).ravel()))
+    return norm if norm > 0 else None
+
+
+def polytope_distance_sx(values: ca.SX, eps: float) -> ca.SX:
+    """Smooth signed distance to the outside of the polytope ``{all d_i <= 0}`` from
+    half-plane distances ``d_i`` (unit normals): ``sqrt(sum pos(d_i)^2) + min(0, max d_i)``
+    with ``pos(d) = (d + sqrt(d^2 + eps^2)) / 2`` and the square root and the min smoothed
+    on ``eps``. Outside it is the Euclidean distance where the normals are orthogonal (a
+    box), the distance to the nearest face elsewhere; inside, the largest ``d_i``. Its sign
+    is the sign of ``max d_i`` up to a band of about ``0.4 eps`` outside the polytope (so it
+    is conservative), and it is smooth everywhere: a barrier on it does not ask for braking
+    when the robot passes a corner along a face, which the maximum of the half-planes does
+    (the face ahead of the corner counts as approached until the corner is passed)."""
+
+    def pos(d):
+        return 0.5 * (d + ca.sqrt(d * d + eps * eps))
+
+    outside = ca.sqrt(ca.sumsqr(pos(values)) + eps * eps) - eps
+    m = ca.mmax(values)
+    return outside - pos(-m)
+
+
 def compose(node, env: dict, eta: float, exact: bool = False,
-            smooth_norm: float | None = None, length: float = 1.0):
+            smooth_norm: float | None = None, length: float = 1.0,
+            polytope: bool = False):
     """CasADi value of a Boolean tree in NNF: literals evaluated (divided by ``length``,
     the problem's length scale, so that ``eta`` is unit-free), ``&`` a smooth minimum, ``|``
     the under-approximating smooth maximum (``exact``: the true min and max, and exact
     norms). ``smooth_norm``: the literals' norms smoothed on that length (spec units) so that
     the value stays a lower bound (``Expr.evaluate(..., smooth_norm=...)``); ignored when
-    ``exact``."""
+    ``exact``. ``polytope``: an ``|`` of affine literals (the outside of a polytope, e.g.
+    ``!box``) is the smooth signed distance :func:`polytope_distance_sx` instead of the
+    smooth maximum (barrier terms: not a lower bound of the robustness, but of the same sign
+    up to a thin conservative band)."""
     from ..stl.ast import And, Or
     from ..stl.decompose import is_literal, literal_h
 
@@ -96,8 +139,14 @@ def compose(node, env: dict, eta: float, exact: bool = False,
         val = ca.SX(val) if not isinstance(val, ca.SX) else val
         return val / length if length != 1.0 else val
     if isinstance(node, And | Or):
-        vals = ca.vertcat(*[compose(c, env, eta, exact, smooth_norm, length)
+        vals = ca.vertcat(*[compose(c, env, eta, exact, smooth_norm, length, polytope)
                             for c in node.operands])
+        if (polytope and not exact and isinstance(node, Or) and len(node.operands) > 1
+                and all(is_literal(c) for c in node.operands)):
+            norms = [_affine_normal(vals[i]) for i in range(vals.numel())]
+            if all(n is not None for n in norms):
+                unit = vals / ca.DM([float(n) for n in norms if n is not None])
+                return polytope_distance_sx(unit, POLYTOPE_EPS)
         if exact:
             return ca.mmin(vals) if isinstance(node, And) else ca.mmax(vals)
         return smooth_min_sx(vals, eta) if isinstance(node, And) else (
@@ -179,12 +228,14 @@ class TermSet:
 
 
 def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = TREE_ETA,
-                length: float = 1.0) -> TermSet:
+                length: float = 1.0, polytope: bool = False) -> TermSet:
     """Compile the terms of ``tasks`` for ``system`` into CasADi Functions.
 
     ``eta`` is the sharpness of the smooth min/max inside a tree term (literal terms do not
     use it; the program composes terms with its own eta1/eta2), on values divided by
     ``length`` (the problem's length scale, :mod:`~.scales`; 1 keeps the spec's units).
+    ``polytope``: the solver's value of the outside of a polytope is its smooth signed
+    distance (:func:`compose`; barrier terms).
     """
     length = float(length)
     if not (np.isfinite(length) and length > 0):
@@ -205,7 +256,7 @@ def build_terms(tasks: tuple[Task, ...], system, name: str, eta: float = TREE_ET
             # the solver's value: a smooth lower bound (trees composed smoothly, norms
             # smoothed); the exact robustness is kept apart for deciding when a task is met
             exprs.append(compose(conjunct, env, eta, smooth_norm=SOLVER_NORM_EPS * length,
-                                 length=length))
+                                 length=length, polytope=polytope))
             exact.append(compose(conjunct, env, eta, exact=True, length=length))
             owner.append(i)
     out = ca.vertcat(*exprs) if exprs else ca.SX(0, 1)

@@ -21,6 +21,9 @@ from ...errors import ConfigError
 #: :attr:`SupervisorConfig.time_tol`, whose default this is.
 TIME_TOL = 1e-9
 
+#: The values of :attr:`SupervisorConfig.guidance`.
+GUIDANCE = ("geodesic", "none")
+
 
 @dataclass(frozen=True)
 class SupervisorConfig:
@@ -57,6 +60,16 @@ class SupervisorConfig:
         time is left before the pursued task's deadline.
     time_tol : float
         Tolerance on times (see :data:`TIME_TOL`).
+    guidance : str
+        ``"geodesic"``: the side of a new tangential term is the one the geodesic route to
+        the pursued task leads along (:mod:`stlcontrol.control.guide`), the tie rule only
+        where the route gives none; ``"none"``: the local rule alone (the paper's form).
+    guide_lookahead : float
+        How far along the route (in units of l) the side is read: the direction from the
+        position to the route's point this far on.
+    guide_weight : float
+        Weight of the route term relative to the potential (it replaces the tangential
+        term where the route is a detour), times the robustness deficit like that term's.
 
     Raises
     ------
@@ -75,6 +88,9 @@ class SupervisorConfig:
     choice_margin: float = 0.15
     pull_slack: float = 2.0
     time_tol: float = TIME_TOL
+    guidance: str = "geodesic"
+    guide_lookahead: float = 3.0
+    guide_weight: float = 1.5
 
     def __post_init__(self):
         rules = {
@@ -89,8 +105,16 @@ class SupervisorConfig:
             "choice_margin": (lambda v: v >= 0, "a number >= 0"),
             "pull_slack": (lambda v: v > 0, "a positive number"),
             "time_tol": (lambda v: 0 < v < 1e-3, "a positive number below 1e-3 s"),
+            "guide_lookahead": (lambda v: v > 0, "a positive number"),
+            "guide_weight": (lambda v: v >= 0, "a number >= 0"),
+
         }
+        if self.guidance not in GUIDANCE:
+            raise ConfigError(f"SupervisorConfig.guidance must be one of {list(GUIDANCE)},"
+                              f" got {self.guidance!r}")
         for f in fields(self):
+            if f.name == "guidance":
+                continue
             value = getattr(self, f.name)
             ok, what = rules[f.name]
             if (isinstance(value, bool) or not isinstance(value, int | float)
@@ -111,4 +135,4 @@ class SupervisorConfig:
 
     def to_dict(self) -> dict:
         """The fields as a plain dict (what the controller's ``settings`` record)."""
-        return {k: float(v) for k, v in asdict(self).items()}
+        return {k: v if isinstance(v, str) else float(v) for k, v in asdict(self).items()}

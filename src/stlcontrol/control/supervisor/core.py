@@ -73,7 +73,8 @@ class Supervisor:
                  config: SupervisorConfig | None = None, dt: float | None = None,
                  exact_until: bool = True, position_index=None, eta: float = 10.0,
                  target: float = 1.0, choice_terms=None, pull_max: float = 1.0,
-                 travel: tuple[float, float] = (float("nan"), float("nan"))):
+                 travel: tuple[float, float] = (float("nan"), float("nan")),
+                 route=None, length: float = 1.0):
         self.method = method
         self.decomposition = decomposition
         self.config = config if config is not None else SupervisorConfig()
@@ -85,6 +86,9 @@ class Supervisor:
         self.eta, self.target = float(eta), float(target)
         self.pull_max = float(pull_max)
         self.travel = (float(travel[0]), float(travel[1]))
+        self.length = float(length)  # the length scale l: values are measured in it
+        # route(i, x, on): the direction along the route to Eventually task i (None: none)
+        self._route = route if self.config.guidance == "geodesic" else None
         self.choice_terms = choice_terms
         self.choice_tasks = (tuple(choice_terms.tasks) if choice_terms is not None else
                              tuple(t for t in decomposition.tasks if t.choice is not None))
@@ -155,6 +159,7 @@ class Supervisor:
         satisfied, windows, commitments, visits, progress_events = progress_step(
             ctx, state.satisfied_at, windows, old_commitments, visits, values, t, ev_off)
         events += choice_events + progress_events
+        events += self._lost(state, satisfied, windows, values, t, ev_off)
         # pursuit and the tour among tied tasks; the branch a pursued choice-task pulls to
         active, pursued, preferred = pursue(g, self.names, satisfied, windows, values, t,
                                             state.pursued, commitments, ev_off, best_point,
@@ -173,9 +178,17 @@ class Supervisor:
                                          bar_off)
         events += release_events(g.bar_until, [tk.name for tk in self.cbf_terms.tasks],
                                  self.names, state.satisfied_at, satisfied, self.exact_until)
+        route = None
+        if self._route is not None and pursued is not None:
+            route_fn, target = self._route, int(pursued)
+
+            def route(x, on):
+                return route_fn(target, x, on)
+        # a side is chosen for one target: a new pursued task chooses again
+        kept_side = state.tangent_side if pursued == state.pursued else None
         tangent, side = tangent_step(cfg, self._grads, g, self.cbf_terms, self.ev_terms,
-                                     values, gamma, barrier_mask, active, state.tangent_side,
-                                     self.target)
+                                     values, gamma, barrier_mask, active, kept_side,
+                                     self.target, route)
         events += tangent_events(state.tangent_side, side)
         pull = pull_step(cfg, values, windows, active, t, self.travel, self.pull_max)
         record = self._record(active, state.satisfied_at, satisfied, switched, barrier_mask,
@@ -184,6 +197,21 @@ class Supervisor:
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
                                          visits, side, branch, stall, choices,
                                          tuple(sorted(points.items())))
+
+    def _lost(self, state, satisfied, windows, values, t, ev_off) -> list:
+        """A ``lost`` event at the first step after an Eventually task's window closed
+        unmet (not for a branch not chosen), with its robustness then: reported when it
+        happens, not only in the final verdict."""
+        out = []
+        tol = self.config.time_tol
+        for i, (_, b) in enumerate(windows):
+            if satisfied[i] is not None or ev_off[i] or not (t - self.dt < b + tol < t):
+                continue
+            rho = float(values.eventually[i]) * self.length
+            out.append(Event("lost", self.names[i],
+                             f"lost {self.names[i]}: its window closed at {b:g} s unmet"
+                             f" (robustness {rho:.3g})"))
+        return out
 
     def _record(self, active, old_satisfied, satisfied, switched, barrier_mask,
                 events) -> DecisionRecord:

@@ -14,7 +14,8 @@ class Event(str):
     stalled task), ``"commit"`` (reach-and-stay committed: the dwell starts; ``end`` is when
     it ends), ``"visit"`` (a recurrence visit), ``"chain"`` (a recurrence chain complete),
     ``"release"`` (an Until's barrier released), ``"tangent_on"`` / ``"tangent_off"``,
-    ``"geometry"`` (a best-point solve failed; its fallback is named). ``task``: the task the
+    ``"geometry"`` (a best-point solve failed; its fallback is named), ``"lost"`` (an
+    Eventually task's window closed unmet: the specification is violated). ``task``: the task the
     decision is about.
     """
 

@@ -5,8 +5,23 @@ points into a barrier that is nearly active (the composed value of the obstacle 
 included, below ``tangent_on``), the objective gets a term along the barrier's level set: the
 direction is the barrier gradient turned by 90 degrees, the side the one the pull leans to
 (counter-clockwise when head-on: cosine >= ``head_on_tie``), kept until the composed value
-rises above ``tangent_on + tangent_hysteresis``. Stay barriers are left out: sliding along the
-boundary of a region the robot must stay in only adds sampling error. Planar positions only.
+rises above ``tangent_on + tangent_hysteresis``.
+
+With a route (``guidance = "geodesic"``: the direction from the position to a point further
+along the geodesic route to the pursued task, :mod:`stlcontrol.control.guide`):
+
+* where the route is a detour (longer than the straight line: the straight pull is blocked),
+  the term's direction is the route's, with weight ``guide_weight``;
+* elsewhere the term stays along the level set, on the side the route leads along, read at
+  every step (the pull's lean decides only where the route is perpendicular to the level
+  set).
+
+The local rule cannot know where a side leads (a head-on tie broken counter-clockwise is the
+way out in one orientation of a layout only, and next to two barriers the composed level set
+mixes them); the route does. Where the route gives no direction (an unreachable target, a
+non-planar system) the local rule decides. Stay barriers are left out:
+sliding along the boundary of a region the robot must stay in only adds sampling error.
+Planar positions only.
 """
 
 from __future__ import annotations
@@ -18,14 +33,21 @@ from .events import Event
 
 #: Gradients shorter than this give no direction.
 NORM_EPS = 1e-9
+#: Where the straight line is free, the route chooses the tangential term's side when the
+#: cosine between them is at least this in magnitude (a route straight into the barrier
+#: says nothing about a side).
+ROUTE_TIE = 0.0
 
 
 def tangent_step(config: SupervisorConfig, grads, graph, cbf_terms, ev_terms, values, gamma,
-                 mask, active, side, target: float):
+                 mask, active, side, target: float, route=None):
     """The tangential term (direction, weight) or None, and the side kept (None: off).
 
     ``grads``: the :func:`~stlcontrol.control.geometry.gradient_functions` pair, or None
-    (the rule is off).
+    (the rule is off). ``route``: None, or a callable ``route(x, on)`` giving the unit
+    direction along the route at state ``x`` with the barrier tasks ``on`` (indices into
+    ``cbf_terms.tasks``) as obstacles, or None where it has none; called at each step the
+    term is on.
     """
     if grads is None or values.state is None or not active.any():
         return None, None
@@ -46,10 +68,31 @@ def tangent_step(config: SupervisorConfig, grads, graph, cbf_terms, ev_terms, va
         return None, side
     n = n / nn
     direction = np.array([-n[1], n[0]])
+    weight = config.tangent_weight * max(1.0, target - r)
+    routed = _route_direction(route, x, cbf_terms, m0)
+    if routed is not None:
+        along, detour = routed
+        if detour:  # the straight pull is blocked: follow the route
+            return (along, config.guide_weight * max(1.0, target - r)), (
+                1.0 if side is None else side)
+        # the side the route leads along, read at every step (the route is global and
+        # steady; a side kept from the local rule, chosen while no route was known, would
+        # otherwise stay)
+        cos = float(direction @ along)
+        if abs(cos) > ROUTE_TIE:
+            side = 1.0 if cos > 0 else -1.0
     if side is None:  # the side the pull leans to; counter-clockwise when head-on
         side = 1.0 if direction @ g / gn >= config.head_on_tie else -1.0
-    weight = config.tangent_weight * max(1.0, target - r)
     return (side * direction, weight), side
+
+
+def _route_direction(route, x, cbf_terms, m0) -> tuple[np.ndarray, bool] | None:
+    """The route's unit direction at ``x`` with the barriers of ``m0`` on and whether it is
+    a detour, or None."""
+    if route is None:
+        return None
+    on = tuple(sorted({int(cbf_terms.task_of_term[j]) for j in np.flatnonzero(m0)}))
+    return route(x, on)
 
 
 def tangent_events(old_side, side) -> list:

@@ -1,0 +1,94 @@
+"""The route the tangent rule reads (guidance = "geodesic", control/routes.py) and the lost
+task report: measured on the simulated states, against the local rule alone."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import stlcontrol as sc
+from stlcontrol.control.controller import StepController
+from stlcontrol.control.supervisor import SupervisorConfig
+from stlcontrol.dynamics import double_integrator
+from stlcontrol.errors import ConfigError, ScenarioError
+from stlcontrol.problems.transform import mirror
+from stlcontrol.runner import build_controller, run_scenario
+from stlcontrol.scenario import load_scenario
+
+
+def _rho(scen, res):
+    return float(sc.robustness(scen.formula(), res.trace(), scen.dt)[0])
+
+
+@pytest.fixture(scope="module")
+def mirrored_passage():
+    return mirror("stlpy-narrow-passage", "x")
+
+
+def test_the_route_solves_the_mirrored_narrow_passage_the_local_rule_does_not(
+        mirrored_passage):
+    """Mirrored, the passage's head-on tie broken counter-clockwise leads into a dead end:
+    the local rule alone parks the robot; the route leads it through."""
+    scen = mirrored_passage
+    local = dataclasses.replace(scen, supervisor={"guidance": "none"})
+    res_local, res_route = run_scenario(local), run_scenario(scen)
+    assert _rho(local, res_local) < 0
+    assert _rho(scen, res_route) > 0
+    assert res_route.metrics.violating_samples == 0
+    assert res_route.metrics.solver_failures == 0
+
+
+def test_a_mirrored_scenario_gives_the_mirrored_path(mirrored_passage):
+    """The route and the rules are orientation-free: the mirrored run is the original's
+    mirror image, to well below the passage's width (0.5 m; measured 0.083 m at most: the
+    grid's nodes are not placed symmetrically about the mirror line)."""
+    orig = run_scenario(load_scenario("stlpy-narrow-passage"))
+    res = run_scenario(mirrored_passage)
+    flipped = res.states[:, :2] * np.array([1.0, -1.0])
+    assert res.states.shape == orig.states.shape
+    assert np.max(np.linalg.norm(flipped - orig.states[:, :2], axis=1)) < 0.15
+
+
+def test_the_route_is_built_once_per_task_and_barriers(mirrored_passage):
+    ctrl = build_controller(mirrored_passage)
+    assert ctrl.routes is not None
+    sc.simulate(ctrl.system, ctrl, np.asarray(mirrored_passage.x0, float), 3.0,
+                mirrored_passage.dt)
+    keys = list(ctrl.routes.guides)
+    assert keys and len(keys) == len(set(keys))
+    assert all(g is not None and g.reachable for g in ctrl.routes.guides.values())
+
+
+def test_guidance_none_builds_no_route():
+    ctrl = StepController(double_integrator(2), "F[0, 5] (x >= 1) & G[0, 5] (y <= 2)", 0.1,
+                          supervisor=SupervisorConfig(guidance="none"))
+    assert ctrl.routes is None and ctrl.settings["supervisor"]["guidance"] == "none"
+
+
+def test_a_bad_guidance_is_named():
+    with pytest.raises(ConfigError, match="guidance must be one of.*got 'fmm'"):
+        SupervisorConfig(guidance="fmm")
+    with pytest.raises(ConfigError, match="guide_weight must be a number >= 0, got -1"):
+        SupervisorConfig(guide_weight=-1.0)
+    scen = load_scenario("paper")
+    bad = dataclasses.replace(scen, supervisor={"guidance": "fmm"})
+    with pytest.raises(ScenarioError, match=r"\[supervisor\].*guidance"):
+        bad.supervisor_config()
+
+
+def test_a_task_whose_window_closes_unmet_is_reported_lost_when_it_happens():
+    system = double_integrator(2, u_max=0.5)
+    spec = "F[0, 2] (x >= 50) & F[0, 6] (y >= 1)"
+    ctrl = StepController(system, spec, 0.1)
+    res = sc.simulate(system, ctrl, np.zeros(4), 4.0, 0.1)
+    lost = [(t, e) for t, s in zip(res.times, res.steps, strict=False) for e in s.events
+            if e.startswith("lost")]
+    assert len(lost) == 1
+    t, text = lost[0]
+    assert 2.0 < t <= 2.1 + 1e-9
+    assert text.startswith("lost F1: its window closed at 2 s unmet (robustness -")
+    # its robustness then, in the spec's units: by t <= 2.1 s, x has moved at most
+    # 0.5 * 2.1^2 / 2 = 1.1 m
+    assert float(text.split("robustness ")[1].rstrip(")")) <= -48.8

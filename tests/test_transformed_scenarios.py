@@ -1,0 +1,103 @@
+"""The shipped scenarios written another way (other length or time units, mirrored, rotated)
+are solved with the defaults, as the originals are, and the scaled runs are the original's
+scaled (problems/transform.py makes the copies; control/scales.py makes the controller
+unit-free).
+
+Every verdict is measured on the simulated states with the semantics module.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import stlcontrol as sc
+from stlcontrol.problems.transform import mirror, rotate, scale_lengths, scale_time
+from stlcontrol.runner import run_scenario
+from stlcontrol.scenario import load_scenario
+
+STLPY = ("stlpy-reach-avoid", "stlpy-either-or", "stlpy-multitarget", "stlpy-narrow-passage",
+         "stlpy-door-puzzle", "stlpy-nonlinear-reach-avoid")
+SHIPPED = ("paper", "warehouse", "unicycle", *STLPY)
+
+COPIES = {
+    "lengths x 0.01": lambda name: scale_lengths(name, 0.01),
+    "lengths x 100": lambda name: scale_lengths(name, 100.0),
+    "mirrored": lambda name: mirror(name, "x"),
+    "rotated 37 deg": lambda name: rotate(name, 37.0, degrees=True),
+}
+CASES = [(n, k) for k in ("lengths x 0.01", "lengths x 100") for n in SHIPPED if n != "paper"]
+CASES += [(n, k) for k in ("mirrored", "rotated 37 deg") for n in SHIPPED]
+#: Known failures, each with its reason (NOTES.md): none is hidden by a skip.
+KNOWN = {
+    ("stlpy-narrow-passage", "rotated 37 deg"):
+        "the rotated speed box and the axis-aligned input box leave the CBF rows infeasible"
+        " near the passage (slack up to 130, 16 violating samples)",
+}
+
+
+def _verdict(scen, res):
+    rho = float(sc.robustness(scen.formula(), res.trace(), scen.dt)[0])
+    return rho, res.metrics.violating_samples, res.metrics.solver_failures
+
+
+@pytest.mark.parametrize("name, copy", CASES, ids=[f"{n}-{k}" for n, k in CASES])
+def test_a_copy_of_a_shipped_scenario_is_solved_with_the_defaults(name, copy):
+    if (name, copy) in KNOWN:
+        pytest.xfail(KNOWN[(name, copy)])
+    scen = COPIES[copy](name)
+    rho, violations, failures = _verdict(scen, run_scenario(scen))
+    assert rho > 0 and violations == 0 and failures == 0, (rho, violations, failures)
+
+
+@functools.cache
+def _original():
+    scen = load_scenario("stlpy-reach-avoid")
+    return scen, run_scenario(scen)
+
+
+def _positions(res):
+    return res.states[:, :2]
+
+
+@settings(max_examples=4, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.floats(-3.0, 3.0))
+def test_lengths_scaled_by_c_give_the_trajectory_scaled_by_c(log_c):
+    """Every length, speed and acceleration times c (1e-3 to 1e3): the trajectory is the
+    original's times c to 1e-3 of the layout's extent, with the same verdict. (The program
+    is the same numbers in any units; the route's grid is laid in units of l too, but its
+    waypoints chain jumps of fixed lengths, which round-off can chain differently by a
+    fraction of a cell: measured 1e-5 of the extent at c = 10.)"""
+    c = 10.0 ** log_c
+    scen0, res0 = _original()
+    scen = scale_lengths(scen0, c)
+    res = run_scenario(scen)
+    assert res.states.shape == res0.states.shape
+    err = np.max(np.abs(_positions(res) / c - _positions(res0)))
+    assert err <= 1e-3 * np.max(np.abs(_positions(res0))), err
+    rho0, rho = _verdict(scen0, res0)[0], _verdict(scen, res)[0]
+    assert (rho > 0) == (rho0 > 0) and math.isclose(rho / c, rho0, rel_tol=1e-2)
+
+
+@settings(max_examples=3, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.floats(-1.0, 1.0))
+def test_times_scaled_by_c_give_the_same_path_at_the_scaled_times(log_c):
+    """Every time times c (0.1 to 10), speeds / c and accelerations / c^2: the same path,
+    sample for sample (the control period scales too), to 1e-3 of the layout's extent, with
+    the same verdict."""
+    c = 10.0 ** log_c
+    scen0, res0 = _original()
+    scen = scale_time(scen0, c)
+    res = run_scenario(scen)
+    assert res.states.shape == res0.states.shape
+    assert np.allclose(res.times, c * res0.times, rtol=1e-12, atol=1e-12)
+    err = np.max(np.abs(_positions(res) - _positions(res0)))
+    assert err <= 1e-3 * np.max(np.abs(_positions(res0))), err
+    assert (_verdict(scen, res)[0] > 0) == (_verdict(scen0, res0)[0] > 0)
