@@ -10,6 +10,7 @@ and each message names the bad value and where it came from::
         FormulaError, ExprError       bad arguments to a formula / expression node
         FragmentError                 outside the decomposition's fragment
         TraceError                    malformed trace or time step
+            MonitorError              a bad sample, signal name or bound given to a monitor
         ScenarioError                 scenario files
         DynamicsError                 system definitions
         ConfigError                   controller, program and simulation settings
@@ -104,6 +105,11 @@ class FragmentError(STLError):
 
 class TraceError(STLError):
     """A trace is malformed (ragged arrays, missing signals, bad time step)."""
+
+
+class MonitorError(TraceError):
+    """An online monitor was given a bad sample (unknown or missing signal, NaN, a value
+    outside its declared bounds), bad bounds, or a formula it cannot monitor."""
 
 
 class ScenarioError(STLError):
