@@ -54,6 +54,8 @@ EXPECTED = {
 DOCTEST_MODULES = [
     "stlcontrol.errors",
     "stlcontrol.jsonsafe",
+    "stlcontrol.monitor.core",
+    "stlcontrol.monitor.predicates",
     "stlcontrol.stats",
     "stlcontrol.stl.ast",
     "stlcontrol.stl.expr",

@@ -29,13 +29,15 @@ LAYERS = {
     # added by other branches of this session)
     "errors": 0, "interrupt": 0, "stats": 0, "jsonsafe": 0, "outputs": 0, "traceio": 0,
     "stl": 1,
+    "monitor": 2,  # online monitoring: stl only
     "dynamics": 2,
     "control": 3,
     "sim": 4,
     "report": 5,
     "scenario": 6, "runner": 6,
     "sweeps": 7, "scenario_schema": 7, "problems": 7,
-    "cli": 8, "cli_sweep": 8, "": 8,  # "" is stlcontrol/__init__.py, the public facade
+    "cli": 8, "cli_sweep": 8, "cli_monitor": 8,
+    "": 8,  # "" is stlcontrol/__init__.py, the public facade
 }
 LAYER_NAMES = ("errors/interrupt/leaves < stl < dynamics < control < sim < report"
                " < scenario/runner < sweeps < cli")

@@ -56,6 +56,15 @@ def _exp(a: float) -> float:
 _FUNCS: dict[str, Callable[[float], float]] = {"abs": abs, "sqrt": _sqrt, "exp": _exp}
 
 
+def _neg(g: Callable[[Sample], float]) -> Callable[[Sample], float]:
+    return lambda s: -g(s)
+
+
+def _apply(fn: Callable[[float], float],
+           g: Callable[[Sample], float]) -> Callable[[Sample], float]:
+    return lambda s: fn(g(s))
+
+
 def _compile(e: Expr) -> Callable[[Sample], float] | list[Callable[[Sample], float]]:
     """A closure of one sample, or a list of them (one per component) for a vector."""
     if isinstance(e, Const):
@@ -69,7 +78,7 @@ def _compile(e: Expr) -> Callable[[Sample], float] | list[Callable[[Sample], flo
     if isinstance(e, Neg):
         f = _compile(e.operand)
         if isinstance(f, list):
-            return [(lambda s, g=g: -g(s)) for g in f]
+            return [_neg(g) for g in f]
         return lambda s: -f(s)
     if isinstance(e, BinOp):
         lf, rf = _compile(e.left), _compile(e.right)
@@ -95,7 +104,7 @@ def _compile(e: Expr) -> Callable[[Sample], float] | list[Callable[[Sample], flo
             return norm
         fn = _FUNCS[e.fn]
         if isinstance(arg, list):
-            return [(lambda s, g=g: fn(g(s))) for g in arg]
+            return [_apply(fn, g) for g in arg]
         return lambda s: fn(arg(s))
     raise MonitorError(f"cannot monitor the expression {e!r}: unknown node")
 

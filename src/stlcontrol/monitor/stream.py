@@ -164,7 +164,7 @@ class _Aligned(Node):
         self.children = children
         self.H = max(c.H for c in children)
         self.delays = [self.H - c.H for c in children]
-        self.queues = [deque(maxlen=d) for d in self.delays]
+        self.queues: list[deque[float]] = [deque(maxlen=d) for d in self.delays]
 
     def aligned(self, s) -> list[float] | None:
         out: list[float] = []
