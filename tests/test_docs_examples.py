@@ -52,6 +52,7 @@ EXPECTED = {
 #: Source modules whose docstrings hold ``>>>`` examples (found by scanning; pinned so that
 #: a module losing its examples shows).
 DOCTEST_MODULES = [
+    "stlcontrol.cli_monitor",
     "stlcontrol.errors",
     "stlcontrol.jsonsafe",
     "stlcontrol.monitor.core",

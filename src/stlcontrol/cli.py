@@ -1,4 +1,5 @@
-"""The ``stlcontrol`` command: ``check`` a formula, ``run`` a scenario, list ``scenarios``.
+"""The ``stlcontrol`` command: ``check`` a formula, ``monitor`` one online, ``run`` a scenario,
+list ``scenarios``.
 
 Every command is wrapped by :func:`_command`: bad input (an :class:`STLError`, an
 :class:`OSError` or a :class:`UnicodeError`) prints ``error: ...`` on stderr and exits with
@@ -7,9 +8,10 @@ exception is a bug and keeps its traceback. A warning of stlcontrol's own
 (:class:`~stlcontrol.errors.STLWarning`, e.g. a run shorter than its spec's horizon) is
 printed as one ``warning: ...`` line on stderr.
 
-Size: about 550 lines: one function per command (``run``, ``compare``, ``check``,
-``scenarios``, ``schema``) with the output writing and the Ctrl-C handling they share; the
-sweep command is in :mod:`stlcontrol.cli_sweep`.
+Size: about 600 lines: one function per command (``run``, ``compare``, ``check``,
+``monitor``, ``scenarios``, ``schema``) with the output writing and the Ctrl-C handling they
+share; the sweep command is in :mod:`stlcontrol.cli_sweep`, the monitor's stdin loop in
+:mod:`stlcontrol.cli_monitor`.
 """
 
 from __future__ import annotations
@@ -180,17 +182,23 @@ def _trace_dt(trace, dt: float | None) -> float:
               help="Trace sample time [s] (default: the step of the trace's t/time column).")
 @click.option("--until", type=click.Choice(["standard", "paper"]), default="standard",
               show_default=True, help="Until semantics.")
+@click.option("--per-sample", "per_sample", type=click.Path(dir_okay=False), default=None,
+              help="Write the robustness signal of the trace to this CSV file (time,"
+                   " robustness, satisfied; one row per sample).")
 @_command
-def check(formula: str, trace: str | None, dt: float | None, until: str) -> None:
+def check(formula: str, trace: str | None, dt: float | None, until: str,
+          per_sample: str | None = None) -> None:
     """Parse FORMULA (text or a file), show its fragment and decomposition, and evaluate it
     on a trace if one is given."""
     from .stl.decompose import decompose
     from .stl.parser import parse
-    from .stl.semantics import robustness, satisfied
+    from .stl.semantics import robustness, satisfaction, satisfied
     from .traceio import read_trace
 
     _doing("checking the formula")
     _positive_flag(dt, "--dt")
+    if per_sample and not trace:
+        raise STLError("--per-sample needs --trace (the trace whose robustness to write)")
     text = _formula_text(formula)
     try:
         phi = parse(text)
@@ -224,6 +232,40 @@ def check(formula: str, trace: str | None, dt: float | None, until: str) -> None
         rho = robustness(phi, tr.signals, step, until=until)
         console.print(f"robustness at t={t0:g}: {rho[0]:.6g}; satisfied: "
                       f"{satisfied(phi, tr.signals, step, until=until)}")
+        if per_sample:
+            import numpy as np
+
+            from .cli_monitor import write_per_sample
+
+            times = tr.times if tr.times is not None else t0 + step * np.arange(rho.shape[0])
+            sat = satisfaction(phi, tr.signals, step, until=until)
+            write_per_sample(per_sample, times, rho, sat)
+            console.print(f"wrote the robustness at each of the {rho.shape[0]} samples to"
+                          f" {escape(per_sample)} (windows past the end of the trace are"
+                          " truncated)", highlight=False)
+
+
+@main.command("monitor")
+@click.argument("formula")
+@click.option("--dt", type=float, required=True, help="Sample time [s] of the rows.")
+@click.option("--bounds", "bounds", multiple=True, metavar="NAME=LO:HI",
+              help="Declared range of a signal's future samples (repeatable; default"
+                   " -inf:inf).")
+@click.option("--stop-on-violation", is_flag=True,
+              help="Exit with status 1 at the first sample that makes a violation certain.")
+@_command
+def monitor(formula: str, dt: float, bounds: tuple[str, ...], stop_on_violation: bool) -> None:
+    """Monitor FORMULA (text or a file) online: read CSV rows (a header of signal names, an
+    optional t/time column) from stdin, write time,lower,upper,delayed,verdict per sample."""
+    from .cli_monitor import parse_bounds, run_monitor
+
+    _doing("monitoring stdin")
+    _positive_flag(dt, "--dt")
+    text = _formula_text(formula)
+    status = run_monitor(text, dt, parse_bounds(bounds), stop_on_violation,
+                         sys.stdin, sys.stdout)
+    if status:
+        sys.exit(status)
 
 
 @main.command("scenarios")
