@@ -34,47 +34,53 @@ __all__ = ["build_path", "local_interval"]
 INF = math.inf
 
 
-def _leaf(node: Pred, p0: int, n: int, total: int, lower: bool) -> np.ndarray:
-    seen = node.prefix[p0 : n + 1]
-    out = np.empty(total)
-    out[: len(seen)] = seen
-    out[len(seen):] = node.lo if lower else node.hi
-    return out
+def _swap(v: np.ndarray, half: int) -> np.ndarray:
+    return np.concatenate((v[half:], v[:half]))
 
 
-def _veval(node: Node, p0: int, n: int, total: int, lower: bool) -> np.ndarray:
-    """Lower (or upper) ends of ``node`` at samples ``p0 .. p0 + total - 1``, given samples up
-    to ``n`` (later samples range over the bounds)."""
+def _veval(node: Node, p0: int, n: int, half: int) -> np.ndarray:
+    """Lower and upper ends of ``node`` at samples ``p0 .. p0 + half - 1`` given samples up to
+    ``n`` (later samples range over the bounds), stacked: lower ends first, then upper ends.
+
+    One array holds both halves: a window of the lower half that runs into the upper half
+    is never read, since every value used at a position needs samples up to ``n + H`` at
+    most, which the lower half holds."""
     if isinstance(node, Pred):
-        return _leaf(node, p0, n, total, lower)
+        seen = node.prefix[p0 : n + 1]
+        k = len(seen)
+        out = np.empty(2 * half)
+        out[:k] = seen
+        out[k:half] = node.lo
+        out[half : half + k] = seen
+        out[half + k:] = node.hi
+        return out
     if isinstance(node, TrueN):
-        return np.ones(total)
+        return np.ones(2 * half)
     if isinstance(node, NotN):
-        return -_veval(node.child, p0, n, total, not lower)
+        return -_swap(_veval(node.child, p0, n, half), half)
     if isinstance(node, NAryN):
-        vals = [_veval(c, p0, n, total, lower) for c in node.children]
+        vals = [_veval(c, p0, n, half) for c in node.children]
         return (np.minimum if node.is_min else np.maximum).reduce(vals)
     if isinstance(node, ImpliesN):
         left, right = node.children
-        return np.maximum(-_veval(left, p0, n, total, not lower),
-                          _veval(right, p0, n, total, lower))
+        return np.maximum(-_swap(_veval(left, p0, n, half), half), _veval(right, p0, n, half))
     if isinstance(node, WindowN):
-        c = _veval(node.child, p0, n, total, lower)
+        c = _veval(node.child, p0, n, half)
         return (window_min if node.is_min else window_max)(c, node.a, node.b)
     if isinstance(node, UntilN):
         left, right = node.children
-        return vector_until(_veval(left, p0, n, total, lower),
-                            _veval(right, p0, n, total, lower), node.a, node.b,
-                            node.standard)
+        return vector_until(_veval(left, p0, n, half), _veval(right, p0, n, half), node.a,
+                            node.b, node.standard)
     raise TypeError(f"unknown monitor node {type(node).__name__}")  # pragma: no cover
 
 
 def local_interval(node: Node, q0: int, q1: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper ends of ``node`` at times ``q0 .. q1`` (``q1 <= n``) given the samples
     ``q0 .. n`` (kept by the predicates) and the bounds for later ones."""
-    total = n - q0 + 1 + node.H
+    half = n - q0 + 1 + node.H
     k = q1 - q0 + 1
-    return (_veval(node, q0, n, total, True)[:k], _veval(node, q0, n, total, False)[:k])
+    v = _veval(node, q0, n, half)
+    return v[:k], v[half : half + k]
 
 
 class _Path:
