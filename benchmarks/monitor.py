@@ -168,7 +168,14 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:
         have_rtamt = False
         note = f"rtamt not available ({exc}): its online monitor was not timed."
-        print(note)
+    else:
+        from importlib import metadata
+
+        try:
+            note = f"rtamt {metadata.version('rtamt')}."
+        except metadata.PackageNotFoundError:
+            note = "rtamt (version unknown)."
+    print(note)
 
     rows = []
     for key in args.formulas:

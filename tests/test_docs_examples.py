@@ -44,6 +44,7 @@ EXPECTED = {
     "README.md": {"python": 1, "pycon": 0, "console": 0, "not_run": 3},
     "language.md": {"python": 0, "pycon": 25, "console": 1, "not_run": 8},
     "method.md": {"python": 0, "pycon": 0, "console": 0, "not_run": 0},
+    "monitor.md": {"python": 0, "pycon": 2, "console": 1, "not_run": 0},
     "scenarios.md": {"python": 1, "pycon": 16, "console": 0, "not_run": 17},
     "supervisor.md": {"python": 0, "pycon": 0, "console": 0, "not_run": 1},
     "sweeps.md": {"python": 0, "pycon": 0, "console": 0, "not_run": 4},
