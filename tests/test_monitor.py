@@ -30,9 +30,10 @@ BOUNDS = {"x": (-3.0, 3.0), "y": (-3.0, 3.0)}
 
 def _predicate(rng):
     c = float(rng.choice([-1.0, -0.5, 0.0, 0.5, 1.0]))
-    k = int(rng.integers(8))
+    k = int(rng.integers(10))
     return [x >= c, x <= c, y >= c, y <= c, x + y <= c, Call("abs", x - y) >= c,
-            2 * x - y >= c, norm([x, y]) <= c + 2][k]
+            2 * x - y >= c, norm([x, y]) <= c + 2, Call("exp", x / 2) - 1 >= c,
+            -(y * x) / 3 <= c][k]
 
 
 def random_formula(rng, depth: int, dt: float = 1.0):
@@ -352,3 +353,17 @@ def test_reset_starts_a_new_trace():
     first = [m.update({"x": v}) for v in (0.0, 2.0, 0.0)]
     m.reset()
     assert [m.update({"x": v}) for v in (0.0, 2.0, 0.0)] == first
+
+
+def test_a_nan_predicate_changes_nothing():
+    m = Monitor("F[0, 2] (x >= 0) & G[0, 1] (sqrt(x) >= 1)", 1.0)
+    ref = Monitor("F[0, 2] (x >= 0) & G[0, 1] (sqrt(x) >= 1)", 1.0)
+    for v in (4.0, 2.0, 9.0):
+        m.update({"x": v})
+        ref.update({"x": v})
+    with pytest.raises(MonitorError, match="sample 3: predicate sqrt.*NaN"):
+        m.update({"x": -1.0})
+    with pytest.raises(MonitorError, match="sample 5: predicate sqrt.*NaN"):
+        m.update({"x": np.array([1.0, 1.0, -1.0])})
+    tail = np.array([3.0, 0.5, 2.0, 7.0])
+    assert list(m.update({"x": tail})) == list(ref.update({"x": tail}))

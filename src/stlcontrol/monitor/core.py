@@ -33,6 +33,7 @@ SATISFIED, VIOLATED, OPEN = "satisfied", "violated", "open"
 #: The values of :attr:`Verdict.verdict`.
 VERDICTS = (SATISFIED, VIOLATED, OPEN)
 INF = math.inf
+_EMPTY = np.empty(0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -292,9 +293,13 @@ class Monitor:
             if isinstance(v, np.ndarray | list | tuple):
                 return self._update_chunk(sample)
             break
-        return self._step(self._sample(sample))
+        env = self._sample(sample)
+        for p in self._preds:
+            p.cur = p.evaluate(env, f"sample {self._n}")
+        return self._step(env)
 
     def _step(self, env: dict[str, float]) -> Verdict:
+        """Advance by one sample whose predicates' values are set (``Pred.cur``)."""
         n = self._n
         d = self._root.push(env)
         self._n = n + 1
@@ -353,18 +358,24 @@ class Monitor:
             arrays[name] = arr
         if m is None:  # a formula without signals: a chunk of no length is not possible
             raise MonitorError("a formula that reads no signal takes one sample at a time")
+        blocks = [p.evaluate_chunk(arrays, m, self._n) for p in self._preds]
         time = (self._n + np.arange(m)) * self.dt
         lower, upper, delayed = np.empty(m), np.empty(m), np.empty(m)
         verdict = np.empty(m, dtype="<U9")
         i = 0
         while i < m and self._final is None:  # the first horizon: one sample at a time
+            for p, h in zip(self._preds, blocks, strict=True):
+                p.cur = float(h[i])
             v = self._step({k: float(a[i]) for k, a in arrays.items()})
             lower[i], upper[i], delayed[i], verdict[i] = v.lower, v.upper, v.delayed, v.verdict
             i += 1
         if i < m:
             assert self._final is not None
-            rest = {k: a[i:] for k, a in arrays.items()}
-            d = self._root.push_chunk(rest, m - i)
+            for p, h in zip(self._preds, blocks, strict=True):
+                p.block = h[i:]
+            d = self._root.push_chunk({}, m - i)
+            for p in self._preds:
+                p.block = _EMPTY
             self._n += m - i
             rho, final = self._final
             lower[i:] = upper[i:] = rho

@@ -99,8 +99,12 @@ class Node:
 
 
 class Pred(Node):
-    """A predicate: ``h`` of the current sample (horizon 0). Records its first values (the
-    prefix the time-0 interval needs) while ``record`` is set."""
+    """A predicate: ``h`` of the current sample (horizon 0).
+
+    The monitor evaluates every predicate of a sample (:meth:`evaluate`) before any node is
+    pushed, so that a sample whose predicate is NaN changes nothing; :meth:`push` then
+    returns the value. The first values (the prefix the time-0 interval needs) are kept
+    while ``record`` is set."""
 
     def __init__(self, formula, fn: Callable, lo: float, hi: float):
         super().__init__(formula)
@@ -108,26 +112,34 @@ class Pred(Node):
         self.lo, self.hi = lo, hi
         self.record = True
         self.prefix: list[float] = []
+        self.cur = math.nan
+        self.block = _EMPTY
 
-    def _nan(self, where: str) -> MonitorError:
-        return MonitorError(f"predicate {self.formula} evaluates to NaN at {where}")
-
-    def push(self, s):
+    def evaluate(self, s: Mapping[str, float], where: str) -> float:
         v = self.fn(s)
         if v != v:
-            raise self._nan(f"sample {s!r}")
+            raise MonitorError(f"{where}: predicate {self.formula} evaluates to NaN")
+        return v
+
+    def evaluate_chunk(self, s: Mapping[str, np.ndarray], m: int, first: int) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # as one sample
+            h = np.asarray(self.formula.h.evaluate(dict(s)), dtype=np.float64)
+        if h.ndim == 0:
+            h = np.full(m, float(h))
+        bad = np.flatnonzero(np.isnan(h))
+        if bad.size:
+            raise MonitorError(f"sample {first + int(bad[0])}: predicate {self.formula}"
+                               " evaluates to NaN")
+        return h
+
+    def push(self, s):
+        v = self.cur
         if self.record:
             self.prefix.append(v)
         return v
 
     def push_chunk(self, s, m):
-        h = np.asarray(self.formula.h.evaluate(dict(s)), dtype=np.float64)
-        if h.ndim == 0:
-            h = np.full(m, float(h))
-        bad = np.flatnonzero(np.isnan(h))
-        if bad.size:
-            raise self._nan(f"chunk position {bad[0]}")
-        return h
+        return self.block
 
 
 class TrueN(Node):
