@@ -80,7 +80,7 @@ def _field(vs, name):
 # ------------------------------------------------------------------ delayed values
 
 
-@pytest.mark.parametrize("seed", range(120))
+@pytest.mark.parametrize("seed", range(300))
 def test_delayed_equals_offline_robustness(seed):
     rng = np.random.default_rng(seed)
     dt = 0.5 if seed % 3 == 0 else 1.0
@@ -135,7 +135,7 @@ def test_long_windows_against_offline_in_mixed_chunks(text):
 # ------------------------------------------------------------------ chunks
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10**6), cuts=st.lists(st.integers(1, 12), min_size=1, max_size=8))
 def test_chunks_and_single_samples_agree(seed, cuts):
     rng = np.random.default_rng(seed)
@@ -184,7 +184,7 @@ def _completion(rng, prefix, length, kind):
     return out
 
 
-@pytest.mark.parametrize("seed", range(80))
+@pytest.mark.parametrize("seed", range(200))
 def test_intervals_contain_every_completion(seed):
     rng = np.random.default_rng(1000 + seed)
     phi = random_formula(rng, 3)
@@ -251,7 +251,7 @@ def test_interval_of_the_documented_example():
 # ------------------------------------------------------------------ verdicts
 
 
-@pytest.mark.parametrize("seed", range(80))
+@pytest.mark.parametrize("seed", range(200))
 def test_verdicts_are_never_wrong_and_decided_at_the_horizon(seed):
     rng = np.random.default_rng(9000 + seed)
     phi = random_formula(rng, 3)
