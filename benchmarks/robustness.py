@@ -11,7 +11,10 @@ Usage::
 
     python benchmarks/robustness.py [--sizes 1e3 1e4 1e5 1e6] [--repeat 5] [--json out.json]
 
-Times are the best of ``--repeat`` runs (seconds). rtamt (offline, discrete time) runs on the same
+Times are the best of ``--repeat`` runs (seconds). ``numpy pass`` is the best time of one
+numpy pass over the same array (``x - 0.5``: one read and one write of N floats), and
+``/pass`` the ratio of the robustness time to it: how far the semantics is from memory speed.
+rtamt (offline, discrete time) runs on the same
 traces up to the size where one run would take more than ``--rtamt-budget`` seconds (estimated
 from the previous size, linearly in N); larger sizes print ``skipped``. For (a), (b), (d) the
 values are also compared with rtamt's (they must agree exactly); for (c) they differ by
@@ -135,7 +138,7 @@ def main(argv=None) -> int:
 
     print(f"machine: {machine()}")
     print(f"best of {args.repeat} (stlcontrol), {args.rtamt_repeat} (rtamt); seconds")
-    header = f"{'formula':<40} {'N':>9} {'stlcontrol':>11}"
+    header = f"{'formula':<40} {'N':>9} {'stlcontrol':>11} {'numpy pass':>11} {'/pass':>6}"
     if have_rtamt:
         header += f" {'rtamt':>10} {'ratio':>9}  agree"
     print(header)
@@ -150,8 +153,11 @@ def main(argv=None) -> int:
             trace = make_trace(n, seed=n)
             robustness(phi, trace)  # warm-up
             t_ours, rho = best_of(lambda phi=phi, trace=trace: robustness(phi, trace), args.repeat)
-            row = {"formula": key, "text": label, "n": n, "stlcontrol_s": t_ours}
-            line = f"({key}) {label:<36} {n:>9} {t_ours:>11.3e}"
+            t_pass, _ = best_of(lambda trace=trace: np.subtract(trace["x"], 0.5), args.repeat)
+            row = {"formula": key, "text": label, "n": n, "stlcontrol_s": t_ours,
+                   "numpy_pass_s": t_pass, "ratio_to_pass": t_ours / t_pass}
+            line = (f"({key}) {label:<36} {n:>9} {t_ours:>11.3e} {t_pass:>11.3e}"
+                    f" {t_ours / t_pass:>6.1f}")
             if have_rtamt:
                 estimate = None if prev is None else prev[1] * n / prev[0]
                 if estimate is not None and estimate > args.rtamt_budget:
