@@ -269,40 +269,49 @@ def _shift(v: np.ndarray, k: int, fill) -> np.ndarray:
     return out
 
 
-def _concat(va, ma, vb, mb, la: int, need_m: bool):
-    """Concatenate an Until window of length ``la`` (``va``, ``ma``) with one after it."""
-    n = va.shape[0]
-    if la >= n:  # the second window lies wholly past the end for every s
-        return va, ma
-    v = va.copy()
-    tmp = np.minimum(ma[: n - la], vb[la:])
-    np.maximum(v[: n - la], tmp, out=v[: n - la])
-    m = None
-    if need_m:
-        m = ma.copy()
-        np.minimum(m[: n - la], mb[la:], out=m[: n - la])
-    return v, m
-
-
 def _until0(r1: np.ndarray, r2: np.ndarray, c: int) -> np.ndarray:
-    """Standard Until on ``[0, c]`` samples: ``max_{j<=c} min(r2[s+j], min_{i<=j} r1[s+i])``."""
+    """Standard Until on ``[0, c]`` samples: ``max_{j<=c} min(r2[s+j], min_{i<=j} r1[s+i])``.
+
+    Doubling over the bits of the window length: ``(pv, pm)`` is the power-of-two block
+    (Until value, left-side minimum), ``(rv, rm)`` the result so far; a block is appended
+    with ``V = max(V1, min(M1, V2 shifted))``, ``M = min(M1, M2 shifted)``. Every update is
+    in place in arrays this function owns (the inputs are never written), through one
+    scratch buffer: three passes per doubling.
+    """
     n = r1.shape[0]
     length = min(c, n - 1) + 1  # window offsets past n - 1 never exist
-    pv, pm, plen = np.minimum(r1, r2), r1, 1  # the power-of-two block
-    rv = rm = None
+    pv = np.minimum(r1, r2)  # the block's Until values (owned)
+    pm: np.ndarray | None = None  # its left-side minima, owned once the block is doubled
+    plen = 1
+    rv: np.ndarray | None = None
+    rm: np.ndarray | None = None
     rlen = 0
+    tmp = np.empty(n, dtype=pv.dtype)
     while True:
+        bm = r1 if pm is None else pm
         if length & 1:
             if rv is None:
-                rv, rm = pv, pm
-            else:
-                rv, rm = _concat(rv, rm, pv, pm, rlen, need_m=length > 1)
+                rv = pv.copy()
+                rm = bm.copy() if length > 1 else None
+            elif rlen < n:  # past the end the block contributes nothing
+                assert rm is not None
+                k = n - rlen
+                t = np.minimum(rm[:k], pv[rlen:], out=tmp[:k])
+                np.maximum(rv[:k], t, out=rv[:k])
+                if length > 1:
+                    np.minimum(rm[:k], bm[rlen:], out=rm[:k])
             rlen += plen
         length >>= 1
         if not length:
             assert rv is not None  # length >= 1, so the loop took at least one block
             return rv
-        pv, pm = _concat(pv, pm, pv, pm, plen, need_m=True)
+        if plen < n:
+            k = n - plen
+            t = np.minimum(bm[:k], pv[plen:], out=tmp[:k])
+            np.maximum(pv[:k], t, out=pv[:k])
+            if pm is None:
+                pm = r1.copy()
+            np.minimum(pm[:k], pm[plen:], out=pm[:k])
         plen *= 2
 
 
