@@ -78,13 +78,16 @@ def _sliding(x, lo: int, hi: int, op, what: str) -> np.ndarray:
     z = arr[lo:]
     out[k:] = empty
     res = out[:k]
-    res[...] = z
     if w == 1:
+        res[...] = z
         return out
     if w <= _DOUBLING_MAX:
         # Doubling: after the step with span s, res[t] is the op over z[t .. t + 2s - 1]
         # (truncated at the end). Two overlapping power-of-two windows then cover any w.
-        s = 1
+        # The first step reads z itself (no copy of z into res first).
+        op(z[: k - 1], z[1:], out=res[: k - 1])
+        res[k - 1] = z[k - 1]
+        s = 2
         while 2 * s <= w:
             op(res[: k - s], res[s:], out=res[: k - s])
             s *= 2
