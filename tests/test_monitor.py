@@ -367,3 +367,13 @@ def test_a_nan_predicate_changes_nothing():
         m.update({"x": np.array([1.0, 1.0, -1.0])})
     tail = np.array([3.0, 0.5, 2.0, 7.0])
     assert list(m.update({"x": tail})) == list(ref.update({"x": tail}))
+
+
+def test_formulas_without_signals_are_decided_at_their_horizon():
+    for text, verdict in [("F[1, 2] true", SATISFIED), ("G[1, 2] !true", VIOLATED),
+                          ("true U[2, 3] true", SATISFIED)]:
+        m = Monitor(text, 1.0)
+        vs = [m.update({}) for _ in range(m.horizon_steps + 1)]
+        assert vs[-1].verdict == verdict, text
+        rho = robustness(parse(text), {"_": np.zeros(len(vs))}, 1.0)[0]
+        assert vs[-1].lower == vs[-1].upper == rho

@@ -323,7 +323,8 @@ class Monitor:
         assert rho is not None
         for k, v in env.items():
             self._raw[k].append(v)
-        trace = {k: np.asarray(v) for k, v in self._raw.items()} or {"_": np.zeros(1)}
+        # A formula that reads no signal still has n samples (its windows must not be empty).
+        trace = {k: np.asarray(v) for k, v in self._raw.items()} or {"_": np.zeros(self._n)}
         ok = satisfied(self.formula, trace, self.dt, until=self.until)
         self._final = (rho, SATISFIED if ok else VIOLATED)
         self._path.detach()

@@ -59,6 +59,7 @@ def _delay_chunk(q: deque, d: int, c: np.ndarray) -> np.ndarray:
     if d == 0:
         return c
     z = np.concatenate((np.fromiter(q, np.float64, len(q)), c)) if q else c
+    q.clear()
     q.extend(z[-d:].tolist())
     return z[: max(0, z.shape[0] - d)]
 
@@ -304,6 +305,7 @@ class WindowN(Node):
         j0 = self.j + 1
         self.j += L
         if self.w > 1:
+            self.tail.clear()
             self.tail.extend(z[-(self.w - 1):].tolist())
         self.stale = True
         first = max(j0, self.b)
@@ -437,6 +439,8 @@ class UntilN(_Aligned):
         j0 = self.j + 1
         self.j += L
         if self.b:
+            self.t1.clear()
+            self.t2.clear()
             self.t1.extend(z1[-self.b:].tolist())
             self.t2.extend(z2[-self.b:].tolist())
         self.stale = True
