@@ -5,6 +5,7 @@ The public API::
     phi = stlcontrol.parse("F[40, 60] (norm([x, y] - [10, 5]) <= 1.5)")
     rho = stlcontrol.robustness(phi, trace, dt=0.1)      # signal, one value per sample
     ok = stlcontrol.satisfied(phi, trace, dt=0.1)
+    m = stlcontrol.Monitor(phi, dt=0.1)                  # online: m.update({"x": 1.0, ...})
     dec = stlcontrol.decompose(phi)                      # .eventually, .always
     result = stlcontrol.simulate(system, controller, x0, t_final, dt)
     table = stlcontrol.sweep("paper", samples=200, workers=2)   # Monte Carlo, on Dask
@@ -17,6 +18,7 @@ from .errors import (
     ExprError,
     FormulaError,
     FragmentError,
+    MonitorError,
     ParseError,
     ScenarioError,
     SolverError,
@@ -26,6 +28,7 @@ from .errors import (
     TruthValueError,
     UnknownSignalError,
 )
+from .monitor import Monitor, Verdict, Verdicts
 from .stl.ast import (
     Always,
     And,
@@ -72,9 +75,10 @@ def sweep(scenario, **kwargs):
 __all__ = [
     "ConfigError", "ExprError", "FormulaError", "STLTypeError", "TruthValueError",
     "Always", "And", "ControllerError", "Decomposition", "DynamicsError", "Eventually", "Formula",
-    "FragmentError", "Implies", "Not", "Or", "ParseError", "Predicate", "STLError",
+    "FragmentError", "Implies", "Monitor", "MonitorError", "Not", "Or", "ParseError",
+    "Predicate", "STLError",
     "ScenarioError", "SolverError", "Task", "TraceError", "TrueF", "UnknownSignalError",
-    "Until", "decompose", "inside_ball", "inside_box", "linear", "norm",
+    "Until", "Verdict", "Verdicts", "decompose", "inside_ball", "inside_box", "linear", "norm",
     "observable_robustness", "outside_ball", "parse", "robustness", "satisfaction",
     "satisfied", "signal", "signals", "simulate", "smooth_max", "smooth_min", "sweep",
 ]
