@@ -209,6 +209,8 @@ class Monitor:
         root = _Builder(self.dt, self.bounds, self.until == "standard")(self.formula)
         self._root = root
         self._preds = [p for p in root.walk() if isinstance(p, Pred)]
+        for p in self._preds:
+            p.prefix = np.empty(root.H + 1)
         self._path = build_path(root)
         #: Horizon in samples.
         self.horizon_steps = root.H
@@ -330,7 +332,7 @@ class Monitor:
         self._path.detach()
         for p in self._preds:
             p.record = False
-            p.prefix = []
+            p.prefix = _EMPTY
         self._raw = {}
         return self._final
 

@@ -34,6 +34,36 @@ __all__ = ["build_path", "local_interval"]
 INF = math.inf
 
 
+def _window(x: np.ndarray, a: int, b: int, is_min: bool) -> np.ndarray:
+    """``window_min`` / ``window_max`` (the same doubling, the same values) without the
+    argument checks: the local arrays are small, and the checks would cost more than the
+    work."""
+    if b - a >= 4096:
+        return (window_min if is_min else window_max)(x, a, b)
+    n = x.shape[0]
+    op = np.minimum if is_min else np.maximum
+    out = np.full(n, INF if is_min else -INF)
+    if a >= n:
+        return out
+    w = min(b, n - 1) - a + 1
+    k = n - a
+    z = x[a:]
+    res = out[:k]
+    if w == 1:
+        res[...] = z
+        return out
+    op(z[: k - 1], z[1:], out=res[: k - 1])
+    res[k - 1] = z[k - 1]
+    s = 2
+    while 2 * s <= w:
+        op(res[: k - s], res[s:], out=res[: k - s])
+        s *= 2
+    d = w - s
+    if d:
+        op(res[: k - d], res[d:], out=res[: k - d])
+    return out
+
+
 def _swap(v: np.ndarray, half: int) -> np.ndarray:
     return np.concatenate((v[half:], v[:half]))
 
@@ -65,8 +95,7 @@ def _veval(node: Node, p0: int, n: int, half: int) -> np.ndarray:
         left, right = node.children
         return np.maximum(-_swap(_veval(left, p0, n, half), half), _veval(right, p0, n, half))
     if isinstance(node, WindowN):
-        c = _veval(node.child, p0, n, half)
-        return (window_min if node.is_min else window_max)(c, node.a, node.b)
+        return _window(_veval(node.child, p0, n, half), node.a, node.b, node.is_min)
     if isinstance(node, UntilN):
         left, right = node.children
         return vector_until(_veval(left, p0, n, half), _veval(right, p0, n, half), node.a,
@@ -97,7 +126,7 @@ class _Leaf(_Path):
 
     def interval(self, n):
         if isinstance(self.node, Pred):
-            v = self.node.prefix[0]
+            v = float(self.node.prefix[0])
             return v, v
         return 1.0, 1.0
 

@@ -112,7 +112,9 @@ class Pred(Node):
         self.fn = fn
         self.lo, self.hi = lo, hi
         self.record = True
-        self.prefix: list[float] = []
+        #: The first values (``k`` of them), preallocated by the monitor to its horizon + 1.
+        self.prefix = np.empty(0)
+        self.k = 0
         self.cur = math.nan
         self.block = _EMPTY
 
@@ -136,7 +138,8 @@ class Pred(Node):
     def push(self, s):
         v = self.cur
         if self.record:
-            self.prefix.append(v)
+            self.prefix[self.k] = v
+            self.k += 1
         return v
 
     def push_chunk(self, s, m):
