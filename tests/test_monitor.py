@@ -377,3 +377,20 @@ def test_formulas_without_signals_are_decided_at_their_horizon():
         assert vs[-1].verdict == verdict, text
         rho = robustness(parse(text), {"_": np.zeros(len(vs))}, 1.0)[0]
         assert vs[-1].lower == vs[-1].upper == rho
+
+
+@pytest.mark.parametrize("text", ["G[0,30] F[0,10] (x >= 0.5)", "F[5,25] G[0,8] (x <= 1)",
+                                  "!(G[0,20] F[2,6] (x >= 0))", "F[0,12] G[3,9] F[0,4] (x >= 1)"])
+def test_nested_windows_intervals_are_tightest_at_every_step(text):
+    """Partly seen inner windows (the numpy part of the time-0 interval), checked at every
+    sample against the completions at the bounds."""
+    phi = parse(text)
+    rng = np.random.default_rng(11)
+    m = Monitor(phi, 1.0, {"x": BOUNDS["x"]})
+    H = m.horizon_steps
+    tr = {"x": np.round(rng.uniform(-3, 3, H + 5), 1)}
+    for p, v in enumerate(run_samples(m, tr)):
+        prefix = {"x": tr["x"][: p + 1]}
+        ends = [robustness(phi, _completion(rng, prefix, max(H + 1, p + 1), kind), 1.0)[0]
+                for kind in ("lo", "hi")]
+        assert (v.lower, v.upper) == (min(ends), max(ends)), (p, v, ends)
