@@ -23,6 +23,7 @@ After the formula's horizon the interval is the exact value, and this module is 
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 
 import numpy as np
 
@@ -196,14 +197,37 @@ class _Window(_Path):
         lo = hi = self.exact
         q0, q1 = max(node.a, n - c.H + 1), min(node.b, n)
         if c.H and q0 <= q1:
-            plo, phi = local_interval(c, q0, q1, n)
-            if self.is_min:
-                lo, hi = op(lo, float(plo.min())), op(hi, float(phi.min()))
+            if isinstance(c, WindowN) and c.child.H == 0:
+                plo, phi = self._nested(c, q0, q1, n)
+                lo, hi = op(lo, plo), op(hi, phi)
             else:
-                lo, hi = op(lo, float(plo.max())), op(hi, float(phi.max()))
+                alo, ahi = local_interval(c, q0, q1, n)
+                if self.is_min:
+                    lo, hi = op(lo, float(alo.min())), op(hi, float(ahi.min()))
+                else:
+                    lo, hi = op(lo, float(alo.max())), op(hi, float(ahi.max()))
         if node.b > n:
             lo, hi = op(lo, c.lo), op(hi, c.hi)
         return lo, hi
+
+
+    def _nested(self, c: WindowN, q0: int, q1: int, n: int) -> tuple[float, float]:
+        """The partly seen part when the child is a window over an exact stream (``G[a,b]
+        F[a',b'] p`` and the like), in O(log w) from the child's wedge.
+
+        At a partly seen time ``j`` the child is ``op'(S(j + a'), C)``: ``S(s)`` the op' of
+        the seen samples ``s .. n`` (identity past ``n``), ``C`` the unseen range. ``S`` is
+        monotone in ``s`` (a suffix min rises, a suffix max falls), so this node's op over
+        ``j in [q0, q1]`` is reached at one end: ``q1`` when the two ops differ, ``q0`` when
+        they agree. ``S(s)`` is the first wedge value at an index ``>= s``."""
+        g = c.child
+        s = (q1 if self.is_min != c.is_min else q0) + c.a
+        if s > n:
+            return g.lo, g.hi
+        v = c.wv[bisect_left(c.wi, s)]
+        if c.is_min:
+            return min(v, g.lo), min(v, g.hi)
+        return max(v, g.lo), max(v, g.hi)
 
 
 class _Until(_Path):
