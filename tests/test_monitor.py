@@ -394,3 +394,46 @@ def test_nested_windows_intervals_are_tightest_at_every_step(text):
         ends = [robustness(phi, _completion(rng, prefix, max(H + 1, p + 1), kind), 1.0)[0]
                 for kind in ("lo", "hi")]
         assert (v.lower, v.upper) == (min(ends), max(ends)), (p, v, ends)
+
+
+# ------------------------------------------------------------------ predicate functions
+
+
+def _random_expr(rng, depth):
+    from stlcontrol.stl.expr import BinOp, Const, Neg, Var, Vector
+
+    if depth == 0 or rng.random() < 0.25:
+        return Var(str(rng.choice(["x", "y"]))) if rng.random() < 0.7 else Const(
+            float(rng.choice([-2.0, -0.5, 0.0, 1.0, 3.0])))
+    kind = int(rng.integers(7))
+    sub = lambda: _random_expr(rng, depth - 1)  # noqa: E731
+    if kind <= 3:
+        return BinOp("+-*/"[kind], sub(), sub())
+    if kind == 4:
+        return Neg(sub())
+    if kind == 5:
+        return Call(str(rng.choice(["abs", "sqrt", "exp"])), sub())
+    return Call("norm", Vector((sub(), sub())))
+
+
+@pytest.mark.parametrize("seed", range(300))
+def test_predicate_closures_and_ranges(seed):
+    """The one-sample closure gives the numpy backend's value bit for bit, and the interval
+    range of an expression contains its value at every point of the box."""
+    from stlcontrol.monitor.predicates import expr_range, scalar_function
+
+    rng = np.random.default_rng(seed)
+    e = _random_expr(rng, 4)
+    box = {"x": (-2.0, 1.5), "y": (0.0, 3.0)} if seed % 2 else {"x": (-1.0, -1.0)}
+    lo, hi = expr_range(e, box)
+    assert lo <= hi
+    f = scalar_function(e)
+    pts = {k: np.concatenate(([a, b], rng.uniform(a, b, 30))) for k, (a, b) in box.items()}
+    pts.setdefault("y", rng.normal(0, 5, 32))
+    with np.errstate(all="ignore"):
+        ref = np.broadcast_to(np.asarray(e.evaluate(pts), dtype=float), (32,))
+    for i in range(32):
+        v = f({k: float(a[i]) for k, a in pts.items()})
+        assert (math.isnan(v) and math.isnan(ref[i])) or v == ref[i], (str(e), i, v, ref[i])
+        if not math.isnan(v):
+            assert lo <= v <= hi, (str(e), v, lo, hi)
