@@ -34,6 +34,7 @@ SATISFIED, VIOLATED, OPEN = "satisfied", "violated", "open"
 VERDICTS = (SATISFIED, VIOLATED, OPEN)
 INF = math.inf
 _EMPTY = np.empty(0)
+_ARRAYS = (np.ndarray, list, tuple)
 
 
 @dataclass(frozen=True, slots=True)
@@ -292,12 +293,15 @@ class Monitor:
         if sample.keys() != self.signals:
             raise self._key_error(sample.keys())
         for v in sample.values():
-            if isinstance(v, np.ndarray | list | tuple):
+            if type(v) is not float and isinstance(v, _ARRAYS):
                 return self._update_chunk(sample)
             break
         env = self._sample(sample)
         for p in self._preds:
-            p.cur = p.evaluate(env, f"sample {self._n}")
+            v = p.fn(env)
+            if v != v:
+                raise MonitorError(f"sample {self._n}: predicate {p.formula} evaluates to NaN")
+            p.cur = v
         return self._step(env)
 
     def _step(self, env: dict[str, float]) -> Verdict:

@@ -118,12 +118,6 @@ class Pred(Node):
         self.cur = math.nan
         self.block = _EMPTY
 
-    def evaluate(self, s: Mapping[str, float], where: str) -> float:
-        v = self.fn(s)
-        if v != v:
-            raise MonitorError(f"{where}: predicate {self.formula} evaluates to NaN")
-        return v
-
     def evaluate_chunk(self, s: Mapping[str, np.ndarray], m: int, first: int) -> np.ndarray:
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # as one sample
             h = np.asarray(self.formula.h.evaluate(dict(s)), dtype=np.float64)
@@ -294,9 +288,22 @@ class WindowN(Node):
         self.j = j = self.j + 1
         if self.hook is not None:
             self.hook(j, v)
-        self._wedge(j, v)
+        wv, wi = self.wv, self.wi  # Lemire's wedge, as in _wedge (inlined: the hot path)
+        if self.is_min:
+            while wv and wv[-1] >= v:
+                wv.pop()
+                wi.pop()
+        else:
+            while wv and wv[-1] <= v:
+                wv.pop()
+                wi.pop()
+        wv.append(v)
+        wi.append(j)
+        if wi[0] <= j - self.w:
+            wi.popleft()
+            wv.popleft()
         self.tail.append(v)
-        return self.wv[0] if j >= self.b else None
+        return wv[0] if j >= self.b else None
 
     def push_chunk(self, s, m):
         c = self.child.push_chunk(s, m)
