@@ -150,8 +150,17 @@ class _NAry(_Path):
         self.op = min if is_min else max
 
     def interval(self, n):
-        ivs = [c.interval(n) for c in self.children]
-        return self.op(i[0] for i in ivs), self.op(i[1] for i in ivs)
+        children = self.children
+        lo, hi = children[0].interval(n)
+        if self.op is min:
+            for c in children[1:]:
+                a, b = c.interval(n)
+                lo, hi = (a if a < lo else lo), (b if b < hi else hi)
+        else:
+            for c in children[1:]:
+                a, b = c.interval(n)
+                lo, hi = (a if a > lo else lo), (b if b > hi else hi)
+        return lo, hi
 
     def detach(self):
         for c in self.children:
