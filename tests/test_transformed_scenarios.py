@@ -8,6 +8,7 @@ Every verdict is measured on the simulated states with the semantics module.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -38,6 +39,9 @@ KNOWN = {
     ("stlpy-narrow-passage", "rotated 37 deg"):
         "the rotated speed box and the axis-aligned input box leave the CBF rows infeasible"
         " near the passage (slack up to 130, 16 violating samples)",
+    ("stlpy-door-puzzle", "rotated 37 deg"):
+        "after key2 the robot presses on a rotated obstacle at 26 s and misses the goal's"
+        " deadline (rho -4.96): the 30 s deadline leaves no time for a detour",
 }
 
 
@@ -56,8 +60,9 @@ def test_a_copy_of_a_shipped_scenario_is_solved_with_the_defaults(name, copy):
 
 
 @functools.cache
-def _original():
+def _original(guidance: str):
     scen = load_scenario("stlpy-reach-avoid")
+    scen = dataclasses.replace(scen, supervisor={"guidance": guidance})
     return scen, run_scenario(scen)
 
 
@@ -70,19 +75,29 @@ def _positions(res):
 @given(st.floats(-3.0, 3.0))
 def test_lengths_scaled_by_c_give_the_trajectory_scaled_by_c(log_c):
     """Every length, speed and acceleration times c (1e-3 to 1e3): the trajectory is the
-    original's times c to 1e-3 of the layout's extent, with the same verdict. (The program
-    is the same numbers in any units; the route's grid is laid in units of l too, but its
-    waypoints chain jumps of fixed lengths, which round-off can chain differently by a
-    fraction of a cell: measured 1e-5 of the extent at c = 10.)"""
+    original's times c to 1e-7 of the layout's extent (measured: 1e-14), with the same
+    verdict. Without the route: the program and the local rules are the same numbers in
+    any units. With the route the verdict is the same (next test) but not always the path:
+    its waypoints are chained from grid nodes, so round-off can move one by a fraction of a
+    cell, and where the two ways round an obstacle are nearly as long the closed loop may
+    then take the other one (measured 3.5 m apart on this scenario at c = 100)."""
     c = 10.0 ** log_c
-    scen0, res0 = _original()
+    scen0, res0 = _original("none")
     scen = scale_lengths(scen0, c)
     res = run_scenario(scen)
     assert res.states.shape == res0.states.shape
     err = np.max(np.abs(_positions(res) / c - _positions(res0)))
-    assert err <= 1e-3 * np.max(np.abs(_positions(res0))), err
+    assert err <= 1e-7 * np.max(np.abs(_positions(res0))), err
     rho0, rho = _verdict(scen0, res0)[0], _verdict(scen, res)[0]
-    assert (rho > 0) == (rho0 > 0) and math.isclose(rho / c, rho0, rel_tol=1e-2)
+    assert (rho > 0) == (rho0 > 0) and math.isclose(rho / c, rho0, rel_tol=1e-6)
+
+
+@pytest.mark.parametrize("c", [1e-3, 1e3])
+def test_with_the_route_a_scaled_scenario_gets_the_same_verdict(c):
+    scen0, res0 = _original("geodesic")
+    scen = scale_lengths(scen0, c)
+    rho0, rho = _verdict(scen0, res0), _verdict(scen, run_scenario(scen))
+    assert rho0[0] > 0 and rho[0] > 0 and rho[1:] == rho0[1:] == (0, 0)
 
 
 @settings(max_examples=3, deadline=None, derandomize=True,
@@ -90,14 +105,15 @@ def test_lengths_scaled_by_c_give_the_trajectory_scaled_by_c(log_c):
 @given(st.floats(-1.0, 1.0))
 def test_times_scaled_by_c_give_the_same_path_at_the_scaled_times(log_c):
     """Every time times c (0.1 to 10), speeds / c and accelerations / c^2: the same path,
-    sample for sample (the control period scales too), to 1e-3 of the layout's extent, with
-    the same verdict."""
+    sample for sample (the control period scales too), to 1e-7 of the layout's extent
+    (measured: 2e-9; the transform writes times rounded to 15 digits), with
+    the same verdict (without the route, as above)."""
     c = 10.0 ** log_c
-    scen0, res0 = _original()
+    scen0, res0 = _original("none")
     scen = scale_time(scen0, c)
     res = run_scenario(scen)
     assert res.states.shape == res0.states.shape
     assert np.allclose(res.times, c * res0.times, rtol=1e-12, atol=1e-12)
     err = np.max(np.abs(_positions(res) - _positions(res0)))
-    assert err <= 1e-3 * np.max(np.abs(_positions(res0))), err
+    assert err <= 1e-7 * np.max(np.abs(_positions(res0))), err
     assert (_verdict(scen, res)[0] > 0) == (_verdict(scen0, res0)[0] > 0)

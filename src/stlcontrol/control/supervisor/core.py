@@ -185,10 +185,12 @@ class Supervisor:
             def route(x, on):
                 return route_fn(target, x, on)
         # a side is chosen for one target: a new pursued task chooses again
-        kept_side = state.tangent_side if pursued == state.pursued else None
-        tangent, side = tangent_step(cfg, self._grads, g, self.cbf_terms, self.ev_terms,
-                                     values, gamma, barrier_mask, active, kept_side,
-                                     self.target, route)
+        same = pursued == state.pursued
+        kept_side = state.tangent_side if same else None
+        tangent, side, routed = tangent_step(cfg, self._grads, g, self.cbf_terms,
+                                             self.ev_terms, values, gamma, barrier_mask,
+                                             active, kept_side, self.target, route,
+                                             state.tangent_routed and same)
         events += tangent_events(state.tangent_side, side)
         pull = pull_step(cfg, values, windows, active, t, self.travel, self.pull_max)
         record = self._record(active, state.satisfied_at, satisfied, switched, barrier_mask,
@@ -196,7 +198,7 @@ class Supervisor:
         decision = Decision(obj_mask, gamma, barrier_mask, record, tangent, restart, pull)
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
                                          visits, side, branch, stall, choices,
-                                         tuple(sorted(points.items())))
+                                         tuple(sorted(points.items())), routed)
 
     def _lost(self, state, satisfied, windows, values, t, ev_off) -> list:
         """A ``lost`` event at the first step after an Eventually task's window closed

@@ -114,6 +114,8 @@ class SupervisorState:
         Best points already solved for: (objective task, position), sorted by task. They
         depend on the starting guess (the state at the first step that needed them), so
         they are state of the run, not of the controller.
+    tangent_routed : bool
+        Whether ``tangent_side`` was read from the route (deadlock rule with guidance).
     """
 
     satisfied_at: tuple[float | None, ...]
@@ -127,6 +129,7 @@ class SupervisorState:
     stall: StallState = StallState()
     choices: tuple[ChoiceState, ...] = ()
     best_points: tuple[tuple[int, tuple[float, ...]], ...] = ()
+    tangent_routed: bool = False
 
 
 @dataclass(frozen=True)
