@@ -117,3 +117,12 @@ def test_times_scaled_by_c_give_the_same_path_at_the_scaled_times(log_c):
     err = np.max(np.abs(_positions(res) - _positions(res0)))
     assert err <= 1e-7 * np.max(np.abs(_positions(res0))), err
     assert (_verdict(scen, res)[0] > 0) == (_verdict(scen0, res0)[0] > 0)
+
+
+@pytest.mark.parametrize("c", [0.01, 100.0])
+def test_the_sqp_path_solves_a_scaled_scenario(c):
+    """The SQP backend returns the inputs in their own units (its decision variables are
+    the inputs over their scales): a scenario in other units is solved as the original."""
+    scen = scale_lengths("stlpy-reach-avoid", c)
+    rho, violations, failures = _verdict(scen, run_scenario(scen, solver="sqp"))
+    assert rho > 0 and violations == 0 and failures == 0, (rho, violations, failures)

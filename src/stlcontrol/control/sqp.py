@@ -245,8 +245,10 @@ class SQPBackend:
                       else f"{'converged' if it < max_iter else 'iteration limit'}: {it} QPs,"
                            " DAQP optimal")
         objective, slack, violation = self._evaluate(w, p)
+        # the decision variables are the inputs over their scales (problem.py, "Units")
+        U, _ = self.program.plan(w)
         return SolveResult(
-            U=w[: self.n_u].reshape(self.program.N, self.program.m), success=success,
+            U=U, success=success,
             status=status, iterations=qp_iters, solve_time_s=time.perf_counter() - t0,
             objective=objective, slack=slack, row_violation=violation,
             warm=WarmStart(w[self._shift_w], {"lam": lam[self._shift_lam]}), w=w)
