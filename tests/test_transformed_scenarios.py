@@ -37,8 +37,9 @@ CASES += [(n, k) for k in ("mirrored", "rotated 37 deg") for n in SHIPPED]
 #: Known failures, each with its reason (NOTES.md): none is hidden by a skip.
 KNOWN = {
     ("stlpy-narrow-passage", "rotated 37 deg"):
-        "the rotated speed box and the axis-aligned input box leave the CBF rows infeasible"
-        " near the passage (slack up to 130, 16 violating samples)",
+        "with a speed limit (the spec's speed box, axis-aligned or turned, or a speed disc)"
+        " the CBF rows of the turned obstacles become infeasible near the passage (slack"
+        " 76-130, 14-16 violating samples); without one every angle is solved",
     ("stlpy-door-puzzle", "rotated 37 deg"):
         "after key2 the robot presses on a rotated obstacle at 26 s and misses the goal's"
         " deadline (rho -4.96): the 30 s deadline leaves no time for a detour",
