@@ -38,7 +38,11 @@ def _positive_int(ctx, param, value):
               help="Seconds per run (default: the table's time_limit).")
 @click.option("--no-figures", is_flag=True,
               help="Skip the PNG figures (and delete an older sweep's figures in --out).")
-def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, no_figures):
+@click.option("--no-early-stop", is_flag=True,
+              help="Run every run to its end (default: stop a run once its spec is certainly"
+                   " violated, recording when).")
+def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, no_figures,
+                  no_early_stop):
     """Run the [sweep] table of SCENARIO: one row per run in OUT/runs.parquet, the success
     rate with its 95% Wilson interval in OUT/summary.json."""
     from .errors import STLError
@@ -78,7 +82,7 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
         with progress:
             sweep(scenario, samples=samples, seed=seed, out=out, workers=workers,
                   scheduler=scheduler, time_limit=time_limit, figures=not no_figures,
-                  on_row=on_row, on_start=on_start)
+                  on_row=on_row, on_start=on_start, stop_when_decided=not no_early_stop)
     except KeyboardInterrupt:
         err_console.print(f"interrupted: sweep {escape(scenario)}; the finished runs are in "
                           f"{escape(out)}/runs.parquet (rerun the same command to resume)",

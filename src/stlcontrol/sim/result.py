@@ -53,6 +53,9 @@ class SimulationResult:
     solver_info: dict = field(default_factory=dict)
     uncertainty: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
+    #: ``simulate(stop_when_decided=True)`` stopped the run: ``{"time", "lower", "upper"}``,
+    #: the robustness interval when the violation became certain; None: ran to t_final.
+    early_verdict: dict | None = None
 
     def trace(self) -> dict[str, np.ndarray]:
         """The state trajectory as a trace (state name -> samples) for the semantics."""
@@ -137,6 +140,8 @@ class SimulationResult:
             out["uncertainty"] = dict(self.uncertainty)
         if self.settings:
             out["settings"] = dict(self.settings)
+        if self.early_verdict is not None:
+            out["early_verdict"] = dict(self.early_verdict)
         # the supervisor's decisions (branch taken, commitments, Until releases, ...) and when
         decisions = [{"t": float(t), "event": e}
                      for t, s in zip(self.times, self.steps, strict=False)

@@ -20,7 +20,8 @@ from .uncertainty import Plant, Uncertainty
 def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
              until: str | None = None,
              progress: Callable[[int, int], None] | None = None,
-             uncertainty: Uncertainty | None = None) -> SimulationResult:
+             uncertainty: Uncertainty | None = None,
+             stop_when_decided: bool = False) -> SimulationResult:
     """Run ``controller`` on ``system`` from ``x0`` for ``t_final`` seconds with period ``dt``.
 
     The input is held constant over each period (zero-order hold) and the plant is advanced
@@ -45,6 +46,14 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         Noise, disturbances and model mismatch of the true plant (see
         :mod:`~stlcontrol.sim.uncertainty`); the controller sees the measured state, the spec
         is scored on the true one. Recorded in the result.
+    stop_when_decided : bool
+        Stop as soon as the spec is certainly violated on the true trajectory: an online
+        :class:`~stlcontrol.monitor.Monitor` (unbounded signals, so "certain" means no
+        continuation whatever could satisfy it, e.g. a violated Always) reads each sample,
+        and the run ends at the first one whose verdict is ``"violated"``. The result then
+        covers ``[0, decided_at]`` and records the verdict in ``early_verdict`` (time and
+        the robustness interval then, whose upper end is negative). A spec that is only
+        decided as satisfied runs to ``t_final`` (the rest of the run is still measured).
 
     Returns
     -------
@@ -83,6 +92,18 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
             f"simulate(): x0 has {x0.size} entries but system {system.name!r} has {system.n}"
             f" states {list(system.state_names)}"
         )
+    dec = getattr(controller, "decomposition", None)
+    if spec is None:
+        if dec is None:
+            raise ConfigError(f"simulate(): controller {type(controller).__name__} has no"
+                              " decomposition: pass spec= to score the run")
+        spec = dec.original
+    if until is None:
+        until = dec.until if dec is not None else "standard"
+    # The trace holds one array per state; a spec reading a vector alias (p = [x, y])
+    # is scored with the alias written out.
+    spec = expand_aliases(spec, getattr(system, "aliases", {}) or {})
+    monitor = _EarlyStop(spec, dt, until, system) if stop_when_decided else None
     true_plant = (Plant(system, dt, uncertainty)
                   if uncertainty is not None and uncertainty.active else None)
     model = discrete_step(system, dt)
@@ -96,7 +117,10 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
     with interrupt.deferred_sigint():
         state = controller.init(x0, 0.0)
         interrupt.check()  # a Ctrl-C during the set-up solve (the MILP plans in init)
-        for k in range(n_steps):
+        done = n_steps
+        if monitor is not None and monitor.read(states[0]):
+            done = 0
+        for k in range(done):
             t = k * dt
             seen = true_plant.measure(states[k]) if true_plant is not None else states[k]
             out = controller.step(state, seen, t)
@@ -109,19 +133,12 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
                              else model.step(states[k], u))
             if progress is not None:
                 progress(k + 1, n_steps)
+            if monitor is not None and monitor.read(states[k + 1]):
+                done = k + 1
+                break
     wall = time.perf_counter() - wall0
-    dec = getattr(controller, "decomposition", None)
-    if spec is None:
-        if dec is None:
-            raise ConfigError(f"simulate(): controller {type(controller).__name__} has no"
-                              " decomposition: pass spec= to score the run")
-        spec = dec.original
-    if until is None:
-        until = dec.until if dec is not None else "standard"
-    # The trace holds one array per state; a spec reading a vector alias (p = [x, y])
-    # is scored with the alias written out.
-    spec = expand_aliases(spec, getattr(system, "aliases", {}) or {})
-    if spec.horizon > n_steps * dt + 1e-9:  # the test of Metrics.covers_horizon
+    states, inputs = states[: done + 1], inputs[:done]
+    if monitor is None and spec.horizon > n_steps * dt + 1e-9:  # Metrics.covers_horizon
         warnings.warn(HorizonWarning(
             f"the run lasts t_final={t_final:g} s but the specification's horizon is"
             f" {spec.horizon:g} s: its verdict (satisfied, robustness) does not decide the"
@@ -131,7 +148,7 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         spec=spec,
         controller_name=getattr(controller, "name", type(controller).__name__),
         dt=float(dt),
-        times=np.arange(n_steps + 1) * dt,
+        times=np.arange(done + 1) * dt,
         states=states,
         inputs=inputs,
         steps=tuple(infos),
@@ -139,4 +156,26 @@ def simulate(system, controller, x0, t_final: float, dt: float, *, spec=None,
         final_state=state,
         until=until,
         uncertainty=uncertainty.to_dict() if uncertainty is not None else {},
+        early_verdict=monitor.decided if monitor is not None else None,
     )
+
+
+class _EarlyStop:
+    """The online monitor of ``simulate(stop_when_decided=True)``: ``read(x)`` takes the next
+    true state and returns True once the spec is certainly violated."""
+
+    def __init__(self, spec, dt: float, until: str, system):
+        from ..monitor import Monitor
+
+        self.monitor = Monitor(spec, dt, until=until)
+        names = list(system.state_names)
+        self.index = {s: names.index(s) for s in self.monitor.signals if s in names}
+        self.decided: dict | None = None
+
+    def read(self, x: np.ndarray) -> bool:
+        v = self.monitor.update({s: float(x[i]) for s, i in self.index.items()})
+        if v.verdict == "violated":
+            self.decided = {"time": float(v.time), "lower": float(v.lower),
+                            "upper": float(v.upper)}
+            return True
+        return False

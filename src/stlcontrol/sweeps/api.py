@@ -94,17 +94,19 @@ def check_values(data: dict, source: str, spec: SweepSpec) -> None:
 
 
 def plan_jobs(data: dict, spec: SweepSpec, samples: int | None = None,
-              seed: int | None = None, time_limit: float | None = None) -> list[Job]:
+              seed: int | None = None, time_limit: float | None = None,
+              stop_when_decided: bool = True) -> list[Job]:
     """Every run of the sweep, in order, with its key."""
     seed = spec.seed if seed is None else seed
     adds = tuple(p.name for p in spec.parameters if p.add)
     jobs = []
     for i, params in enumerate(spec.draws(samples, seed)):
         s = run_seed(seed, i)
-        key = run_key(data, params, s, spec.method, spec.uncertainty, adds)
+        key = run_key(data, params, s, spec.method, spec.uncertainty, adds,
+                      stop_when_decided)
         jobs.append(Job(i, key, data, params, s, spec.method,
                         spec.time_limit if time_limit is None else time_limit,
-                        spec.uncertainty, adds))
+                        spec.uncertainty, adds, stop_when_decided))
     return jobs
 
 
@@ -145,7 +147,8 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
           out: str | Path | None = None, workers: int | None = None,
           scheduler: str | None = None, client=None, time_limit: float | None = None,
           figures: bool = True, on_row: Callable[[dict, int, int], None] | None = None,
-          on_start: Callable[[int, int], None] | None = None):
+          on_start: Callable[[int, int], None] | None = None,
+          stop_when_decided: bool = True):
     """Run the ``[sweep]`` of ``scenario`` and return one row per run (a pandas DataFrame).
 
     Parameters
@@ -169,6 +172,11 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
         ``on_row(row, finished, total)`` after every finished run (progress bars).
     on_start : callable, optional
         ``on_start(already_done, total)`` before the first run.
+    stop_when_decided : bool
+        Stop each run once its spec is certainly violated (an online monitor on the true
+        trajectory; ``simulate(stop_when_decided=True)``): its row then has ``decided_at``
+        (the time of the verdict), ``robustness`` the monitor's upper bound then, and the
+        distance of the prefix. False runs every run to its end.
 
     Rows with an error (a failed run, a timeout) are run again by a rerun into the same
     ``out``; their new row replaces the old one. Sweep figures in ``out`` that this call did
@@ -190,7 +198,7 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
                                    or not isinstance(time_limit, int | float)
                                    or not math.isfinite(time_limit) or time_limit <= 0):
         raise ScenarioError(f"time_limit = {time_limit!r} must be a positive number of seconds")
-    jobs = plan_jobs(data, spec, samples, seed, time_limit)
+    jobs = plan_jobs(data, spec, samples, seed, time_limit, stop_when_decided)
     outdir = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="stlsweep-"))
     store = RunStore(outdir)
     done = store.done_keys()

@@ -47,18 +47,23 @@ class Job:
     time_limit: float
     fixed_uncertainty: tuple = ()
     adds: tuple[str, ...] = ()
+    #: Stop a run once its spec is certainly violated (``simulate(stop_when_decided=True)``).
+    stop_when_decided: bool = True
 
 
 def run_key(data: dict, params: dict, seed: int, method: str, fixed: tuple = (),
-            adds: tuple = ()) -> str:
+            adds: tuple = (), stop_when_decided: bool = True) -> str:
     """A stable key of a run: everything that shapes its outcome (the scenario without its
     [sweep] table, the run's values and which of them add, its seed, the method, the fixed
-    uncertainty). The time limit is not part of it: a run that timed out is an error row,
-    and error rows are run again on a rerun."""
+    uncertainty, whether it stops at a certain violation: its robustness and distance are
+    then of the prefix). The time limit is not part of it: a run that timed out is an error
+    row, and error rows are run again on a rerun."""
     base = {k: v for k, v in data.items() if k != "sweep"}
     blob = json.dumps({"scenario": base, "params": params, "seed": seed, "method": method,
                        "fixed_uncertainty": [list(kv) for kv in fixed],
-                       "adds": sorted(adds)}, sort_keys=True, default=str)
+                       "adds": sorted(adds),
+                       **({"stop_when_decided": True} if stop_when_decided else {})},
+                      sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -148,7 +153,7 @@ def _own_value(section: str, key: str, table: dict):
 #: Columns of every row, so that the table has one schema whatever the outcomes.
 METRIC_COLUMNS = ("satisfied", "robustness", "violating_samples", "distance",
                   "solve_ms_median", "solve_ms_p99", "solver_failures", "solver_retries",
-                  "total_time_s",
+                  "total_time_s", "decided_at",
                   "error", "error_traceback", "trace_x", "trace_y")
 
 
@@ -216,7 +221,7 @@ def run_job(job: Job) -> dict:
 
         res = simulate(ctrl.system, ctrl, np.asarray(scen.x0), scen.t_final, scen.dt,
                        spec=scen.formula(), until=scen.until, progress=progress,
-                       uncertainty=unc)
+                       uncertainty=unc, stop_when_decided=job.stop_when_decided)
         res = replace(res, setup_time_s=setup)
         m = res.metrics
         row.update({
@@ -229,8 +234,14 @@ def run_job(job: Job) -> dict:
             "solver_failures": int(m.solver_failures),
             "solver_retries": int(m.solver_retries),
             "total_time_s": float(res.wall_time_s + setup),
+            "decided_at": None,
             "error": None,
         })
+        if res.early_verdict is not None:
+            # stopped at a certain violation: the robustness of every continuation is at
+            # most the monitor's upper bound then (the prefix's own value is not the run's)
+            row["decided_at"] = float(res.early_verdict["time"])
+            row["robustness"] = float(res.early_verdict["upper"])
         for task, tt in m.task_times.items():
             row[f"t_satisfied:{task}"] = (None if tt.satisfied_at is None
                                           else float(tt.satisfied_at))

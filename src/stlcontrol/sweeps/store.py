@@ -39,7 +39,7 @@ FIXED_TYPES: dict[str, pa.DataType] = {
     "satisfied": pa.bool_(), "robustness": pa.float64(), "violating_samples": pa.int64(),
     "distance": pa.float64(), "solve_ms_median": pa.float64(), "solve_ms_p99": pa.float64(),
     "solver_failures": pa.int64(), "solver_retries": pa.int64(), "total_time_s": pa.float64(),
-    "error": pa.string(),
+    "decided_at": pa.float64(), "error": pa.string(),
     "error_traceback": pa.string(), "trace_x": pa.list_(pa.float64()),
     "trace_y": pa.list_(pa.float64()),
 }
