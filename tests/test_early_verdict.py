@@ -79,9 +79,8 @@ def test_a_sweep_stops_runs_at_a_certain_violation_with_the_same_verdicts(tmp_pa
     """Half the runs start inside the forbidden band (x0.y = 1.5 > 1): violated at t = 0.
     With early stops their rows record decided_at 0 and the monitor's bound, the verdicts
     are those of the full runs, and the stopped runs take less time."""
-    from sweep_cases import TINY, write
-
     from stlcontrol.sweeps.api import sweep
+    from sweep_cases import TINY, write
 
     text = TINY.replace('"x0.y" = {uniform = [-0.2, 0.2]}', '"x0.y" = {values = [0.0, 1.5]}')
     text = text.replace("seed = 1", 'seed = 1\ndesign = "grid"')
