@@ -34,6 +34,8 @@ from ..stl.ast import (
     fmt_time,
 )
 from ..stl.expr import BinOp, Call, Const, Expr, Neg, Var, Vector, expr_to_text
+from ..stl.shapes import affine_form as shapes_affine
+from ..stl.shapes import norm_form as shapes_norm_form
 
 __all__ = ["CoordinateMap", "formula_text", "map_formula", "nice"]
 
@@ -75,101 +77,40 @@ class CoordinateMap:
 Aff = tuple[np.ndarray, float]  # coefficients over CoordinateMap.names, constant
 
 
+def _as_array(form, idx: dict[str, int]) -> Aff | None:
+    """A :mod:`~stlcontrol.stl.shapes` affine form (coefficients by name) over ``idx``'s
+    states; None when it reads another signal."""
+    coef, const = form
+    if set(coef) - set(idx):
+        return None
+    a = np.zeros(len(idx))
+    for name, v in coef.items():
+        a[idx[name]] = v
+    return a, float(const)
+
+
 def _affine(e: Expr, idx: dict[str, int]) -> Aff | None:
-    n = len(idx)
-    if isinstance(e, Const):
-        return np.zeros(n), float(e.value)
-    if isinstance(e, Var):
-        if e.name not in idx:
-            return None
-        a = np.zeros(n)
-        a[idx[e.name]] = 1.0
-        return a, 0.0
-    if isinstance(e, Vector) and len(e.items) == 1:
-        return _affine(e.items[0], idx)
-    if isinstance(e, Neg):
-        inner = _affine(e.operand, idx)
-        return None if inner is None else (-inner[0], -inner[1])
-    if isinstance(e, BinOp) and e.size == 1:
-        left, right = _affine(e.left, idx), _affine(e.right, idx)
-        if left is None or right is None:
-            return None
-        if e.op in "+-":
-            s = 1.0 if e.op == "+" else -1.0
-            return left[0] + s * right[0], left[1] + s * right[1]
-        if e.op == "*" and not left[0].any():
-            return left[1] * right[0], left[1] * right[1]
-        if e.op == "*" and not right[0].any():
-            return right[1] * left[0], right[1] * left[1]
-        if e.op == "/" and not right[0].any() and right[1] != 0:
-            return left[0] / right[1], left[1] / right[1]
-    return None
-
-
-def _affine_vector(e: Expr, idx: dict[str, int]) -> list[Aff] | None:
-    if e.size == 1:
-        one = _affine(e, idx)
-        return None if one is None else [one]
-    if isinstance(e, Vector):
-        items = [_affine(i, idx) for i in e.items]
-        return None if any(i is None for i in items) else items  # type: ignore[return-value]
-    if isinstance(e, Neg):
-        inner = _affine_vector(e.operand, idx)
-        return None if inner is None else [(-a, -k) for a, k in inner]
-    if isinstance(e, BinOp):
-        if e.op in "+-":
-            left, right = _affine_vector(e.left, idx), _affine_vector(e.right, idx)
-            if left is None or right is None:
-                return None
-            size = e.size
-            left, right = left * size if len(left) == 1 else left, \
-                right * size if len(right) == 1 else right
-            s = 1.0 if e.op == "+" else -1.0
-            return [(al + s * ar, kl + s * kr) for (al, kl), (ar, kr) in zip(left, right,
-                                                                            strict=True)]
-        vec_side, scalar_side = (e.left, e.right) if e.left.size > 1 else (e.right, e.left)
-        scalar = _affine(scalar_side, idx)
-        vec = _affine_vector(vec_side, idx)
-        if scalar is None or vec is None or scalar[0].any():
-            return None
-        if e.op == "*":
-            return [(scalar[1] * a, scalar[1] * k) for a, k in vec]
-        if e.op == "/" and vec_side is e.left and scalar[1] != 0:
-            return [(a / scalar[1], k / scalar[1]) for a, k in vec]
-    return None
+    """``e`` as ``(a, k)`` with ``a`` over ``idx``'s states (the analysis of
+    :mod:`~stlcontrol.stl.shapes`), or None."""
+    form = shapes_affine(e)
+    return None if form is None else _as_array(form, idx)
 
 
 NormForm = tuple[float, float, list[Aff]]  # alpha * norm(rows) + beta
 
 
 def _norm_form(e: Expr, idx: dict[str, int]) -> tuple[float, float, list[Aff] | None] | None:
-    """``e`` as ``alpha * norm(v) + beta`` with ``v`` affine (``v`` None when there is no
-    norm: a constant), or None."""
-    if isinstance(e, Call) and e.fn == "norm":
-        v = _affine_vector(e.arg, idx)
-        return None if v is None else (1.0, 0.0, v)
-    aff = _affine(e, idx)
-    if aff is not None:
-        return (0.0, aff[1], None) if not aff[0].any() else None
-    if isinstance(e, Neg):
-        inner = _norm_form(e.operand, idx)
-        return None if inner is None else (-inner[0], -inner[1], inner[2])
-    if isinstance(e, BinOp):
-        left, right = _norm_form(e.left, idx), _norm_form(e.right, idx)
-        if left is None or right is None:
-            return None
-        if e.op in "+-":
-            if left[2] is not None and right[2] is not None:
-                return None
-            s = 1.0 if e.op == "+" else -1.0
-            return left[0] + s * right[0], left[1] + s * right[1], left[2] or right[2]
-        if e.op == "*" and left[2] is None:
-            return left[1] * right[0], left[1] * right[1], right[2]
-        if e.op == "*" and right[2] is None:
-            return right[1] * left[0], right[1] * left[1], left[2]
-        if e.op == "/" and right[2] is None and right[1] != 0:
-            return left[0] / right[1], left[1] / right[1], left[2]
-    return None
+    """``e`` as ``alpha * norm(v) + beta`` with ``v`` affine over ``idx``'s states (``v``
+    None when there is no norm: a constant), or None (the analysis of
+    :mod:`~stlcontrol.stl.shapes`)."""
+    form = shapes_norm_form(e)
+    if form is None:
+        return None
+    alpha, beta, rows = form
+    if rows is None:
+        return alpha, beta, None
+    out = [_as_array(r, idx) for r in rows]
+    return None if any(r is None for r in out) else (alpha, beta, out)  # type: ignore[return-value]
 
 
 # ------------------------------------------------------------------ building predicates

@@ -454,3 +454,9 @@ def _size(r: Region) -> float:
     if r.shape == "box":
         return max(hi - lo for lo, hi in zip(r.bounds[::2], r.bounds[1::2], strict=True))
     return 1.0
+
+
+#: The affine and norm analyses of predicates, for other modules reading the same forms
+#: (problems/spec_map.py maps them through a change of coordinates).
+affine_form = _affine
+norm_form = _norm_form
