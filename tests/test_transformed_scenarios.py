@@ -39,7 +39,7 @@ KNOWN = {
     ("stlpy-narrow-passage", "rotated 37 deg"):
         "with a speed limit (the spec's speed box, axis-aligned or turned, or a speed disc)"
         " the CBF rows of the turned obstacles become infeasible near the passage (slack"
-        " 76-130, 14-16 violating samples); without one every angle is solved",
+        " 76-130, 14-16 violating samples); without one no sample violates",
     ("stlpy-door-puzzle", "rotated 37 deg"):
         "after key2 the robot presses on a rotated obstacle at 26 s and misses the goal's"
         " deadline (rho -4.96): the 30 s deadline leaves no time for a detour",
