@@ -28,7 +28,7 @@ from stlcontrol.dynamics import double_integrator
 from stlcontrol.errors import ControllerError, ScenarioError
 from stlcontrol.report.tables import settings_differences, table_rows
 from stlcontrol.runner import build_controller, run_scenario
-from stlcontrol.scenario import parse_scenario
+from stlcontrol.scenario import load_scenario, parse_scenario
 
 OBSTACLE = ((4.3, 3.0), 1.0)
 
@@ -396,7 +396,9 @@ K_v = 1.0
     assert "no CBF rows, by its definition" in res.output
     data = json.loads((out / "comparison.json").read_text())
     assert data["cbf_only"]["settings"]["K_v"] == 1.0
-    assert data["decomposition"]["settings"]["k1"] == 3.0  # the default rule's, per tau
+    # the default rule's, per tau: 3, or 0.5 tau / dt where that is smaller (defaults.py)
+    k1 = data["decomposition"]["settings"]["k1"]
+    assert 0 < k1 <= 3.0 and k1 == build_controller(load_scenario(p)).config.k1
     res = CliRunner().invoke(main, ["compare", str(p), "--methods", "decomposition",
                                     "--preset", "paper-pure", "--out", str(out),
                                     "--no-figures"])

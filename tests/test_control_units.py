@@ -152,12 +152,13 @@ def test_relative_degree_above_two_is_an_error():
 
 
 def test_hocbf_row_matches_closed_form_for_double_integrator():
-    """Row = grad_h'u + v'Hv - g'' + (k1+k2)(grad_h'v - g') + k1 k2 (h - g) (Xiao and Belta)."""
+    """Row = grad_h'u + v'Hv - g'' + (k1+k2)(grad_h'v - g') + k1 k2 (h - g) (Xiao and Belta;
+    the linear first class-K function, brake = 0)."""
     system = double_integrator(2)
     c = np.array([5.0, 3.0])
     terms = build_terms(_ball_task(c, 2.5), system, "h")
     k1, k2 = 0.7, 1.3
-    cfg = ProgramConfig(horizon=1, step_dt=0.1, k1=k1, k2=k2, eta2=10.0)
+    cfg = ProgramConfig(horizon=1, step_dt=0.1, k1=k1, k2=k2, eta2=10.0, brake=0.0)
     empty = build_terms((), system, "e")
     prog = StepProgram(system, empty, terms, cfg, discrete_step(system, 0.1).F)
     assert prog.problem.group_orders == [2]
@@ -176,6 +177,38 @@ def test_hocbf_row_matches_closed_form_for_double_integrator():
         expect = grad @ u + v @ hess @ v - g2 + (k1 + k2) * (grad @ v - g1) + k1 * k2 * (h - g0)
         got = float(row(np.r_[p, v], u, g0, g1, g2, 1.0))
         assert got == pytest.approx(expect, rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize("brake", [0.3, 0.8])
+def test_braking_aware_row_matches_its_closed_form_on_a_wall(brake):
+    """A wall h = n'p + k (|n| = 1, inputs in [-1, 1]^2): b = h - g, the capacity of
+    d2b/dt2 is sum_i |n_i| (the box's support function), a = brake x capacity,
+    alpha(b) = k1 b / sqrt(1 + k1^2 |b| / (2 a)), psi1 = n'v - g' + alpha(b) and the row
+    is n'u - g'' + alpha'(b) (n'v - g') + k2 psi1."""
+    system = double_integrator(2)
+    n = np.array([0.6, -0.8])
+    tasks = sc.decompose("G[0, 10] (0.6 * x - 0.8 * y + 2 >= 0)").always
+    terms = build_terms(tasks, system, "h")
+    k1, k2 = 0.7, 1.3
+    cfg = ProgramConfig(horizon=1, step_dt=0.1, k1=k1, k2=k2, eta2=10.0, brake=brake)
+    prog = StepProgram(system, build_terms((), system, "e"), terms, cfg,
+                       discrete_step(system, 0.1).F)
+    row = prog.problem._hocbf_row_fn(2, np.array([0]))
+    a = brake * np.abs(n).sum()
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        p, v, u = rng.normal(size=2) * 4, rng.normal(size=2), rng.uniform(-1, 1, size=2)
+        g0, g1, g2 = rng.normal(size=3)
+        b = n @ p + 2 - g0
+        bdot = n @ v - g1
+        q = 1 + k1**2 * abs(b) / (2 * a)
+        alpha = k1 * b / np.sqrt(q)
+        # d/db of k1 b q^(-1/2): k1 q^(-1/2) - k1 b q^(-3/2) k1^2 sign(b) / (4 a)
+        dalpha = k1 / np.sqrt(q) - k1 * b * k1**2 * np.sign(b) / (4 * a) * q**-1.5
+        expect = n @ u - g2 + dalpha * bdot + k2 * (bdot + alpha)
+        got = float(row(np.r_[p, v], u, g0, g1, g2, 1.0))
+        # |b| is smoothed over 1e-3 (problem.py), so the match is to about 1e-3 near b = 0
+        assert got == pytest.approx(expect, rel=1e-3, abs=1e-3), (b, got, expect)
 
 
 def test_program_config_rejects_bad_values():

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from stlcontrol.control.defaults import default_config
 from stlcontrol.control.scales import ProblemScales, problem_scales
@@ -96,3 +98,49 @@ def test_given_scales_replace_the_derived_ones():
 def test_bad_scales_are_refused_with_the_value(bad):
     with pytest.raises(ConfigError, match="scales"):
         ProblemScales(**bad)
+
+
+def _turned_box_spec(angle: float, half: tuple[float, float], centre=(6.0, 4.0)) -> str:
+    """``F`` of a box of half-sides ``half`` about ``centre``, turned by ``angle``: four
+    half-planes with unit normals, which no box rule can read."""
+    c, s = math.cos(angle), math.sin(angle)
+    parts = []
+    for (nx, ny), h in (((c, s), half[0]), ((-s, c), half[1])):
+        m = nx * centre[0] + ny * centre[1]
+        parts += [f"({nx} * x + {ny} * y >= {m - h})", f"({nx} * x + {ny} * y <= {m + h})"]
+    return "F[0, 20] (" + " & ".join(parts) + ")"
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.3, 0.7854, 1.2, 2.9])
+def test_a_turned_box_has_the_same_length_scale_as_the_upright_one(angle):
+    # the exact (linear-program) rule: half the shorter side at every angle; the NLP it
+    # replaces gave 0.0148 for stlpy's narrow passage turned by 10 degrees
+    dec = decompose(parse(_turned_box_spec(angle, (1.0, 0.25))))
+    s = problem_scales(double_integrator(dim=2, u_max=1.0), dec, np.zeros(4))
+    assert s.length == pytest.approx(0.25, rel=1e-7)
+
+
+@given(st.lists(st.tuples(st.floats(0, 2 * math.pi), st.floats(0.2, 3.0)), min_size=3,
+                max_size=7), st.floats(-5, 5), st.floats(-5, 5))
+@settings(max_examples=40, deadline=None)
+def test_the_exact_rule_matches_a_brute_force_search_over_the_plane(faces, cx, cy):
+    # a convex polygon about (cx, cy): faces n_i . (p - c) <= d_i with unit normals n_i
+    from stlcontrol.control.scales import affine_largest_robustness
+
+    preds = [f"({-math.cos(a)} * x + {-math.sin(a)} * y >= "
+             f"{-(math.cos(a) * cx + math.sin(a) * cy + d)})" for a, d in faces]
+    task = decompose(parse("F[0, 5] (" + " & ".join(preds) + ")")).eventually[0]
+    value = affine_largest_robustness(task, ("x", "y"))
+    # brute force: the largest min_i h_i over a fine grid about the centre
+    g = np.linspace(-6, 6, 481)
+    X, Y = np.meshgrid(cx + g, cy + g)
+    h = np.min([(math.cos(a) * cx + math.sin(a) * cy + d) - math.cos(a) * X
+                - math.sin(a) * Y for a, d in faces], axis=0)
+    normals = np.array([[math.cos(a), math.sin(a)] for a, _ in faces])
+    bounded = all(np.any(normals @ [math.cos(t), math.sin(t)] > 1e-9)
+                  for t in np.linspace(0, 2 * math.pi, 721))
+    if not bounded:
+        assert value == math.inf or value >= h.max() - 1e-9
+        return
+    assert value >= h.max() - 1e-9  # never below a point's value
+    assert value <= h.max() + 12 / 480 + 1e-9  # within one grid step of the best point

@@ -67,7 +67,8 @@ def test_defaults_follow_the_problem():
     assert cfg_u.K_v == 0.0 and cfg_u.Q == pytest.approx((1e-2, 1e-2))
     assert cfg_u.scales.time == pytest.approx(0.75 / 10)  # tau = l / v at degree 1
     # relative degree 1: the ProgramConfig gains and the composed rows are kept
-    assert (cfg_u.k1, cfg_u.cbf_rows) == (1.0, "composed")
+    # k1 = 1 / tau, capped at 0.5 / dt (defaults.SAMPLED_GAIN): tau = 0.075 s < dt = 0.1 s
+    assert (cfg_u.k1, cfg_u.cbf_rows) == (pytest.approx(0.5 * 0.075 / 0.1), "composed")
     # d / v = 0.84 s, cut to 4 tau = 0.3 s: 3 steps of the control period
     assert cfg_u.horizon * cfg_u.step_dt == pytest.approx(0.3)
     # a value given is kept; a horizon in steps keeps the control period as step

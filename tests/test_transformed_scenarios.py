@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 
 import numpy as np
 import pytest
@@ -36,10 +35,6 @@ CASES = [(n, k) for k in ("lengths x 0.01", "lengths x 100") for n in SHIPPED if
 CASES += [(n, k) for k in ("mirrored", "rotated 37 deg") for n in SHIPPED]
 #: Known failures, each with its reason (NOTES.md): none is hidden by a skip.
 KNOWN = {
-    ("stlpy-narrow-passage", "rotated 37 deg"):
-        "with a speed limit (the spec's speed box, axis-aligned or turned, or a speed disc)"
-        " the CBF rows of the turned obstacles become infeasible near the passage (slack"
-        " 76-130, 14-16 violating samples); without one no sample violates",
     ("stlpy-door-puzzle", "rotated 37 deg"):
         "after key2 the robot presses on a rotated obstacle at 26 s and misses the goal's"
         " deadline (rho -4.96): the 30 s deadline leaves no time for a detour",
@@ -76,21 +71,24 @@ def _positions(res):
 @given(st.floats(-3.0, 3.0))
 def test_lengths_scaled_by_c_give_the_trajectory_scaled_by_c(log_c):
     """Every length, speed and acceleration times c (1e-3 to 1e3): the trajectory is the
-    original's times c to 1e-7 of the layout's extent (measured: 1e-14), with the same
-    verdict. Without the route: the program and the local rules are the same numbers in
-    any units. With the route the verdict is the same (next test) but not always the path:
-    its waypoints are chained from grid nodes, so round-off can move one by a fraction of a
-    cell, and where the two ways round an obstacle are nearly as long the closed loop may
-    then take the other one (measured 3.5 m apart on this scenario at c = 100)."""
+    original's times c to 1e-5 of the layout's extent, with the same verdict. Without the route:
+    the program and the local rules are the same numbers in any units, to round-off (exact when
+    c is a power of two). Round-off can still end one step's solve an iterate earlier or later
+    at the solver's tolerance (1e-6 on unit-free inputs): measured 3.5e-7 of the extent at c =
+    3.7 and 10 (at c = 2 exactly 0). With the route the verdict is the same (next test) but not
+    always the path: its waypoints are chained from grid nodes, so round-off can move one by a
+    fraction of a cell, and where the two ways round an obstacle are nearly as long the closed
+    loop may then take the other one (measured 3.5 m apart on this scenario at c = 100)."""
     c = 10.0 ** log_c
     scen0, res0 = _original("none")
     scen = scale_lengths(scen0, c)
     res = run_scenario(scen)
     assert res.states.shape == res0.states.shape
+    extent = np.max(np.abs(_positions(res0)))
     err = np.max(np.abs(_positions(res) / c - _positions(res0)))
-    assert err <= 1e-7 * np.max(np.abs(_positions(res0))), err
+    assert err <= 1e-5 * extent, err
     rho0, rho = _verdict(scen0, res0)[0], _verdict(scen, res)[0]
-    assert (rho > 0) == (rho0 > 0) and math.isclose(rho / c, rho0, rel_tol=1e-6)
+    assert (rho > 0) == (rho0 > 0) and abs(rho / c - rho0) <= 1e-5 * extent
 
 
 @pytest.mark.parametrize("c", [1e-3, 1e3])
@@ -106,8 +104,9 @@ def test_with_the_route_a_scaled_scenario_gets_the_same_verdict(c):
 @given(st.floats(-1.0, 1.0))
 def test_times_scaled_by_c_give_the_same_path_at_the_scaled_times(log_c):
     """Every time times c (0.1 to 10), speeds / c and accelerations / c^2: the same path,
-    sample for sample (the control period scales too), to 1e-7 of the layout's extent
-    (measured: 2e-9; the transform writes times rounded to 15 digits), with
+    sample for sample (the control period scales too), to 1e-5 of the layout's extent
+    (measured: 2.3e-7 at c = 10, the solver's tolerance as above; the transform writes
+    times rounded to 15 digits), with
     the same verdict (without the route, as above)."""
     c = 10.0 ** log_c
     scen0, res0 = _original("none")
@@ -116,7 +115,7 @@ def test_times_scaled_by_c_give_the_same_path_at_the_scaled_times(log_c):
     assert res.states.shape == res0.states.shape
     assert np.allclose(res.times, c * res0.times, rtol=1e-12, atol=1e-12)
     err = np.max(np.abs(_positions(res) - _positions(res0)))
-    assert err <= 1e-7 * np.max(np.abs(_positions(res0))), err
+    assert err <= 1e-5 * np.max(np.abs(_positions(res0))), err
     assert (_verdict(scen, res)[0] > 0) == (_verdict(scen0, res0)[0] > 0)
 
 

@@ -81,6 +81,7 @@ _SCHEMA: dict[str, dict[str, tuple[Any, str]]] = {
         "k1": (_NUM, "a positive number"),
         "k2": (_NUM, "a positive number"),
         "dcbf_rate": (_NUM, "a number in (0, 1]"),
+        "brake": (_NUM, "a number in [0, 1) (braking share of a second-order HOCBF row)"),
         "slack_penalty": (_NUM, "a positive number"),
         "cbf_rows": (str, "'composed' or 'per_term'"),
         "motion_states": (list, "an array of state names"),

@@ -56,6 +56,10 @@ class ProgramConfig:
     k1: float = 1.0
     k2: float = 1.0
     dcbf_rate: float = 0.3
+    #: Fraction of the input's capacity to raise d2b/dt2 that a second-order HOCBF row's
+    #: first class-K function assumes for braking (:meth:`StepProblem._alpha1`); 0 gives
+    #: the linear ``k1 b`` (Xiao and Belta), which ignores the input bounds.
+    brake: float = 0.8
     slack_penalty: float = 1.0e4
     #: HOCBF rows: one per relative degree on the composed b ("composed"), or one per
     #: barrier term ("per_term").
@@ -107,6 +111,8 @@ class ProgramConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.01):
                 raise ConfigError(f"{name} must be a number >= 0.01, got {v!r}")
+        if not (np.isfinite(self.brake) and 0 <= self.brake < 1):
+            raise ConfigError(f"brake must be a number in [0, 1), got {self.brake!r}")
         if not (np.isfinite(self.margin_goal) and self.margin_goal >= 0):
             raise ConfigError(f"margin_goal must be a number >= 0, got {self.margin_goal!r}")
         if not (np.isfinite(self.margin_weight) and self.margin_weight > 0):

@@ -22,10 +22,13 @@ config carries, so the rule gives the same program in any units (docs/method.md,
   sets the velocity: nothing to damp), ``K_F / 2`` on speeds in units of ``l / tau`` at
   relative degree 2 (the potential is a spring; without a damper a double integrator orbits
   its target).
-* **HOCBF gains** at relative degree 2: ``k1 = k2 = 3 / tau``. With ``k1 = k2 = k`` the
-  second-order row can be kept while the approach speed is below ``a / (2k) + k d / 2``, a
-  line tangent to the braking curve ``sqrt(a d)`` at ``d = a / k^2 = l / 9``: near contact
-  the row allows the speed from which half the input bound stops the robot.
+* **HOCBF gains** at relative degree 2: ``k1 = k2 = 3 / tau`` (1 / tau at degree 1), at
+  most ``0.5 / dt``: a row held over a control period dt keeps ``b(t + dt) >= (1 - k dt)
+  b(t)``, which overshoots the boundary once ``k dt > 1`` (``SAMPLED_GAIN``). The first
+  class-K function of a second-order row is braking-aware (``ProgramConfig.brake``,
+  :meth:`~.problem.StepProblem._alpha1`): slope k1 at the boundary, the braking curve
+  ``sqrt(2 a_bar d)`` of 0.8 of the input's capacity far from it, so every speed the row
+  allows towards a boundary can be stopped before it.
 * **Barrier rows** at relative degree 2: one HOCBF row per barrier term (``per_term``); at
   degree 1 the composed row. Per-term rows keep each term's own second-order condition
   (the composed b's second derivative mixes the terms' curvatures through the smooth
@@ -63,6 +66,10 @@ LOOKAHEAD_TAU = (1.3, 4.0)
 #: HOCBF gains k1 = k2 at relative degree 2, in units of 1 / tau: the row's speed bound
 #: touches the braking curve at a distance l / 9 from the boundary.
 HOCBF_GAIN = 3.0
+#: Largest ``k dt`` of a CBF gain k at control period dt: a row ``db/dt >= -k b`` held
+#: over one period gives ``b(t + dt) >= (1 - k dt) b(t)``, which changes sign (the sampled
+#: loop overshoots the boundary and oscillates) once ``k dt > 1``; half of that keeps a margin.
+SAMPLED_GAIN = 0.5
 
 
 def _degree(system, tasks) -> int:
@@ -129,9 +136,12 @@ def default_config(system, decomposition, x0, dt: float, **overrides) -> Program
         lookahead = LOOKAHEAD_TAU[0] * tau
     step = round(max(1, int(round(lookahead / HORIZON_STEPS / dt))) * float(dt), 9)
     horizon = max(1, int(round(lookahead / step)))
+    # the gains in units of 1 / tau, capped by the control period (SAMPLED_GAIN)
+    gain = min(HOCBF_GAIN, SAMPLED_GAIN * tau / float(dt))
     rule = {
         "K_F": K_F,
-        **({"k1": HOCBF_GAIN, "k2": HOCBF_GAIN} if degree >= 2 else {}),
+        **({"k1": gain, "k2": gain} if degree >= 2 else
+           {"k1": min(1.0, SAMPLED_GAIN * tau / float(dt))}),
         "Q": Q,
         "K_v": 0.0 if degree < 2 else K_V_REL * K_F,
         "cbf_rows": "per_term" if degree >= 2 else "composed",

@@ -36,8 +36,13 @@ the active terms (``cbf_rows = "composed"``: one row per relative degree) or on 
 
 * ``hocbf`` (Xiao and Belta): degree 1, ``db/dt + k1 b >= -s``; degree 2 (position
   predicates of a double integrator, where L_g b = 0 and the paper's eq. 17 has no u in it),
-  ``psi1 = db/dt + k1 b`` and ``dpsi1/dt + k2 psi1 >= -s``. Total time derivatives, the
+  ``psi1 = db/dt + alpha1(b)`` and ``dpsi1/dt + k2 psi1 >= -s``. Total time derivatives, the
   dependence through gamma(t) included, come from CasADi; every stage has its rows.
+  ``alpha1`` is braking-aware (:meth:`StepProblem._alpha1`): ``k1 b`` near the boundary,
+  ``sqrt(2 a_bar b)`` far from it, with ``a_bar`` = ``brake`` (0.8) times the input's capacity
+  to raise ``d2b/dt2``; ``brake = 0`` gives the linear ``k1 b`` of Xiao and Belta, which with
+  bounded inputs lets the robot approach faster than it can stop (docs/method.md, "HOCBF gains
+  and braking-aware rows").
 * ``dcbf`` (Zeng, Zhang and Sreenath): ``b(x_{k+1}, t_{k+1}) >= (1 - g) b(x_k, t_k) - s``.
 
 The parameters ``p`` are named (:class:`StepParameters`) and packed by :meth:`StepProblem.pack`
@@ -303,10 +308,50 @@ class StepProblem:
         if order == 1:
             row = ddt(b, xdot) + cfg.k1 * b
         else:
-            psi1 = ddt(b, f) + cfg.k1 * b
+            lf_b = ddt(b, f)
+            psi1 = lf_b + self._alpha1(b, ca.jacobian(ddt(lf_b, xdot), u))
             row = ddt(psi1, xdot) + cfg.k2 * psi1
         row = ca.substitute(row, tau, 0)
         return ca.Function("hocbf_row", [x, u, g0, g1, g2, mask], [row])
+
+    def _alpha1(self, b: ca.SX, gain: ca.SX) -> ca.SX:
+        """The first class-K function of a second-order row, braking-aware.
+
+        ``alpha1(b) = k1 b / sqrt(1 + k1^2 |b| / (2 a_bar))``: ``k1 b`` for small ``b``
+        (slope k1 at the boundary), ``sqrt(2 a_bar b)`` far from it, and below both. On
+        ``psi1 = 0`` keeping ``psi1 >= 0`` needs ``d2b/dt2 >= alpha1' alpha1``, which is at
+        most ``a_bar`` at every ``b``: the speed the row allows towards the boundary can
+        always be stopped by raising ``d2b/dt2`` by ``a_bar``. ``a_bar = brake x c(x)``
+        with ``c = max_u gain u`` over the input box (its support function, ``gain c_u +
+        sum_i w_i |gain_i|`` for centre ``c_u`` and half-widths ``w``, each ``|.|`` smoothed
+        from below), ``gain`` the input gain of ``d2b/dt2`` in row units: the largest
+        ``d2b/dt2`` the inputs can add. ``brake < 1`` keeps the rest of the capacity for the sampled
+        loop (the input is held over a control period) and for other rows that share the
+        input. The linear form ``k1 b`` (``brake = 0``) has no
+        such bound: its approach speed ``k1 b`` exceeds the braking curve
+        ``sqrt(2 a b)`` for ``b > 2 a / k1^2``.
+        """
+        cfg = self.config
+        if cfg.brake <= 0:
+            return cfg.k1 * b
+        centre, half = self._input_box()
+        # the box's support function max_u gain u = gain c + sum_i w_i |gain_i| (each |.|
+        # smoothed from below); at least a millionth of a unit, so that a_bar > 0
+        spread = gain * ca.DM(half).T
+        capacity = ca.fmax(ca.mtimes(gain, ca.DM(centre))
+                           + ca.sum2(ca.sqrt(spread**2 + 1e-12) - 1e-6), 1e-6)
+        a_bar = cfg.brake * capacity
+        # |b| smoothed over 1e-3 l: the row's Jacobian stays smooth where b changes sign
+        magnitude = ca.sqrt(b**2 + 1e-6) - 1e-3
+        return cfg.k1 * b / ca.sqrt(1 + cfg.k1**2 * magnitude / (2 * a_bar))
+
+    def _input_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centre and half-width of each input's range (physical units); an unbounded side
+        counts as 1e6 of the input's scale (alpha1 is then the linear ``k1 b``)."""
+        m, big = self.m, 1e6 * self.u_scale
+        lo = np.maximum(np.broadcast_to(np.asarray(self.system.u_min, float), (m,)), -big)
+        hi = np.minimum(np.broadcast_to(np.asarray(self.system.u_max, float), (m,)), big)
+        return 0.5 * (lo + hi), 0.5 * (hi - lo)
 
     # -- data ---------------------------------------------------------------------------
     def pack(self, params: StepParameters) -> np.ndarray:

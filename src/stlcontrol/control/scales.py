@@ -8,10 +8,12 @@ millimetres or kilometres, in seconds or hours (docs/method.md, "Problem scales"
   describes (discs and boxes under an Eventually, :mod:`~stlcontrol.stl.shapes`), the
   smallest largest-robustness (a disc's radius, half a box's shortest side). For a spec
   whose targets are other sets, the smallest, over the Eventually tasks, of the largest
-  robustness the task's conjunction reaches, found by a small NLP
-  over the position states on the predicates divided by a scale, so that its own numbers
-  are unit-free: from ``d0`` (the largest ``|h_j(x0)|``), divided by 10 while the smooth
-  value is not positive, then twice by the value found. Without a bounded Eventually
+  robustness the task's conjunction reaches: exactly, by a linear program per disjunct, when
+  every predicate of the task is affine in the position states (a turned box, any convex
+  polygon: the value is then invariant under rotations and mirror images, as the box rule is),
+  else by a small NLP over the position states on the predicates divided by a scale, so that its
+  own numbers are unit-free: from ``d0`` (the largest ``|h_j(x0)|``), divided by 10 while the
+  smooth value is not positive, then twice by the value found. Without a bounded Eventually
   task, ``d0`` itself; without any term, 1.
 * **inputs** ``u_i``: the larger of ``|u_min_i|`` and ``|u_max_i|`` (1 for an unbounded
   input: its units cannot be told).
@@ -38,7 +40,11 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
-from ..stl.shapes import spec_regions
+from ..stl.ast import And, Formula, Or
+from ..stl.shapes import affine_form, spec_regions
+
+#: Most disjuncts the exact (linear-program) rule expands a task's Boolean tree into.
+MAX_DISJUNCTS = 64
 
 
 @dataclass(frozen=True)
@@ -122,6 +128,75 @@ def _inner_size(region) -> float:
     return 0.5 * min(hi - lo for lo, hi in zip(b[::2], b[1::2], strict=True))
 
 
+def _disjuncts(node: Formula) -> list[list[Formula]] | None:
+    """The literals of each disjunct of ``node`` (an NNF tree of And / Or over literals);
+    None when it has more than :data:`MAX_DISJUNCTS` or a node of another kind."""
+    from ..stl.decompose import is_literal
+
+    if is_literal(node):
+        return [[node]]
+    if isinstance(node, Or):
+        out: list[list[Formula]] = []
+        for part in node.operands:
+            sub = _disjuncts(part)
+            if sub is None or len(out) + len(sub) > MAX_DISJUNCTS:
+                return None
+            out += sub
+        return out
+    if isinstance(node, And):
+        acc: list[list[Formula]] = [[]]
+        for part in node.operands:
+            sub = _disjuncts(part)
+            if sub is None or len(acc) * len(sub) > MAX_DISJUNCTS:
+                return None
+            acc = [a + b for a in acc for b in sub]
+        return acc
+    return None
+
+
+def affine_largest_robustness(task, position_names) -> float | None:
+    """``max_p min_i h_i(p)`` over the best disjunct of the task's conjunction, exactly,
+    when every ``h_i`` is affine in the position states: per disjunct the linear program
+    ``max t  s.t.  c_i' p + k_i >= t`` (HiGHS through scipy). inf when a disjunct is
+    unbounded (a half-plane); None when a predicate is not affine in the positions alone or
+    the tree is too large."""
+    from scipy.optimize import linprog
+
+    from ..stl.decompose import literal_h
+
+    names = list(position_names)
+    alternatives = task.branches or (task.predicates,)
+    best = -math.inf
+    for conj in alternatives:
+        if not conj:
+            return math.inf
+        disjuncts = _disjuncts(And(tuple(conj)) if len(conj) > 1 else conj[0])
+        if disjuncts is None:
+            return None
+        for literals in disjuncts:
+            rows = []
+            for lit in literals:
+                aff = affine_form(literal_h(lit))
+                if aff is None or not set(aff[0]) <= set(names):
+                    return None
+                rows.append(([aff[0].get(n, 0.0) for n in names], aff[1]))
+            if not rows:
+                return math.inf
+            # variables (p, t): minimise -t subject to -c'p + t <= k
+            A = np.array([[-v for v in c] + [1.0] for c, _ in rows])
+            k = np.array([k for _, k in rows])
+            cost = np.zeros(len(names) + 1)
+            cost[-1] = -1.0
+            sol = linprog(cost, A_ub=A, b_ub=k, bounds=[(None, None)] * (len(names) + 1),
+                          method="highs")
+            if sol.status == 3:  # unbounded
+                return math.inf
+            if sol.status != 0:
+                return None
+            best = max(best, float(-sol.fun))
+    return best
+
+
 def _largest_robustness(system, task, pos, x0, d0: float) -> float:
     """The task's largest robustness, measured in its own size: from the scale ``d0``, the
     scale is divided by 10 while the smooth value (whose under-approximation is relative to
@@ -168,7 +243,8 @@ def length_scale(system, decomposition, x0: np.ndarray) -> tuple[float, str]:
     pos = _position_index(system)
     best = math.inf
     for task in decomposition.eventually:
-        value = _largest_robustness(system, task, pos, x0, d0)
+        exact = affine_largest_robustness(task, names) if names else None
+        value = exact if exact is not None else _largest_robustness(system, task, pos, x0, d0)
         if math.isfinite(value) and value > 0:
             best = min(best, value)
     if math.isfinite(best):

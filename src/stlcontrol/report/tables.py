@@ -116,7 +116,7 @@ def table_rows(results: dict) -> list[TableRow]:
 
 #: Settings that only shape CBF rows (the program's row form and slack, the gamma-ramp
 #: design): a method without barrier rows runs the same whatever they are.
-CBF_ROW_SETTINGS = frozenset({"cbf", "k1", "k2", "dcbf_rate", "slack_penalty", "margin",
+CBF_ROW_SETTINGS = frozenset({"cbf", "k1", "k2", "brake", "dcbf_rate", "slack_penalty", "margin",
                               "relax", "min_ramp", "lead"})
 
 
