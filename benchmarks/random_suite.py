@@ -472,6 +472,13 @@ def main(argv=None) -> int:
     ap.add_argument("--render", metavar="JSON[,JSON...]",
                     help="only write --markdown from the JSON of finished --noise runs (one"
                     " header, table and note each, in the order given)")
+    ap.add_argument("--instances", metavar="JSON",
+                    help="run the instances listed in this file (a JSON list of"
+                    " {family, seed}, e.g. benchmarks/ci_heldout.json) instead of --count,"
+                    " --seed and --families")
+    ap.add_argument("--min-success", type=int, default=None, metavar="N",
+                    help="exit 1 when fewer than N instances succeed (of the MILP-feasible"
+                    " ones when the MILP runs, else of all): the CI gate")
     ap.add_argument("--save", help="directory for each instance's scenario TOML")
     ap.add_argument("--figures", help="directory for a trajectory figure per instance")
     args = ap.parse_args(argv)
@@ -487,26 +494,35 @@ def main(argv=None) -> int:
     if bad or not fams or args.count < 1:
         ap.error(f"--families: unknown {bad}; families: {', '.join(FAMILIES)}" if bad
                  else "--count must be >= 1 and --families not empty")
+    if args.instances:
+        try:
+            listed = read_instance_list(Path(args.instances))
+        except (OSError, ValueError) as exc:
+            ap.error(f"--instances {args.instances}: {exc}")
+    else:
+        listed = [(fams[i % len(fams)], args.seed + i) for i in range(args.count)]
+    if args.min_success is not None and args.noise is not None:
+        ap.error("--min-success counts the plain runs' successes; it does not take --noise")
     if args.noise is not None and not (math.isfinite(args.noise) and args.noise >= 0):
         ap.error(f"--noise {args.noise!r} must be a number >= 0")
     if not 0 < args.mpc_horizon_fraction <= 1:
         ap.error(f"--mpc-horizon-fraction {args.mpc_horizon_fraction!r} must be in (0, 1]")
     if args.noise is not None and (args.no_milp or args.figures):
         ap.error("--noise runs the MILP (no --no-milp) and draws no figures")
-    last = args.seed + args.count - 1
-    if args.seed < HELD_OUT_SEEDS.stop and last >= HELD_OUT_SEEDS.start:
-        print(f"note: seeds {args.seed}-{last} include held-out seeds (report only, never"
+    seeds = [seed for _, seed in listed]
+    first, last = min(seeds), max(seeds)
+    if any(seed in HELD_OUT_SEEDS for seed in seeds):
+        print(f"note: seeds {first}-{last} include held-out seeds (report only, never"
               " tune on them)", file=sys.stderr)
-    elif not (args.seed in TUNING_SEEDS and last in TUNING_SEEDS):
-        print(f"note: seeds {args.seed}-{last} are outside the tuning range", file=sys.stderr)
+    elif not all(seed in TUNING_SEEDS for seed in seeds):
+        print(f"note: seeds {first}-{last} are outside the tuning range", file=sys.stderr)
 
     if args.noise is not None:
-        return main_noise(args, fams, argv)
+        return main_noise(args, listed, argv)
     rows = []
     tree = commit()  # before the runs: the code they ran with
     t_start = time.perf_counter()
-    for i in range(args.count):
-        fam, seed = fams[i % len(fams)], args.seed + i
+    for fam, seed in listed:
         row, _, _ = run_instance(fam, seed, args)
         row["outcome"] = outcome(row)
         rows.append(row)
@@ -531,7 +547,40 @@ def main(argv=None) -> int:
     if args.markdown:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
         Path(args.markdown).write_text(table_markdown(summ) + "\n")
+    if args.min_success is not None:
+        counted = [r for r in rows if r["milp_feasible"] is not False]
+        wins = sum(bool(r["success"]) for r in counted)
+        verdict = "ok" if wins >= args.min_success else "FAILED"
+        print(f"\ngate: {wins} of {len(counted)} solved, at least {args.min_success}"
+              f" needed: {verdict}")
+        if wins < args.min_success:
+            for r in counted:
+                if not r["success"]:
+                    print(f"  not solved: {r['name']} ({r['outcome']})")
+            return 1
     return 0
+
+
+def read_instance_list(path: Path) -> list[tuple[str, int]]:
+    """The ``(family, seed)`` pairs of an ``--instances`` file: a JSON list of objects with
+    a ``family`` (one of :data:`~stlcontrol.problems.FAMILIES`) and an integer ``seed``, or
+    an object whose ``instances`` key holds that list (the form ``ci_heldout.json`` has,
+    with the command that chose them beside it)."""
+    data = json.loads(path.read_text())
+    items = data.get("instances") if isinstance(data, dict) else data
+    if not isinstance(items, list) or not items:
+        raise ValueError("expected a non-empty list of {family, seed} objects"
+                         " (or an object with an 'instances' list)")
+    out = []
+    for k, item in enumerate(items):
+        fam = item.get("family") if isinstance(item, dict) else None
+        seed = item.get("seed") if isinstance(item, dict) else None
+        if fam not in FAMILIES:
+            raise ValueError(f"entry {k}: family {fam!r} is not one of {', '.join(FAMILIES)}")
+        if not isinstance(seed, int) or isinstance(seed, bool):
+            raise ValueError(f"entry {k}: seed {seed!r} is not an integer")
+        out.append((fam, seed))
+    return out
 
 
 def _span(values: list[float]) -> str:
@@ -573,15 +622,14 @@ def _write(args, doc: dict) -> None:
         Path(args.markdown).write_text(noise_markdown(json_safe(doc)))
 
 
-def main_noise(args, fams: list[str], argv) -> int:
+def main_noise(args, listed: list[tuple[str, int]], argv) -> int:
     """The ``--noise`` run: three methods per instance under the same noise draws."""
     rows: list[dict] = []
     methods: list[dict] = []
     tree = commit()
     t_start = time.perf_counter()
     command = " ".join(shlex.quote(a) for a in [sys.argv[0], *(argv or sys.argv[1:])])
-    for i in range(args.count):
-        fam, seed = fams[i % len(fams)], args.seed + i
+    for i, (fam, seed) in enumerate(listed):
         row, ms = run_noise_instance(fam, seed, args)
         rows.append(row)
         methods.extend(ms)
@@ -594,7 +642,7 @@ def main_noise(args, fams: list[str], argv) -> int:
         summ = noise_summary(rows, methods)
         # written after every instance, so that a stopped run leaves its finished rows
         _write(args, {"instances": rows, "methods": methods, "summary": summ,
-                      "complete": i + 1 == args.count, "command": command,
+                      "complete": i + 1 == len(listed), "command": command,
                       "machine": machine(), "commit": tree,
                       "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())})
     summ = noise_summary(rows, methods)

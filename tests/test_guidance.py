@@ -92,3 +92,41 @@ def test_a_task_whose_window_closes_unmet_is_reported_lost_when_it_happens():
     # its robustness then, in the spec's units: by t <= 2.1 s, x has moved at most
     # 0.5 * 2.1^2 / 2 = 1.1 m
     assert float(text.split("robustness ")[1].rstrip(")")) <= -48.8
+
+
+#: Goal A is 3 m to the right of the start but behind a wall (x in [1.5, 2], |y| <= 8, a
+#: detour of about 16 m); goal B is 5 m to the left with nothing in between.
+BEHIND_A_WALL = ("F[0, 30] ((x >= 2.5 & x <= 3.5 & y >= -0.5 & y <= 0.5)"
+                 " | (x >= -5.5 & x <= -4.5 & y >= -0.5 & y <= 0.5))"
+                 " & G[0, 30] !(x >= 1.5 & x <= 2 & y >= -8 & y <= 8)"
+                 " & G[0, 30] (x >= -10 & x <= 10 & y >= -10 & y <= 10)")
+
+
+@pytest.mark.parametrize("mirrored", [False, True])
+def test_a_branch_behind_a_wall_loses_to_the_one_the_route_reaches_first(mirrored):
+    """The disjunct rule measures the way to each branch along the route: the nearer goal in
+    a straight line (A, 3 m, behind a 16 m wall) loses to the free one (B, 5 m); without a
+    route (``guidance = "none"``) the straight distances choose A. In the mirror image
+    (x -> -x) the same, with the branches' roles kept."""
+    spec = BEHIND_A_WALL
+    if mirrored:
+        spec = (spec.replace("x >= ", "X_GE ").replace("x <= ", "x >= -")
+                .replace("X_GE ", "x <= -").replace("--", ""))
+    system = double_integrator(2, u_max=1.0)
+    picks = {}
+    for guidance in ("geodesic", "none"):
+        ctrl = StepController(system, spec, 0.1,
+                              supervisor=SupervisorConfig(guidance=guidance))
+        res = sc.simulate(system, ctrl, np.zeros(4), 15.0 if guidance == "geodesic" else 0.2,
+                          0.1)
+        events = [e for s in res.steps for e in s.events if "pursues branch" in e]
+        assert events, guidance
+        picks[guidance] = int(events[0].split("pursues branch ")[1].split()[0])
+        if guidance == "geodesic":
+            assert "geodesic distances" in events[0]
+            goal_b = np.array([5.0 if mirrored else -5.0, 0.0])
+            # it reaches B: within the goal's half-width of its centre at some sample
+            near = np.min(np.abs(res.states[:, :2] - goal_b).max(axis=1))
+            assert near <= 0.5, near
+            assert res.metrics.violating_samples == 0 and res.metrics.solver_failures == 0
+    assert picks == {"geodesic": 1, "none": 0}

@@ -175,8 +175,13 @@ class StepController:
         self.supervisor_config = supervisor_config
         speed, accel = travel_scales(system, np.zeros(system.n))
         # the geodesic routes the tangential term's side is read from (planar positions)
+        ev_index = {t.name: k for k, t in enumerate(dec.eventually)}
+        branch_targets = {(ev_index[t.parent], int(t.part)): t for t in self.obj_tasks
+                          if t.origin == "branch" and t.parent in ev_index
+                          and t.part is not None}
         self.routes = (RouteGuides(system, dec.eventually, self.cbf_terms.tasks, pos, length,
-                                   supervisor_config.guide_lookahead)
+                                   supervisor_config.guide_lookahead,
+                                   branch_targets=branch_targets)
                        if len(pos) == 2 and supervisor_config.guidance == "geodesic"
                        else None)
         self.supervisor = Supervisor(self.method, dec, self.ev_terms, self.obj_terms,

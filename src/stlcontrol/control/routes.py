@@ -12,6 +12,8 @@ kept in :attr:`RouteGuides.messages`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import ControllerError
@@ -38,28 +40,40 @@ class RouteGuides:
     lookahead : float
         In units of ``l``.
     config : GuideConfig, optional
+    branch_targets : mapping, optional
+        ``(i, j)`` -> the objective pseudo-task of branch ``j`` of Eventually task ``i``
+        (``F (p | q)``): a route with ``branch=j`` leads to that branch only. Without a
+        branch the target is task ``i``'s whole set (its nearest branch).
     """
 
     def __init__(self, system, eventually, barrier_tasks, position_index, length: float,
-                 lookahead: float, config: GuideConfig | None = None):
+                 lookahead: float, config: GuideConfig | None = None,
+                 branch_targets=None):
         self.system = system
         self.eventually = tuple(eventually)
+        self.branch_targets = dict(branch_targets or {})
         self.barrier_tasks = tuple(barrier_tasks)
         self.pos = list(position_index)
         self.length = float(length)
         self.lookahead = float(lookahead) * self.length
         self.config = config
-        self.guides: dict[tuple[int, tuple[int, ...]], GeodesicGuide | None] = {}
+        self.guides: dict[tuple[int, int | None, tuple[int, ...]], GeodesicGuide | None] = {}
         #: One line per guide that gives no direction: the task and the reason.
-        self.messages: dict[tuple[int, tuple[int, ...]], str] = {}
+        self.messages: dict[tuple[int, int | None, tuple[int, ...]], str] = {}
 
-    def guide(self, i: int, x: np.ndarray, on: tuple[int, ...]) -> GeodesicGuide | None:
-        """The guide of task ``i`` with barriers ``on`` (built from ``x`` the first time)."""
-        key = (int(i), tuple(on))
+    def guide(self, i: int, x: np.ndarray, on: tuple[int, ...],
+              branch: int | None = None) -> GeodesicGuide | None:
+        """The guide of task ``i`` (of its branch ``branch``, when it has that branch) with
+        barriers ``on`` (built from ``x`` the first time)."""
+        if branch is not None and (int(i), int(branch)) not in self.branch_targets:
+            branch = None
+        key = (int(i), None if branch is None else int(branch), tuple(on))
         if key not in self.guides:
+            target = (self.eventually[i] if branch is None
+                      else self.branch_targets[(int(i), int(branch))])
             try:
                 g = guide_for_tasks(self.system, [self.barrier_tasks[j] for j in on],
-                                    self.eventually[i], np.asarray(x, float)[self.pos],
+                                    target, np.asarray(x, float)[self.pos],
                                     self.length, base_state=x, config=self.config)
             except ControllerError as exc:
                 self.guides[key], self.messages[key] = None, str(exc)
@@ -69,9 +83,19 @@ class RouteGuides:
                     self.messages[key] = g.message
         return self.guides[key]
 
-    def __call__(self, i: int, x: np.ndarray,
-                 on: tuple[int, ...]) -> tuple[np.ndarray, bool] | None:
-        g = self.guide(i, x, on)
+    def distance(self, i: int, x: np.ndarray, on: tuple[int, ...],
+                 branch: int | None = None) -> float | None:
+        """The geodesic distance (spec units) from the position of ``x`` to task ``i`` (its
+        branch ``branch``) with barriers ``on``: inf where the target cannot be reached,
+        None where there is no guide (it could not be built)."""
+        g = self.guide(i, x, on, branch)
+        if g is None:
+            return None
+        return float(g.distance(np.asarray(x, float)[self.pos])) if g.reachable else math.inf
+
+    def __call__(self, i: int, x: np.ndarray, on: tuple[int, ...],
+                 branch: int | None = None) -> tuple[np.ndarray, bool] | None:
+        g = self.guide(i, x, on, branch)
         if g is None or not g.reachable:
             return None
         p = np.asarray(x, float)[self.pos]

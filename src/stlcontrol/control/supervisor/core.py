@@ -18,7 +18,7 @@ from .pursuit import pursue
 from .records import CBFDesign, Decision, DecisionRecord, SupervisorState, TaskValues
 from .stage import objective_mask, ramps_step, stage_data
 from .stall import StallState, stall_step
-from .tangent import tangent_events, tangent_step
+from .tangent import barriers_on, tangent_events, tangent_step
 from .until import release_events
 
 #: The rules of :meth:`Supervisor.step`, in the order they run; each reads the outputs of
@@ -164,26 +164,35 @@ class Supervisor:
         active, pursued, preferred = pursue(g, self.names, satisfied, windows, values, t,
                                             state.pursued, commitments, ev_off, best_point,
                                             self._pos, events, cfg.time_tol)
+        # ramps, then the barrier masks of this step
+        ramps, switched = ramps_step(ctx, state.ramps, values, t, active, commitments, bar_off)
+        gamma, barrier_mask = stage_data(ctx, ramps, t, active, commitments, satisfied,
+                                         bar_off)
+        route_distance = None
+        if self._route is not None:
+            routes, on = self._route, barriers_on(g, self.cbf_terms, barrier_mask)
+
+            def route_distance(k, j, x):
+                d = routes.distance(k, x, on, j)
+                return None if d is None else d / self.length
         branch = choose_branches(g, self.names, self.obj_terms, self.ev_terms,
                                  state.branch or (None,) * n_ev, active, satisfied, windows,
-                                 values, events, best_point, preferred)
+                                 values, events, best_point, preferred, route_distance)
         stall, restart = stall_step(cfg, state.stall, state.pursued, pursued,
                                     float(values.eventually[pursued]) if pursued is not None
                                     else 0.0, t, self.names[pursued] if pursued is not None
                                     else "", events)
-        # ramps, then the masks of this step
-        ramps, switched = ramps_step(ctx, state.ramps, values, t, active, commitments, bar_off)
         obj_mask = objective_mask(ctx, active, t, branch, obj_off)
-        gamma, barrier_mask = stage_data(ctx, ramps, t, active, commitments, satisfied,
-                                         bar_off)
         events += release_events(g.bar_until, [tk.name for tk in self.cbf_terms.tasks],
                                  self.names, state.satisfied_at, satisfied, self.exact_until)
         route = None
         if self._route is not None and pursued is not None:
             route_fn, target = self._route, int(pursued)
+            # to the branch the pursued task pulls to (the disjunct rule's pick)
+            picked = branch[target]
 
             def route(x, on):
-                return route_fn(target, x, on)
+                return route_fn(target, x, on, picked)
         # a side is chosen for one target: a new pursued task chooses again
         same = pursued == state.pursued
         kept_side = state.tangent_side if same else None

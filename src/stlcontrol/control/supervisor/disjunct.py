@@ -2,8 +2,12 @@
 pulled towards, picked once and kept until the task is met.
 
 The branch the tour chose (:mod:`.pursuit`) when there was a tour; else the branch with the
-least predicted distance: from here to the branch (its -rho now, 0 when it holds) plus, from
-the branch's best point, to the next pending Eventually task (its -rho there). Without a
+least predicted distance: from here to the branch plus, from the branch's best point, to the
+next pending Eventually task (its -rho there). The distance to the branch is the geodesic one
+through the free space when there is a route (``guidance = "geodesic"``: the branch whose
+straight line is shorter may lie behind a wall, and a potential pulling to it while the
+route leads to the other one stalls the robot between them), else its -rho now (0 when it
+holds). A branch the route cannot reach is not chosen while another can be. Without a
 state, branch 0.
 """
 
@@ -15,8 +19,13 @@ from .events import Event
 
 
 def choose_branches(graph, names, obj_terms, ev_terms, branch, active, satisfied, windows,
-                    values, events: list, best_point, preferred=None) -> tuple:
-    """The new per-task branch tuple (``branch[k]``: None until picked)."""
+                    values, events: list, best_point, preferred=None,
+                    route_distance=None) -> tuple:
+    """The new per-task branch tuple (``branch[k]``: None until picked).
+
+    ``route_distance(k, j, x)``: the geodesic distance, in units of ``l``, from ``x`` to
+    branch ``j`` of task ``k`` (inf: unreachable; None: no route), or None (no routes).
+    """
     out = list(branch)
     n = len(names)
     for k in range(n):
@@ -36,15 +45,21 @@ def choose_branches(graph, names, obj_terms, ev_terms, branch, active, satisfied
         pending = [i for i in range(n) if i != k and satisfied[i] is None
                    and windows[i][1] >= windows[k][1]]
         nxt = min(pending, key=lambda i: windows[i][1]) if pending else None
+        reach = ([route_distance(k, j, x) for j in range(len(rows))]
+                 if route_distance is not None else [])
+        # geodesic when every branch has a route and one at least can be reached
+        geodesic = bool(reach) and all(d is not None for d in reach) and any(
+            np.isfinite(d) for d in reach)
         costs = []
-        for i in rows:
-            cost = max(0.0, -float(rho[i]))
-            if nxt is not None:
+        for j, i in enumerate(rows):
+            cost = float(reach[j]) if geodesic else max(0.0, -float(rho[i]))
+            if nxt is not None and np.isfinite(cost):
                 point = best_point(i, x)
                 cost += max(0.0, -float(ev_terms.task_robustness(point)[nxt]))
             costs.append(cost)
         out[k] = int(np.argmin(costs))
+        kind = "geodesic" if geodesic else "predicted"
         events.append(Event("branch", names[k], f"{names[k]} pursues branch {out[k]}"
-                            " (predicted distances " + ", ".join(f"{c:.2f}" for c in costs)
+                            f" ({kind} distances " + ", ".join(f"{c:.2f}" for c in costs)
                             + ")"))
     return tuple(out)

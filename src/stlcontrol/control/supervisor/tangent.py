@@ -57,8 +57,7 @@ def tangent_step(config: SupervisorConfig, grads, graph, cbf_terms, ev_terms, va
         return None, None, False
     b_fn, r_fn = grads
     x = values.state
-    m0 = np.array([0.0 if graph.bar_stay[int(i)] is not None else float(mask[j, 0])
-                   for j, i in enumerate(cbf_terms.task_of_term)])
+    m0 = _route_mask(graph, cbf_terms, mask)
     if not np.any(m0):
         return None, None, False
     b, nb = b_fn(x, gamma[0][:, 0], m0)
@@ -93,6 +92,19 @@ def tangent_step(config: SupervisorConfig, grads, graph, cbf_terms, ev_terms, va
     if side is None:  # the side the pull leans to; counter-clockwise when head-on
         side = 1.0 if direction @ g / gn >= config.head_on_tie else -1.0
     return (side * direction, weight), side, routed
+
+
+def _route_mask(graph, cbf_terms, mask) -> np.ndarray:
+    """Per barrier term: its mask now (first stage), 0 for a stay barrier."""
+    return np.array([0.0 if graph.bar_stay[int(i)] is not None else float(mask[j, 0])
+                     for j, i in enumerate(cbf_terms.task_of_term)])
+
+
+def barriers_on(graph, cbf_terms, mask) -> tuple[int, ...]:
+    """The barrier tasks a route keeps out of at this step (the ``on`` of ``route(x, on)``):
+    those with a term on in the first stage of ``mask``, stay barriers left out."""
+    m0 = _route_mask(graph, cbf_terms, mask)
+    return tuple(sorted({int(cbf_terms.task_of_term[j]) for j in np.flatnonzero(m0)}))
 
 
 def _route_direction(route, x, cbf_terms, m0) -> tuple[np.ndarray, bool] | None:
