@@ -126,6 +126,54 @@ def test_stall_is_no_progress_over_the_window():
         s, flag = update_stall(s, 0.5 * k, rho, window=1.5, min_gain=0.05)
         stalled.append(flag)
     assert stalled == [False, False, False, False, False, True, True, True]
+    # the stall began at the first stalled step and lasts while no progress is made
+    assert s.since == pytest.approx(2.5) and s.stalled_for(3.5) == pytest.approx(1.0)
+    s, flag = update_stall(s, 4.0, -2.0, window=1.5, min_gain=0.05)
+    assert not flag and s.since is None and s.stalled_for(4.0) == 0.0
+
+
+class _Graph:
+    """The one field of a TaskGraph the disjunct rule reads: task 0 has three branches
+    (objective rows 0, 1, 2)."""
+
+    branch_rows = ((0, 1, 2),)
+
+
+class _Terms:
+    def __init__(self, rho):
+        self.rho = np.asarray(rho, float)
+
+    def task_robustness(self, x):
+        return self.rho
+
+
+def _choose(branch, stuck, abandoned=(), rho=(-1.0, -2.0, -3.0)):
+    from types import SimpleNamespace
+
+    from stlcontrol.control.supervisor.disjunct import choose_branches
+
+    events: list = []
+    out = choose_branches(_Graph(), ["F1"], _Terms(rho), _Terms([0.0]), branch,
+                          np.array([True]), [None], [(0.0, 10.0)],
+                          SimpleNamespace(state=np.zeros(2)), events,
+                          lambda i, x: x, stuck=stuck, abandoned=abandoned)
+    return out, [str(e) for e in events]
+
+
+def test_a_branch_stalled_on_is_abandoned_for_the_next_best_and_never_taken_again():
+    (branch, left), _ = _choose((None,), None)
+    assert branch == (0,) and left == (frozenset(),)  # the nearest (-rho 1)
+    (branch, left), events = _choose((0,), 0)
+    assert branch == (1,) and left == (frozenset({0}),)
+    assert any("stalled on branch 0" in e for e in events)
+    (branch, left), _ = _choose((1,), 0, left)
+    assert branch == (2,) and left == (frozenset({0, 1}),)
+    # every other branch abandoned: the task keeps the one it has
+    (branch, left), _ = _choose((2,), 0, left)
+    assert branch == (2,) and left == (frozenset({0, 1}),)
+    # not stuck: the pick is kept, whatever the costs now say
+    (branch, _), _ = _choose((1,), None, (frozenset({0}),), rho=(0.0, -5.0, -0.1))
+    assert branch == (1,)
 
 
 # -- each construct in a small closed loop, measured with the semantics module ------------

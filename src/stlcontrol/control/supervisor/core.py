@@ -175,10 +175,21 @@ class Supervisor:
             def route_distance(k, j, x):
                 d = routes.distance(k, x, on, j)
                 return None if d is None else d / self.length
-        branch = choose_branches(g, self.names, self.obj_terms, self.ev_terms,
-                                 state.branch or (None,) * n_ev, active, satisfied, windows,
-                                 values, events, best_point, preferred, route_distance)
-        stall, restart = stall_step(cfg, state.stall, state.pursued, pursued,
+        # a stall that outlasted a window after its restart with the pull blocked by a
+        # barrier (the tangential term on): the branch is left. A stall in free space is
+        # the pull rule's slow approach while time is plenty, not a dead end.
+        stuck = (state.pursued if pursued is not None and pursued == state.pursued
+                 and state.tangent_side is not None
+                 and state.stall.stalled_for(t) >= cfg.stall_window - cfg.time_tol
+                 else None)
+        branch, abandoned = choose_branches(
+            g, self.names, self.obj_terms, self.ev_terms, state.branch or (None,) * n_ev,
+            active, satisfied, windows, values, events, best_point, preferred,
+            route_distance, stuck, state.abandoned)
+        old_stall = state.stall
+        if stuck is not None and branch[stuck] != (state.branch or (None,) * n_ev)[stuck]:
+            old_stall = StallState()  # a new branch: a new history
+        stall, restart = stall_step(cfg, old_stall, state.pursued, pursued,
                                     float(values.eventually[pursued]) if pursued is not None
                                     else 0.0, t, self.names[pursued] if pursued is not None
                                     else "", events)
@@ -207,7 +218,7 @@ class Supervisor:
         decision = Decision(obj_mask, gamma, barrier_mask, record, tangent, restart, pull)
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
                                          visits, side, branch, stall, choices,
-                                         tuple(sorted(points.items())), routed)
+                                         tuple(sorted(points.items())), routed, abandoned)
 
     def _lost(self, state, satisfied, windows, values, t, ev_off) -> list:
         """A ``lost`` event at the first step after an Eventually task's window closed

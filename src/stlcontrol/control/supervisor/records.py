@@ -116,6 +116,8 @@ class SupervisorState:
         they are state of the run, not of the controller.
     tangent_routed : bool
         Whether ``tangent_side`` was read from the route (deadlock rule with guidance).
+    abandoned : tuple of frozenset of int
+        Per Eventually task: the branches it stalled on and left (disjunct rule).
     """
 
     satisfied_at: tuple[float | None, ...]
@@ -130,6 +132,7 @@ class SupervisorState:
     choices: tuple[ChoiceState, ...] = ()
     best_points: tuple[tuple[int, tuple[float, ...]], ...] = ()
     tangent_routed: bool = False
+    abandoned: tuple[frozenset[int], ...] = ()
 
 
 @dataclass(frozen=True)

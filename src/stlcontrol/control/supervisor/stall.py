@@ -3,7 +3,9 @@
 Stalled when over the last ``stall_window`` seconds the pursued task's robustness rose by
 less than ``stall_gain`` (and the history spans the window). A stalled step asks the
 controller for more starting guesses (``Decision.restart``), at most once per window: the
-per-step NLP has local minima in front of a box corner.
+per-step NLP has local minima in front of a box corner. ``StallState.since`` is when the
+current stall began: a stall that outlasts a window after its restart is one more starting
+guesses did not end, and the disjunct rule then leaves the branch (:mod:`.disjunct`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,12 @@ class StallState:
     history: tuple[tuple[float, float], ...] = ()
     #: the last time the controller was asked for more starting guesses
     restarted_at: float = -np.inf
+    #: when the current stall began (None: not stalled)
+    since: float | None = None
+
+    def stalled_for(self, t: float) -> float:
+        """How long the pursued task has been stalled at time t (0 when it is not)."""
+        return 0.0 if self.since is None else float(t - self.since)
 
 
 def update_stall(state: StallState, t: float, rho: float, window: float = 1.5,
@@ -30,9 +38,10 @@ def update_stall(state: StallState, t: float, rho: float, window: float = 1.5,
     """Append (t, rho); stalled when over the last ``window`` seconds the robustness rose by
     less than ``min_gain`` (and the history spans the window)."""
     hist = tuple(h for h in state.history if h[0] >= t - window - tol) + ((t, rho),)
-    new = StallState(hist, state.restarted_at)
     spans = hist[-1][0] - hist[0][0] >= window - tol
-    return new, bool(spans and hist[-1][1] - hist[0][1] < min_gain)
+    stalled = bool(spans and hist[-1][1] - hist[0][1] < min_gain)
+    since = (state.since if state.since is not None else float(t)) if stalled else None
+    return StallState(hist, state.restarted_at, since), stalled
 
 
 def stall_step(config: SupervisorConfig, stall: StallState, old: int | None,
@@ -48,7 +57,7 @@ def stall_step(config: SupervisorConfig, stall: StallState, old: int | None,
     stall, stalled = update_stall(stall, t, rho, window, config.stall_gain, tol)
     restart = stalled and t - stall.restarted_at >= window - tol
     if restart:
-        stall = StallState(stall.history, float(t))
+        stall = StallState(stall.history, float(t), stall.since)
         events.append(Event("stall", name, f"stall: {name} gained < {config.stall_gain:g}"
                             f" in {window:g} s; more starting guesses"))
     return stall, restart
