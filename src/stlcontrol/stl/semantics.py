@@ -93,6 +93,7 @@ from .ast import (
     Until,
     check_until,
 )
+from .kernels import Fallback, FastEvaluator, choose
 from .sliding import window_max, window_min
 
 __all__ = [
@@ -190,7 +191,17 @@ def _samples(value: float, dt: float, node: Eventually | Always | Until, a: floa
                        context=lambda: f" in {_describe(node)}")
 
 
-def _prepare(phi, trace, dt, names, *, intervals: bool):
+def _check_nan(phi: Formula, env: dict[str, np.ndarray]) -> None:
+    for name in phi.signals():
+        bad = np.flatnonzero(np.isnan(env[name]))
+        if bad.size:
+            raise TraceError(f"trace signal {name!r} is NaN at sample {bad[0]}")
+
+
+def _prepare(phi, trace, dt, names, *, intervals: bool, compiled: bool = False,
+             kernel: str | None = None):
+    """``(env, n, dt, steps, fast)``. ``compiled``: the caller can use the compiled kernels
+    (robustness), ``kernel`` its choice; ``fast``: they are used (and check for NaN)."""
     if not isinstance(phi, Formula):
         raise STLError(f"expected a formula, got {type(phi).__name__}: {phi!r}")
     dt = check_time_step(dt, "dt", TraceError)
@@ -201,20 +212,25 @@ def _prepare(phi, trace, dt, names, *, intervals: bool):
             f"the formula reads signal(s) {', '.join(map(repr, missing))} not in the trace;"
             f" trace signals: {', '.join(env)}"
         )
-    for name in phi.signals():
-        bad = np.flatnonzero(np.isnan(env[name]))
-        if bad.size:
-            raise TraceError(f"trace signal {name!r} is NaN at sample {bad[0]}")
+    n = next(iter(env.values())).shape[0]
+    # The compiled kernels count NaN values where they read them (stl/kernels.py).
+    fast = compiled and choose(kernel, n) == "numba"
+    if not fast:
+        _check_nan(phi, env)
     steps: dict[int, tuple[int, int]] = {}
     if intervals:
-        for node in phi.walk():
-            if isinstance(node, Eventually | Always | Until):
-                steps[id(node)] = (
-                    _samples(node.a, dt, node, node.a, node.b),
-                    _samples(node.b, dt, node, node.a, node.b),
-                )
-    n = next(iter(env.values())).shape[0]
-    return env, n, dt, steps
+        try:
+            for node in phi.walk():
+                if isinstance(node, Eventually | Always | Until):
+                    steps[id(node)] = (
+                        _samples(node.a, dt, node, node.a, node.b),
+                        _samples(node.b, dt, node, node.a, node.b),
+                    )
+        except TraceError:
+            if fast:  # a NaN is reported first, as on the numpy path
+                _check_nan(phi, env)
+            raise
+    return env, n, dt, steps, fast
 
 
 # --------------------------------------------------------------------------------------------
@@ -392,15 +408,22 @@ def _check_until(until: str) -> str:
     return check_until(until, "until=")
 
 
-def _run(phi, trace, dt, until, names, dom) -> np.ndarray:
+def _run(phi, trace, dt, until, names, dom, kernel: str | None = None) -> np.ndarray:
+    """The semantics ``dom`` at every sample; robustness (``_Real``) may be compiled."""
     until = _check_until(until)
-    env, n, dt, steps = _prepare(phi, trace, dt, names, intervals=True)
+    env, n, dt, steps, fast = _prepare(phi, trace, dt, names, intervals=True,
+                                       compiled=dom is _Real, kernel=kernel)
+    if fast:
+        try:
+            return FastEvaluator(env, n, steps, until, phi)(phi)
+        except Fallback:  # a NaN or a bad predicate: the numpy path raises the error
+            env, n, dt, steps, _ = _prepare(phi, trace, dt, names, intervals=True)
     out = _Evaluator(env, n, steps, until, dom)(phi)
     return np.asarray(out, dtype=dom.dtype)
 
 
 def robustness(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
-               names: Sequence[str] | None = None) -> np.ndarray:
+               names: Sequence[str] | None = None, kernel: str | None = None) -> np.ndarray:
     """Robustness signal ``rho(x, t_k, phi)`` at every sample ``t_k = k dt``.
 
     Parameters
@@ -417,6 +440,11 @@ def robustness(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
         ``[t+a, t']`` (the paper's Section II-B). See the module docstring.
     names : sequence of str, optional
         Column names of a 2-D array trace (required then, not allowed with a mapping).
+    kernel : {"auto", "numba", "numpy"}, optional
+        Which implementation computes the values (the same values either way):
+        :mod:`stlcontrol.stl.kernels`. Default: the environment variable
+        ``STLCONTROL_KERNEL``, else ``"auto"`` (numba's compiled kernels when numba is
+        installed and the trace has at least 20000 samples, numpy otherwise).
 
     Returns
     -------
@@ -431,7 +459,9 @@ def robustness(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
         number > 0 (``True`` and ``"0.1"`` are refused), or an interval that is not a whole
         multiple of ``dt``.
     STLError
-        ``phi`` is not a formula, or ``until`` is not one of ``UNTIL_SEMANTICS``.
+        ``phi`` is not a formula, ``until`` is not one of ``UNTIL_SEMANTICS``, or
+        ``kernel`` is not one of ``"auto"``, ``"numba"``, ``"numpy"`` (or is ``"numba"``
+        without numba).
 
     Examples
     --------
@@ -440,7 +470,7 @@ def robustness(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
     >>> robustness(Eventually(signal("x") >= 1, 0, 1), {"x": [0.0, 2.0, 0.5]})
     array([ 1. ,  1. , -0.5])
     """
-    return _run(phi, trace, dt, until, names, _Real)
+    return _run(phi, trace, dt, until, names, _Real, kernel)
 
 
 def satisfaction(phi: Formula, trace, dt: float = 1.0, *, until: str = "standard",
@@ -470,7 +500,7 @@ def satisfied(phi: Formula, trace, dt: float = 1.0, **kw) -> bool:
     if kw:
         raise STLTypeError(f"satisfied() got unexpected keyword(s): {', '.join(kw)}")
     until = _check_until(until)
-    env, n, dt, steps = _prepare(phi, trace, dt, names, intervals=True)
+    env, n, dt, steps, _ = _prepare(phi, trace, dt, names, intervals=True)
     # The value at t = 0 depends only on samples 0 .. horizon/dt (also with truncation).
     need = int(round(phi.horizon / dt)) + 1
     if need < n:
@@ -507,7 +537,7 @@ def observable_robustness(phi: Formula, trace, dt: float = 1.0,
     numpy.ndarray
         float64 array, one value per sample.
     """
-    env, n, dt, _ = _prepare(phi, trace, dt, names, intervals=False)
+    env, n, dt, _, _ = _prepare(phi, trace, dt, names, intervals=False)
     ev = _Evaluator(env, n, {}, "standard", _Real)
     memo: dict[int, np.ndarray] = {}
 
