@@ -209,7 +209,8 @@ class FastEvaluator:
         module = _load()
         assert module is not None, "choose() returned 'numba' without numba"
         self.k = module
-        self.env = env
+        # contiguous arrays only: each memory layout would be another compiled specialisation
+        self.env = {name: np.ascontiguousarray(v) for name, v in env.items()}
         self.n = n
         self.steps = steps
         self.until = until
@@ -265,7 +266,7 @@ class FastEvaluator:
         if mode >= self.k.MAX:
             a, c = -a, -c
         self._check(self.k.window(v, a, c, lo, hi, out, mode))
-        self._head(src, lo)
+        self._head(src, lo)  # the window does not read src[:lo]; numpy checks every sample
 
     # Nodes.
 
