@@ -3,7 +3,7 @@
 Imported only by :mod:`stlcontrol.stl.kernels`, on the first call that uses them (importing
 numba takes a few tenths of a second; compiling these functions a few seconds, once: they are
 cached on disk, ``cache=True``). Every function works on float64 arrays; nothing here checks
-its arguments (the callers in :mod:`stlcontrol.stl.fast` do).
+its arguments (the caller, :class:`stlcontrol.stl.kernels.FastEvaluator`, does).
 
 Sources. A window or Until reads its operand as ``h(v) = v * a + c`` of a float64 array
 ``v``: a predicate ``x >= k`` is read from the signal ``x`` itself with ``a = 1, c = -k``
@@ -17,18 +17,26 @@ the count: the caller then reruns the formula on the numpy path, which raises th
 Windows (minimum; a maximum is the minimum of the source negated, ``a, c -> -a, -c``, stored
 negated). With ``w`` the window length (capped at the samples left):
 
-* ``w < _SMALL`` (24): doubling inside tiles of ``_TILE`` samples that stay in the L1 cache
-  (``1 + log2(w)`` vectorised loops over the tile, each ``min(d[r], d[r + s])``);
+* ``w <= _SMALL`` (24): base-4 doubling inside tiles of ``_TILE`` samples that stay in the L1
+  cache (``1 + log4(w)`` vectorised loops over the tile, each the minimum of four shifted
+  views, the last one storing the result as the mode says);
 * longer: van Herk / Gil-Werman, streaming over tiles of whole blocks of ``w`` samples: the
   tile's values of ``h`` are computed first (a vectorised loop that also counts NaN values),
   then one scalar loop per block runs two independent chains (the prefix minimum of block
   ``j + 1``, combined with the stored suffix minima of block ``j`` into the outputs, and the
   suffix minima of block ``j + 1`` from its other end): about 10 instructions per sample
-  whatever ``w`` is, against ``1 + log2(w)`` whole-array passes for numpy's doubling.
+  whatever ``w`` is, against ``1 + log2(w)`` whole-array passes for numpy's doubling. The
+  accumulating modes (``&`` of an Always) combine with ``out`` in that loop.
 
-Measured alternatives that were slower here: one-lane van Herk / Gil-Werman without tiles
-with ``h`` computed in the loop, a van Herk / Gil-Werman over 8 interleaved lanes (every loop
-vectorised, but five passes over each tile), a monotone deque (a branch per sample).
+Each window costs about 2.3 cycles per sample, whatever its length: it is bound by the
+instructions of those loops, not by memory (the same per-sample time at 10^5 samples, in the
+caches, as at 10^6). Measured alternatives that were slower here: one-lane van Herk /
+Gil-Werman without tiles with ``h`` computed in the loop, van Herk / Gil-Werman over 4 or 8
+interleaved lanes or over rows of 4 samples (numba/LLVM keeps the lanes' chains scalar, and
+the extra passes cost more than they save), binary doubling (one more pass per doubling), a
+monotone deque (a branch per sample), two or four independent Until chains (the tile loads
+they need cost what the shorter chain saves), and two threads (the machine's other core is
+rarely free).
 
 Until (standard, ``r1 U[a,b] r2``): with ``U(s) = max_{j>=0} min(r2(s+j), min_{i<=j} r1(s+i))``
 (the unbounded Until, truncated at the end of the trace, ``U(s) = min(r1(s), max(r2(s),
@@ -46,7 +54,8 @@ from numba import njit
 
 _jit = njit(cache=True, nogil=True)
 
-#: Windows shorter than this use the doubling in tiles, longer ones van Herk / Gil-Werman.
+#: Windows up to this length use the base-4 doubling in tiles, longer ones van Herk /
+#: Gil-Werman.
 _SMALL = 24
 #: Outputs per tile of the doubling (its buffers stay in the L1 cache).
 _TILE = 1024
@@ -75,14 +84,6 @@ def _affine(dst, src, a, c):
 def _fill(dst, v):
     for r in range(dst.shape[0]):
         dst[r] = v
-
-
-@_jit
-def _min2(dst, x, y):
-    for r in range(dst.shape[0]):
-        u = x[r]
-        v = y[r]
-        dst[r] = u if u < v else v
 
 
 @_jit
@@ -123,27 +124,108 @@ def _load(buf, z, t0, e, k, a, c):
 
 
 @_jit
+def _load_counted(buf, z, t0, e, k, a, c, fresh):
+    """:func:`_load`, counting the NaN values of the first ``fresh`` entries only (the rest is
+    read again, and counted, by the next tile)."""
+    have = min(e, k - t0)
+    if have < 0:
+        have = 0
+    counted = min(have, fresh)
+    bad = _affine(buf[:counted], z[t0:t0 + counted], a, c)
+    _affine(buf[counted:have], z[t0 + counted:t0 + have], a, c)
+    _fill(buf[have:e], np.inf)
+    return bad
+
+
+@_jit
+def _min4(dst, p, q, r, s):
+    """``dst = min(p, q, r, s)`` element-wise (four shifted views of one buffer)."""
+    for i in range(dst.shape[0]):
+        a0 = p[i]
+        a1 = q[i]
+        a2 = r[i]
+        a3 = s[i]
+        u = a0 if a0 < a1 else a1
+        v = a2 if a2 < a3 else a3
+        dst[i] = u if u < v else v
+
+
+@_jit
+def _min4_store(dst, p, q, r, s, mode):
+    """``min(p, q, r, s)`` written into ``dst`` as ``mode`` says (see :func:`window`)."""
+    m = dst.shape[0]
+    if mode == MIN:
+        for i in range(m):
+            a0 = p[i]
+            a1 = q[i]
+            a2 = r[i]
+            a3 = s[i]
+            u = a0 if a0 < a1 else a1
+            v = a2 if a2 < a3 else a3
+            dst[i] = u if u < v else v
+    elif mode == MIN_ACC:
+        for i in range(m):
+            a0 = p[i]
+            a1 = q[i]
+            a2 = r[i]
+            a3 = s[i]
+            u = a0 if a0 < a1 else a1
+            v = a2 if a2 < a3 else a3
+            u = u if u < v else v
+            o = dst[i]
+            dst[i] = o if o < u else u
+    elif mode == MAX:
+        for i in range(m):
+            a0 = p[i]
+            a1 = q[i]
+            a2 = r[i]
+            a3 = s[i]
+            u = a0 if a0 < a1 else a1
+            v = a2 if a2 < a3 else a3
+            dst[i] = -(u if u < v else v)
+    else:
+        for i in range(m):
+            a0 = p[i]
+            a1 = q[i]
+            a2 = r[i]
+            a3 = s[i]
+            u = a0 if a0 < a1 else a1
+            v = a2 if a2 < a3 else a3
+            u = -(u if u < v else v)
+            o = dst[i]
+            dst[i] = o if o > u else u
+
+
+@_jit
 def _window_small(z, k, w, a, c, out, mode):
-    """Windows of ``w < 2L`` samples: doubling in tiles."""
+    """Windows of ``w <= _SMALL`` samples: base-4 doubling in tiles of ``_TILE`` outputs.
+
+    With ``W_L(t)`` the minimum of ``h`` over ``[t, t + L - 1]``, one vectorised loop gives
+    ``W_4L(t) = min(W_L(t), W_L(t + L), W_L(t + 2L), W_L(t + 3L))``; once ``4L > w`` the window
+    is covered by the four windows of length ``L`` at ``0, min(L, w-L), min(2L, w-L), w - L``
+    (overlaps change no minimum), read by the loop that stores the result. ``1 + log4(w)``
+    loops over a tile that stays in the L1 cache.
+    """
     bad = 0
-    d0 = np.empty(_TILE + w, np.float64)
-    d1 = np.empty(_TILE + w, np.float64)
+    e0 = _TILE + w - 1
+    d0 = np.empty(e0, np.float64)
+    d1 = np.empty(e0, np.float64)
     for t0 in range(0, k, _TILE):
         m = min(_TILE, k - t0)
-        e = m + w - 1
-        bad += _load(d0, z, t0, e, k, a, c)
+        bad += _load_counted(d0, z, t0, e0, k, a, c, m)
         cur, oth = d0, d1
-        s = 1
-        while 2 * s <= w:
-            n2 = e - (2 * s - 1)  # entries whose window of 2s exists in the buffer
-            _min2(oth[:n2], cur[:n2], cur[s:s + n2])
+        e = e0  # entries of cur that hold a whole window of length L
+        L = 1
+        while 4 * L <= w:
+            e -= 3 * L
+            _min4(oth[:e], cur[:e], cur[L:L + e], cur[2 * L:2 * L + e], cur[3 * L:3 * L + e])
             cur, oth = oth, cur
-            s *= 2
-        d = w - s
-        if d:
-            _min2(oth[:m], cur[:m], cur[d:d + m])
-            cur = oth
-        _store(out[t0:t0 + m], cur[:m], mode)
+            L *= 4
+        o1 = min(L, w - L)
+        o2 = min(2 * L, w - L)
+        o3 = w - L
+        _min4_store(out[t0:t0 + m], cur[:m], cur[o1:o1 + m], cur[o2:o2 + m], cur[o3:o3 + m],
+                    mode)
     return bad
 
 
@@ -180,12 +262,42 @@ def _vhgw_tile(h, nbt, w, S, S2, o, sign):
 
 
 @_jit
+def _vhgw_tile_acc(h, nbt, w, S, S2, o, negate):
+    """:func:`_vhgw_tile` for the accumulating modes: ``o = min(o, window minima)``, or with
+    ``negate`` ``o = max(o, -window minima)``, in the same loop (no pass of its own)."""
+    for j in range(nbt):
+        hn = h[j * w:(j + 1) * w]
+        hr = hn[::-1]
+        ob = o[j * w:(j + 1) * w]
+        S2r = S2[::-1]
+        p = np.inf
+        s = np.inf
+        for r in range(w):
+            u = S[r]  # output r: min(S_j[r], prefix of block j + 1 up to r - 1)
+            m = u if u < p else p
+            x = ob[r]
+            if negate:
+                m = -m
+                ob[r] = x if x > m else m
+            else:
+                ob[r] = x if x < m else m
+            v = hn[r]
+            p = v if v < p else p
+            q = hr[r]
+            s = q if q < s else s
+            S2r[r] = s
+        S, S2 = S2, S
+    return S, S2
+
+
+@_jit
 def _window_vhgw(z, k, w, a, c, out, mode):
-    """Windows of ``w >= _SMALL`` samples: van Herk / Gil-Werman, streaming over tiles.
+    """Windows of ``w > _SMALL`` samples: van Herk / Gil-Werman, streaming over tiles.
 
     Blocks of ``w`` samples; the tiles hold whole blocks. The values of ``h`` for a tile are
     computed into a buffer first (a vectorised loop, which also counts NaN values); the
-    scalar loops of :func:`_vhgw_tile` then read only that buffer.
+    scalar loops of :func:`_vhgw_tile` then read only that buffer. Only the last tile (when
+    it is not whole) goes through a buffer of outputs.
     """
     nbt = max(1, _TILE_VHGW // w)
     T = nbt * w
@@ -201,16 +313,16 @@ def _window_vhgw(z, k, w, a, c, out, mode):
         v = hr[i]
         s = v if v < s else s
         Sr[i] = s
-    direct = mode == MIN or mode == MAX
-    sign = -1.0 if mode == MAX else 1.0
     for t0 in range(0, k, T):
         m = min(T, k - t0)
         bad += _load(h, z, t0 + w, T, k, a, c)
-        if direct and m == T:
-            S, S2 = _vhgw_tile(h, nbt, w, S, S2, out[t0:t0 + T], sign)
-        else:
+        if m < T:  # the last tile, not whole
             S, S2 = _vhgw_tile(h, nbt, w, S, S2, ob, 1.0)
             _store(out[t0:t0 + m], ob[:m], mode)
+        elif mode == MIN or mode == MAX:
+            S, S2 = _vhgw_tile(h, nbt, w, S, S2, out[t0:t0 + T], -1.0 if mode == MAX else 1.0)
+        else:
+            S, S2 = _vhgw_tile_acc(h, nbt, w, S, S2, out[t0:t0 + T], mode == MAX_ACC)
     return bad
 
 
@@ -239,9 +351,7 @@ def window(src, a, c, lo, hi, out, mode):
         _fill(out[k:], np.inf)
     elif mode == MAX:
         _fill(out[k:], -np.inf)
-    if w == 1:
-        return _window_small(z, k, 1, a, c, out, mode)
-    if w < _SMALL:
+    if w <= _SMALL:
         return _window_small(z, k, w, a, c, out, mode)
     return _window_vhgw(z, k, w, a, c, out, mode)
 
