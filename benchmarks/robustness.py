@@ -10,11 +10,17 @@ Formulas (dt = 1, intervals in samples):
 Usage::
 
     python benchmarks/robustness.py [--sizes 1e3 1e4 1e5 1e6] [--repeat 5] [--json out.json]
+                                    [--kernel auto|numba|numpy]
 
-Times are the best of ``--repeat`` runs (seconds). ``numpy pass`` is the best time of one
-numpy pass over the same array (``x - 0.5``: one read and one write of N floats), and
-``/pass`` the ratio of the robustness time to it: how far the semantics is from memory speed.
-rtamt (offline, discrete time) runs on the same
+Times are the best of ``--repeat`` runs (seconds), after one untimed call; ``first call`` is
+the time of that first call of the process for the formula (for the compiled kernels it
+includes importing numba and loading the kernels from numba's on-disk cache, or compiling
+them when the cache is cold), reported apart and not counted in the per-call time.
+``--kernel`` is passed to ``robustness`` (default: its own default, ``auto``). ``numpy pass``
+is the best time of one numpy pass over the same array (``x - 0.5``: one read and one write of
+N floats), timed alternately with the robustness so that a busy moment of the machine falls on
+both, and ``/pass`` the ratio of the robustness time to it: how far the semantics is from
+memory speed. rtamt (offline, discrete time) runs on the same
 traces up to the size where one run would take more than ``--rtamt-budget`` seconds (estimated
 from the previous size, linearly in N); larger sizes print ``skipped``. For (a), (b), (d) the
 values are also compared with rtamt's (they must agree exactly); for (c) they differ by
@@ -35,6 +41,7 @@ import numpy as np
 
 from stlcontrol.stl.ast import Always, Eventually, Until
 from stlcontrol.stl.expr import signal
+from stlcontrol.stl.kernels import KERNELS, choose
 from stlcontrol.stl.semantics import robustness
 
 x, y = signal("x"), signal("y")
@@ -75,19 +82,31 @@ def machine() -> str:
                     break
     except OSError:
         pass
+    try:
+        import numba
+
+        extra = f" | numba {numba.__version__}"
+    except ImportError:
+        extra = " | numba not installed"
     return (
         f"{u.system} {u.release} {u.machine} | processor: {proc} | cpu: {cpu or '?'} |"
         f" nproc: {os.cpu_count()} | python {platform.python_version()} | numpy {np.__version__}"
+        + extra
     )
 
 
-def best_of(fn, repeat: int) -> tuple[float, object]:
-    best, out = float("inf"), None
+def best_of_pair(fn, ref, repeat: int) -> tuple[float, float, object]:
+    """Best times of ``fn`` and ``ref``, called alternately (so that a busy moment of the
+    machine falls on both), and the last value of ``fn``."""
+    best, best_ref, out = float("inf"), float("inf"), None
     for _ in range(repeat):
         t0 = time.perf_counter()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+        t1 = time.perf_counter()
+        ref()
+        t2 = time.perf_counter()
+        best, best_ref = min(best, t1 - t0), min(best_ref, t2 - t1)
+    return best, best_ref, out
 
 
 def make_trace(n: int, seed: int) -> dict[str, np.ndarray]:
@@ -123,6 +142,8 @@ def main(argv=None) -> int:
                    help="skip rtamt where one run is expected to exceed this (seconds)")
     p.add_argument("--no-rtamt", action="store_true", help="do not run rtamt")
     p.add_argument("--formulas", nargs="+", default=list(FORMULAS), choices=list(FORMULAS))
+    p.add_argument("--kernel", choices=KERNELS, default=None,
+                   help="robustness(kernel=...): the compiled or the numpy path (default auto)")
     p.add_argument("--json", metavar="PATH", help="write the results to this JSON file")
     args = p.parse_args(argv)
     sizes = [int(s) for s in args.sizes]
@@ -137,8 +158,10 @@ def main(argv=None) -> int:
             print(f"rtamt not available ({exc}); timing stlcontrol only")
 
     print(f"machine: {machine()}")
-    print(f"best of {args.repeat} (stlcontrol), {args.rtamt_repeat} (rtamt); seconds")
-    header = f"{'formula':<40} {'N':>9} {'stlcontrol':>11} {'numpy pass':>11} {'/pass':>6}"
+    print(f"best of {args.repeat} (stlcontrol), {args.rtamt_repeat} (rtamt); seconds;"
+          f" kernel={args.kernel or 'auto'}")
+    header = (f"{'formula':<40} {'N':>9} {'path':>5} {'first call':>10} {'stlcontrol':>11}"
+              f" {'numpy pass':>11} {'/pass':>6}")
     if have_rtamt:
         header += f" {'rtamt':>10} {'ratio':>9}  agree"
     print(header)
@@ -151,13 +174,18 @@ def main(argv=None) -> int:
         prev = None  # (n, seconds) of the last rtamt run
         for n in sizes:
             trace = make_trace(n, seed=n)
-            robustness(phi, trace)  # warm-up
-            t_ours, rho = best_of(lambda phi=phi, trace=trace: robustness(phi, trace), args.repeat)
-            t_pass, _ = best_of(lambda trace=trace: np.subtract(trace["x"], 0.5), args.repeat)
-            row = {"formula": key, "text": label, "n": n, "stlcontrol_s": t_ours,
+            path = choose(args.kernel, n)
+            t0 = time.perf_counter()
+            robustness(phi, trace, kernel=args.kernel)  # first call: not counted below
+            t_first = time.perf_counter() - t0
+            t_ours, t_pass, rho = best_of_pair(
+                lambda phi=phi, trace=trace: robustness(phi, trace, kernel=args.kernel),
+                lambda trace=trace: np.subtract(trace["x"], 0.5), args.repeat)
+            row = {"formula": key, "text": label, "n": n, "kernel": path,
+                   "first_call_s": t_first, "stlcontrol_s": t_ours,
                    "numpy_pass_s": t_pass, "ratio_to_pass": t_ours / t_pass}
-            line = (f"({key}) {label:<36} {n:>9} {t_ours:>11.3e} {t_pass:>11.3e}"
-                    f" {t_ours / t_pass:>6.1f}")
+            line = (f"({key}) {label:<36} {n:>9} {path:>5} {t_first:>10.3e} {t_ours:>11.3e}"
+                    f" {t_pass:>11.3e} {t_ours / t_pass:>6.1f}")
             if have_rtamt:
                 estimate = None if prev is None else prev[1] * n / prev[0]
                 if estimate is not None and estimate > args.rtamt_budget:
@@ -178,8 +206,8 @@ def main(argv=None) -> int:
 
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"machine": machine(), "repeat": args.repeat, "results": results}, fh,
-                      indent=2)
+            json.dump({"machine": machine(), "repeat": args.repeat, "kernel": args.kernel,
+                       "results": results}, fh, indent=2)
         print(f"wrote {args.json}")
     return 0
 
