@@ -23,7 +23,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Packages whose versions the header names (those installed).
-KEY_PACKAGES = ("numpy", "scipy", "casadi", "daqp", "highspy", "dask", "distributed")
+KEY_PACKAGES = ("numpy", "scipy", "casadi", "daqp", "highspy", "dask", "distributed", "numba",
+                "rtamt")
 
 
 def cpu_model() -> str:

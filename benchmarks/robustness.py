@@ -36,6 +36,7 @@ import os
 import platform
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -145,6 +146,8 @@ def main(argv=None) -> int:
     p.add_argument("--kernel", choices=KERNELS, default=None,
                    help="robustness(kernel=...): the compiled or the numpy path (default auto)")
     p.add_argument("--json", metavar="PATH", help="write the results to this JSON file")
+    p.add_argument("--markdown", type=Path,
+                   help="write the table as a markdown file (docs/tables/robustness.md)")
     args = p.parse_args(argv)
     sizes = [int(s) for s in args.sizes]
 
@@ -209,7 +212,40 @@ def main(argv=None) -> int:
             json.dump({"machine": machine(), "repeat": args.repeat, "kernel": args.kernel,
                        "results": results}, fh, indent=2)
         print(f"wrote {args.json}")
+    if args.markdown:
+        write_markdown(args, argv, results, have_rtamt)
     return 0
+
+
+def write_markdown(args, argv, results: list[dict], have_rtamt: bool) -> None:
+    """The table of docs/language.md, "Complexity" (benchmarks/_report.py's format)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _report
+
+    titles = ["formula", "N", "path", "first call s", "robustness ms", "numpy pass ms",
+              "/ pass"]
+    if have_rtamt:
+        titles += ["rtamt s", "agrees with rtamt"]
+    body = []
+    for row in results:
+        cells = [f"({row['formula']}) `{row['text']}`", str(row["n"]), row["kernel"],
+                 _report.cell(row["first_call_s"], "{:.3f}"),
+                 _report.cell(row["stlcontrol_s"] * 1e3, "{:.2f}"),
+                 _report.cell(row["numpy_pass_s"] * 1e3, "{:.3f}"),
+                 _report.cell(row["ratio_to_pass"], "{:.1f}")]
+        if have_rtamt:
+            agree = row.get("agree")
+            if agree is not None and not agree and row["formula"] == "c":
+                agree = "differs by definition"
+            cells += [_report.cell(row.get("rtamt_s"), "{:.1f}"), _report.cell(agree)]
+        body.append(cells)
+    notes = [f"Best of {args.repeat} calls after one untimed first call (its time is the"
+             " `first call` column: for numba, importing it and loading the kernels from its"
+             " on-disk cache); `numpy pass` is `x - 0.5` over the same array, timed"
+             " alternately with the robustness; `/ pass` is their ratio."]
+    _report.write_markdown(args.markdown, _report.command(__file__, argv),
+                           _report.markdown_table(titles, body, right=[1, 3, 4, 5, 6, 7]),
+                           notes=notes)
 
 
 if __name__ == "__main__":
