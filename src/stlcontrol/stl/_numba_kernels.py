@@ -377,27 +377,38 @@ def nan_count(src, a, c, lo, hi):
 
 
 @_jit
-def until_back(x1, a1, c1, x2, a2, c2, a, out):
+def until_back(x1, a1, c1, x2, a2, c2, a, out, count1):
     """``out[t] = min(out[t], U(t + a))`` for ``t + a < n``: the backward pass of the Until.
 
     ``U(s) = min(r1(s), max(r2(s), U(s+1)))`` with ``U(n) = -inf``, ``r1 = x1 * a1 + c1``,
     ``r2 = x2 * a2 + c2`` computed on the fly (no scratch arrays: numba's large arrays are not
     on huge pages, and first touching their 4 KiB pages costs more than this pass). Returns
-    the NaN count of ``r1`` and ``r2`` over ``[a, n)``. (Two independent chains over two
-    halves, the first started ``b - a`` samples late, measured no faster: the loop is bound
-    by its instructions, not by the chain's latency.)
+    the NaN count of ``r1`` over ``[a, n)`` when ``count1`` (else 0). ``r2`` is never
+    counted: the caller's window ``F[a,b] r2`` reads the same samples and counts them, as
+    ``G[0,a] r1`` counts ``r1`` when it runs (the count costs a third of this loop). Two
+    independent chains over two halves, and tiles of ``r1``, ``r2`` computed first by
+    vectorised loops, measured no faster.
     """
     g1 = x1[a:][::-1]
     g2 = x2[a:][::-1]
     o = out[:x1.shape[0] - a][::-1]
     u = -np.inf
     bad = 0
-    for i in range(g1.shape[0]):
-        v = g2[i] * a2 + c2
-        w = g1[i] * a1 + c1
-        bad += (v != v) + (w != w)
-        u = v if v > u else u
-        u = w if w < u else u
-        x = o[i]
-        o[i] = x if x < u else u
+    if count1:
+        for i in range(g1.shape[0]):
+            v = g2[i] * a2 + c2
+            w = g1[i] * a1 + c1
+            bad += w != w
+            u = v if v > u else u
+            u = w if w < u else u
+            x = o[i]
+            o[i] = x if x < u else u
+    else:
+        for i in range(g1.shape[0]):
+            v = g2[i] * a2 + c2
+            w = g1[i] * a1 + c1
+            u = v if v > u else u
+            u = w if w < u else u
+            x = o[i]
+            o[i] = x if x < u else u
     return bad

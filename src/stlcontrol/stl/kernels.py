@@ -328,12 +328,13 @@ class FastEvaluator:
             self._head(s2, n)
             out.fill(-np.inf)
             return out
-        self._window(s2, a, b, out, k.MAX)  # F[a,b] r2; checks r2[:a]
+        self._window(s2, a, b, out, k.MAX)  # F[a,b] r2: checks all of r2 for NaN
         v1, a1, c1, _ = s1
         v2, a2, c2, _ = s2
-        self._check(k.until_back(v1, a1, c1, v2, a2, c2, a, out))
-        if self.until == "standard" and a > 0:
-            self._window(s1, 0, a, out, k.MIN_ACC)  # G[0,a] r1
+        left_window = self.until == "standard" and a > 0  # G[0,a] r1 checks all of r1
+        self._check(k.until_back(v1, a1, c1, v2, a2, c2, a, out, not left_window))
+        if left_window:
+            self._window(s1, 0, a, out, k.MIN_ACC)
         else:
             self._head(s1, a)
         return out
