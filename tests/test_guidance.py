@@ -85,8 +85,17 @@ def test_a_task_whose_window_closes_unmet_is_reported_lost_when_it_happens():
     res = sc.simulate(system, ctrl, np.zeros(4), 4.0, 0.1)
     lost = [(t, e) for t, s in zip(res.times, res.steps, strict=False) for e in s.events
             if e.startswith("lost")]
-    assert len(lost) == 1
-    t, text = lost[0]
+    # first the reach rule, at the start: the input box |u_i| <= 0.5 accelerates at most
+    # 0.5 sqrt(2) m/s^2 (a corner), so 50 m from rest takes at least
+    # sqrt(2 * 50 / (0.5 sqrt(2))) = 11.9 s, and the window closes in 2 s; then the window
+    # closing
+    assert len(lost) == 2
+    t0, early = lost[0]
+    assert t0 == 0.0 and early.startswith("lost F1: 50 away at 0 s;")
+    need = float(early.split("takes at least ")[1].split(" s")[0])
+    assert need == pytest.approx(np.sqrt(2 * 50 / (0.5 * np.sqrt(2))), rel=1e-3)
+    assert early.endswith("its window closes in 2 s")
+    t, text = lost[1]
     assert 2.0 < t <= 2.1 + 1e-9
     assert text.startswith("lost F1: its window closed at 2 s unmet (robustness -")
     # its robustness then, in the spec's units: by t <= 2.1 s, x has moved at most
@@ -130,3 +139,28 @@ def test_a_branch_behind_a_wall_loses_to_the_one_the_route_reaches_first(mirrore
             assert near <= 0.5, near
             assert res.metrics.violating_samples == 0 and res.metrics.solver_failures == 0
     assert picks == {"geodesic": 1, "none": 0}
+
+
+def test_the_reach_rule_reports_only_what_full_input_cannot_reach_in_time():
+    """Brute force over a grid of (distance, speed now, time left): a task is reported out of
+    reach exactly when accelerating at a all the way from v0 cannot cover d in the time left
+    (v0 T + a T^2 / 2 < d), and once."""
+    from stlcontrol.control.supervisor.reach import reach_step
+
+    a = 0.5
+    for d in (0.0, 0.3, 1.0, 5.0, 50.0):
+        for v0 in (0.0, 0.4, 2.0):
+            for left in (0.1, 1.0, 3.0, 20.0):
+                reported, events = reach_step(["F1"], [(0.0, left)], [None], [False],
+                                              [-d], 0.0, (float("nan"), a), v0, (), 1.0,
+                                              1e-9)
+                can = v0 * left + 0.5 * a * left**2 >= d
+                assert reported == (not can,) and len(events) == (0 if can else 1)
+                again, more = reach_step(["F1"], [(0.0, left)], [None], [False], [-d], 0.0,
+                                         (float("nan"), a), v0, reported, 1.0, 1e-9)
+                assert again == reported and more == []
+    # a task met, or of a branch not chosen, or past its window, is not reported
+    for satisfied, off, t in ((1.0, False, 0.0), (None, True, 0.0), (None, False, 5.0)):
+        reported, events = reach_step(["F1"], [(0.0, 1.0)], [satisfied], [off], [-50.0], t,
+                                      (float("nan"), a), 0.0, (), 1.0, 1e-9)
+        assert reported == (False,) and events == []

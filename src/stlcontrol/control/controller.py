@@ -27,6 +27,7 @@ from ..stl.decompose import Decomposition, UntilSemantics, decompose
 from .attempts import AttemptPolicy, StepSolve, constant_input_guesses
 from .base import StepInfo, StepOutput
 from .methods import DECOMPOSITION, Method, method_value
+from .precheck import drift_speed
 from .problem import StepParameters, WarmStart
 from .program import ProgramConfig, StepProgram
 from .routes import RouteGuides
@@ -196,7 +197,8 @@ class StepController:
                                      pull_max=config.pull_max,
                                      # distances are in units of l
                                      travel=(speed / length, accel / length),
-                                     route=self.routes, length=length)
+                                     route=self.routes, length=length,
+                                     speed_of=lambda x: drift_speed(system, x))
 
     @property
     def settings(self) -> dict:

@@ -70,7 +70,7 @@ def least_time(distance: float, speed: float, accel: float, v0: float) -> float:
     return float("nan")
 
 
-def _start_speed(system, x0: np.ndarray) -> float:
+def drift_speed(system, x0: np.ndarray) -> float:
     """Speed of the position states at x0 with zero input (the drift's position part)."""
     names = tuple(getattr(system, "position_names", ()) or ())
     if not names:
@@ -102,7 +102,7 @@ def precheck(system, decomposition, x0, t0: float = 0.0) -> list[Finding]:
     if tasks:
         rho = build_terms(tasks, system, "precheck_eventually").task_robustness(x0)
         speed, accel = travel_scales(system, x0)
-        v0 = _start_speed(system, x0)
+        v0 = drift_speed(system, x0)
         for task, r in zip(tasks, rho, strict=True):
             distance = max(0.0, -float(r))
             need = least_time(distance, speed, accel, v0)

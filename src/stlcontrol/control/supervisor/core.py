@@ -15,6 +15,7 @@ from .graph import TaskGraph
 from .progress import progress_step
 from .pull import pull_step
 from .pursuit import pursue
+from .reach import reach_step
 from .records import CBFDesign, Decision, DecisionRecord, SupervisorState, TaskValues
 from .stage import objective_mask, ramps_step, stage_data
 from .stall import StallState, stall_step
@@ -23,8 +24,8 @@ from .until import release_events
 
 #: The rules of :meth:`Supervisor.step`, in the order they run; each reads the outputs of
 #: the ones before it and none changes them afterwards (docs/supervisor.md).
-RULES = ("choice", "progress", "pursuit", "disjunct", "stall", "ramps", "objective",
-         "stage", "until", "tangent", "pull")
+RULES = ("choice", "progress", "reach", "pursuit", "ramps", "stage", "disjunct", "stall",
+         "objective", "until", "tangent", "pull")
 
 
 class Supervisor:
@@ -65,7 +66,11 @@ class Supervisor:
     pull_max : float
         Cap of the growing pull (1: no growth).
     travel : (speed, acceleration)
-        The system's scales at full input (nan: unknown), for the pull rule.
+        The system's scales at full input (nan: unknown), for the pull and reach rules.
+    speed_of : callable, optional
+        ``speed_of(x)``: the speed of the position states at state x (spec units), for the
+        reach rule; None: unknown (the rule then only runs where the input sets the
+        velocity).
     """
 
     def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
@@ -74,7 +79,7 @@ class Supervisor:
                  exact_until: bool = True, position_index=None, eta: float = 10.0,
                  target: float = 1.0, choice_terms=None, pull_max: float = 1.0,
                  travel: tuple[float, float] = (float("nan"), float("nan")),
-                 route=None, length: float = 1.0):
+                 route=None, length: float = 1.0, speed_of=None):
         self.method = method
         self.decomposition = decomposition
         self.config = config if config is not None else SupervisorConfig()
@@ -87,6 +92,7 @@ class Supervisor:
         self.pull_max = float(pull_max)
         self.travel = (float(travel[0]), float(travel[1]))
         self.length = float(length)  # the length scale l: values are measured in it
+        self._speed_of = speed_of
         # route(i, x, on): the direction along the route to Eventually task i (None: none)
         self._route = route if self.config.guidance == "geodesic" else None
         self.choice_terms = choice_terms
@@ -160,6 +166,14 @@ class Supervisor:
             ctx, state.satisfied_at, windows, old_commitments, visits, values, t, ev_off)
         events += choice_events + progress_events
         events += self._lost(state, satisfied, windows, values, t, ev_off)
+        # reach: a task that can no longer be met in time, reported when that is certain
+        speed_now = (self._speed_of(values.state) / self.length
+                     if self._speed_of is not None and values.state is not None
+                     else float("nan"))
+        reported, reach_events = reach_step(self.names, windows, satisfied, ev_off,
+                                            values.eventually, t, self.travel, speed_now,
+                                            state.reported, self.length, cfg.time_tol)
+        events += reach_events
         # pursuit and the tour among tied tasks; the branch a pursued choice-task pulls to
         active, pursued, preferred = pursue(g, self.names, satisfied, windows, values, t,
                                             state.pursued, commitments, ev_off, best_point,
@@ -218,7 +232,8 @@ class Supervisor:
         decision = Decision(obj_mask, gamma, barrier_mask, record, tangent, restart, pull)
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
                                          visits, side, branch, stall, choices,
-                                         tuple(sorted(points.items())), routed, abandoned)
+                                         tuple(sorted(points.items())), routed, abandoned,
+                                         reported)
 
     def _lost(self, state, satisfied, windows, values, t, ev_off) -> list:
         """A ``lost`` event at the first step after an Eventually task's window closed

@@ -118,6 +118,8 @@ class SupervisorState:
         Whether ``tangent_side`` was read from the route (deadlock rule with guidance).
     abandoned : tuple of frozenset of int
         Per Eventually task: the branches it stalled on and left (disjunct rule).
+    reported : tuple of bool
+        Per Eventually task: reported out of reach (reach rule).
     """
 
     satisfied_at: tuple[float | None, ...]
@@ -133,6 +135,7 @@ class SupervisorState:
     best_points: tuple[tuple[int, tuple[float, ...]], ...] = ()
     tangent_routed: bool = False
     abandoned: tuple[frozenset[int], ...] = ()
+    reported: tuple[bool, ...] = ()
 
 
 @dataclass(frozen=True)
