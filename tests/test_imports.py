@@ -35,6 +35,9 @@ LAYERS = {
     "sim": 4,
     "report": 5,
     "scenario": 6, "runner": 6,
+    # teams (issue 18): reads scenario files (scenario.read_scenario_table) and draws with
+    # matplotlib; only the CLI imports it
+    "team": 6,
     "sweeps": 7, "scenario_schema": 7, "problems": 7,
     "cli": 8, "cli_sweep": 8, "cli_monitor": 8,
     "": 8,  # "" is stlcontrol/__init__.py, the public facade

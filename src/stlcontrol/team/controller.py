@@ -1,0 +1,481 @@
+"""The decentralised team controller: per agent, a nominal input that pursues its goals and a
+safety filter (a small QP) that keeps it apart from its neighbours and out of obstacles.
+
+Per step, for N double integrators (docs/teams.md, "Controller"):
+
+1. **Targets** (per agent, O(1) each): the pending task with the earliest deadline (EDF)
+   among its goals, parts of pair tasks, the cover point assigned to it and its
+   recurrences; a branch is decided once, at the start, by least arrival time. Cover points
+   are assigned by :func:`scipy.optimize.linear_sum_assignment` on estimated arrival times,
+   revised every ``reassign`` time scales (an agent that fell behind loses its point).
+2. **Nominal input**: a braking-aware velocity command towards the target (speed
+   ``min(v_max, sqrt(a d_to_go), d_to_go / T)``), tracked with time constant ``T = 2 dt``.
+   **Tie-break** (symmetric swaps deadlock otherwise): while another agent is ahead within
+   the interaction range and the target is farther than ``3 D_s``, the commanded direction
+   is turned by ``tie_break`` radians clockwise (a right-hand rule: invariant under rotations
+   and translations of the whole scene).
+3. **Safety filter**: min |u - u_nom|^2 over the input box subject to one row per neighbour
+   within range R (found with :class:`scipy.spatial.cKDTree`, no O(N^2) step) and per
+   obstacle: the braking-aware barrier of Wang, Ames and Egerstedt (2017),
+
+       h_ij = sqrt(2 (a_i + a_j) (|dp| - D_s)) + dp' dv / |dp|  >= 0,
+
+   (the pair can still stop before D_s with the braking a_i + a_j) with
+   ``hdot >= -gamma h``, shared half and half: ``-dp' u_i <= b_ij / 2`` and
+   ``dp' u_j <= b_ij / 2``. The QP (DAQP) is solved only for agents whose nominal input
+   breaks a row; when it is infeasible, a relaxed QP (one slack, large weight) is solved and
+   the step counts as relaxed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
+
+from .model import Team, TeamError
+from .tasks import AgentPlan, Goal, Recurrence, TeamPlan, inside, region_center, region_size
+
+#: Fraction of a goal region's inner size kept as margin when counting a visit.
+VISIT_MARGIN = 0.3
+
+
+@dataclass(frozen=True)
+class TeamConfig:
+    """Settings of the team controller, each relative to the problem's scales.
+
+    Parameters
+    ----------
+    margin : float
+        The filter keeps ``D_s = d (1 + margin)`` (d the separation): room for the sampled
+        input between samples.
+    speed : float
+        Cruise speed ``v_max = speed * sqrt(a L)``: a the smallest input bound, L the
+        separation (or the smallest goal size without one).
+    brake : float
+        Fraction of the input bound the barrier counts on for braking (``a_i``); below 1
+        leaves authority for several neighbours at once.
+    gamma : float
+        Barrier gain times ``dt`` (``hdot >= -gamma/dt h``).
+    tie_break : float
+        Turn of the commanded direction (radians, clockwise) while another agent is ahead;
+        0: off.
+    reassign : float
+        Period of the cover assignment's revision, in seconds over ``dt`` steps (0: once).
+    relax_weight : float
+        Weight of the relaxed QP's slack (relative to the input cost).
+    """
+
+    margin: float = 0.3
+    speed: float = 2.0
+    brake: float = 0.8
+    gamma: float = 0.25
+    tie_break: float = 0.6
+    reassign: float = 20.0
+    relax_weight: float = 1e4
+
+    def __post_init__(self) -> None:
+        for name in ("margin", "tie_break", "reassign"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise TeamError(f"{name} = {v!r} must be a number >= 0")
+        for name in ("speed", "gamma", "relax_weight"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise TeamError(f"{name} = {v!r} must be a positive number")
+        if not (isinstance(self.brake, int | float) and 0 < self.brake <= 1):
+            raise TeamError(f"brake = {self.brake!r} must be a number in (0, 1]")
+
+
+@dataclass
+class _GoalState:
+    goal: Goal
+    since: float | None = None   # first sample of the current stay inside
+    done: bool = False
+    missed: bool = False
+
+
+@dataclass
+class _RecState:
+    rec: Recurrence
+    last: float | None = None    # last visit time (>= rec.a)
+
+
+@dataclass
+class StepStats:
+    """Counters of one team step."""
+
+    qp_solves: int = 0
+    relaxed: int = 0
+    failures: int = 0
+    neighbour_pairs: int = 0
+    time_s: float = 0.0
+    failed_agents: tuple = ()
+
+
+@dataclass
+class _AgentState:
+    plan: AgentPlan
+    goals: list[_GoalState]
+    recs: list[_RecState]
+    cover: _GoalState | None = None
+    cover_k: int | None = None
+    park: np.ndarray | None = None
+    events: list = field(default_factory=list)
+
+
+def _double_integrator_indices(team: Team) -> tuple[np.ndarray, np.ndarray]:
+    a0 = team.agents[0].system
+    for a in team.agents:
+        s = a.system
+        if s.name != "double_integrator" or s.state_names != a0.state_names:
+            raise TeamError(f"agent {a.name!r}: the team controller drives teams of one"
+                            f" double integrator model (system {s.name!r} with states"
+                            f" {list(s.state_names)}); other models are not done yet")
+    pos = [a0.state_index(n) for n in a0.position_names]
+    vel = [a0.state_index("v" + n) for n in a0.position_names]
+    return np.array(pos), np.array(vel)
+
+
+class TeamController:
+    """Decentralised controller of a team of double integrators (module docstring).
+
+    Parameters
+    ----------
+    team : Team
+    plan : TeamPlan
+        From :func:`~stlcontrol.team.tasks.plan_tasks`.
+    dt : float
+        The control (and sampling) period.
+    config : TeamConfig, optional
+    """
+
+    name = "team-decentralised"
+
+    def __init__(self, team: Team, plan: TeamPlan, dt: float, config: TeamConfig | None = None):
+        import daqp
+
+        self._daqp = daqp
+        self.team, self.plan, self.dt = team, plan, float(dt)
+        self.config = config or TeamConfig()
+        self.pos_idx, self.vel_idx = _double_integrator_indices(team)
+        sys0 = team.agents[0].system
+        self.u_min = np.array(sys0.u_min, dtype=float)
+        self.u_max = np.array(sys0.u_max, dtype=float)
+        a = float(min(np.min(self.u_max), np.min(-self.u_min)))
+        if not math.isfinite(a):
+            raise TeamError(f"agent {team.agents[0].name!r}: the team controller needs a"
+                            " finite input bound u_max (its braking barrier counts on it)")
+        self.a = a
+        self.alpha = self.config.brake * a
+        d = team.separation
+        goals = [g for p in plan.agents for g in p.goals] + \
+            [g for c in plan.cover for g in c.values()]
+        size = min([region_size(g.region) for g in goals], default=1.0)
+        self.length = d if d > 0 else size
+        self.d_safe = d * (1 + self.config.margin)
+        self.v_max = self.config.speed * math.sqrt(a * self.length)
+        self.T = 2 * self.dt
+        self.gamma = self.config.gamma / self.dt
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget every task's progress (a new run)."""
+        self.states = []
+        for p in self.plan.agents:
+            goals = [_GoalState(g) for g in p.goals]
+            self.states.append(_AgentState(p, goals, [_RecState(r) for r in p.recurrences]))
+        self._branches_decided = False
+        self.cover_done = [False] * len(self.plan.cover)
+        self.cover_owner: list[int | None] = [None] * len(self.plan.cover)
+        self._next_assign = 0.0
+        self.events: list[dict] = []
+        self.stats: list[StepStats] = []
+
+    def _decide_branches(self, P: np.ndarray) -> None:
+        for i, st in enumerate(self.states):
+            for br in st.plan.branches:
+                def eta(g: Goal, i=i) -> float:
+                    return max(g.a, float(np.linalg.norm(g.center - P[i])) / self.v_max)
+                feasible = [g for g in br.options if eta(g) <= g.b]
+                pick = min(feasible or list(br.options), key=eta)
+                st.goals.append(_GoalState(pick))
+                self.events.append({"t": 0.0, "agent": self.team.agents[i].name,
+                                    "event": "branch", "chose": pick.region.name})
+        self._branches_decided = True
+
+    def _assign(self, t: float, P: np.ndarray) -> None:
+        """(Re)assign open cover points to agents by least estimated arrival time."""
+        open_k = [k for k, done in enumerate(self.cover_done) if not done]
+        if not open_k:
+            return
+        names = self.team.names
+        free = [i for i, st in enumerate(self.states)
+                if st.cover is None or (st.cover_k is not None and st.cover_k in open_k)]
+        if not free:
+            return
+        cost = np.full((len(free), len(open_k)), 1e9)
+        for r, i in enumerate(free):
+            busy = sum(1 for g in self.states[i].goals if not (g.done or g.missed))
+            for c, k in enumerate(open_k):
+                g = self.plan.cover[k][names[i]]
+                eta = t + float(np.linalg.norm(g.center - P[i])) / self.v_max + 2 * self.T
+                late = max(0.0, eta - g.b)
+                cost[r, c] = eta + 10 * late + busy * (g.b - g.a + self.T)
+                if self.states[i].cover_k == k:
+                    cost[r, c] *= 0.8  # hysteresis: keep a point unless another is much better
+        rows, cols = linear_sum_assignment(cost)
+        for i in free:
+            st = self.states[i]
+            st.cover, st.cover_k = None, None
+        for r, c in zip(rows, cols, strict=True):
+            i, k = free[r], open_k[c]
+            st = self.states[i]
+            prev = self.cover_owner[k]
+            st.cover, st.cover_k = _GoalState(self.plan.cover[k][names[i]]), k
+            if prev != i:
+                self.events.append({"t": t, "agent": names[i], "event": "assigned",
+                                    "point": k + 1})
+            self.cover_owner[k] = i
+
+    def _orphaned(self) -> bool:
+        for k, done in enumerate(self.cover_done):
+            if done:
+                continue
+            owner = self.cover_owner[k]
+            if owner is None or self.states[owner].cover_k != k:
+                return True
+        return False
+
+    # ------------------------------------------------------------------ targets
+    def _advance(self, gs: _GoalState, t: float, p: np.ndarray) -> None:
+        g = gs.goal
+        if gs.done or gs.missed:
+            return
+        if t > g.b + 1e-9 and gs.since is None:
+            gs.missed = True
+            return
+        if t >= g.a - 1e-9 and inside(g.region, p, VISIT_MARGIN):
+            if gs.since is None:
+                gs.since = t
+            if t - gs.since >= g.hold - 1e-9 and t >= g.until - 1e-9:
+                gs.done = True
+        elif not inside(g.region, p, 0.0):
+            gs.since = None
+
+    def _targets(self, t: float, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per agent: the target point, the deadline of the task pursued (inf: none), and
+        whether the agent is parked (nothing to do)."""
+        N = len(self.states)
+        tgt = P.copy()
+        deadline = np.full(N, np.inf)
+        parked = np.zeros(N, dtype=bool)
+        for i, st in enumerate(self.states):
+            p = P[i]
+            best, best_dl = None, np.inf
+            pending = [*st.goals, *([st.cover] if st.cover is not None else [])]
+            for gs in pending:
+                self._advance(gs, t, p)
+                if gs.done or gs.missed:
+                    continue
+                dl = gs.goal.b
+                if gs.since is not None:  # holding: keep it until done
+                    dl = -np.inf
+                if dl < best_dl:
+                    best, best_dl = region_center(gs.goal.region), dl
+            if st.cover is not None and st.cover.done:
+                k = st.cover_k
+                if k is not None:
+                    self.cover_done[k] = True
+                    self.events.append({"t": t, "agent": self.team.names[i],
+                                        "event": "covered", "point": k + 1})
+                st.cover, st.cover_k = None, None
+            for rs in st.recs:
+                r = rs.rec
+                if t >= r.a - 1e-9 and inside(r.region, p, VISIT_MARGIN):
+                    rs.last = t
+                if rs.last is not None and rs.last >= r.b - 1e-9:
+                    continue
+                due = (rs.last if rs.last is not None else r.a) + r.c
+                if rs.last is not None and rs.last >= t - 1e-9:
+                    due = t + r.c  # just visited: its next visit is a full period away
+                if due < best_dl:
+                    best, best_dl = region_center(r.region), due
+            if best is None:
+                if st.park is None:
+                    st.park = p.copy()
+                tgt[i] = st.park
+                parked[i] = True
+            else:
+                st.park = None
+                tgt[i] = best
+                deadline[i] = best_dl
+        return tgt, deadline, parked
+
+    # ------------------------------------------------------------------ the step
+    def __call__(self, t: float, X: np.ndarray) -> np.ndarray:
+        """The team's input (N, m) at time ``t`` for states ``X`` (N, n)."""
+        t0 = time.perf_counter()
+        P = X[:, self.pos_idx]
+        V = X[:, self.vel_idx]
+        if not self._branches_decided:
+            self._decide_branches(P)
+        if self.plan.cover and t >= self._next_assign - 1e-9:
+            self._assign(t, P)
+            period = self.config.reassign * self.dt
+            self._next_assign = t + period if period > 0 else np.inf
+        tgt, deadline, parked = self._targets(t, P)
+        if self._orphaned():  # a point whose owner dropped it: reassign at the next step
+            self._next_assign = min(self._next_assign, t + self.dt)
+        E = tgt - P
+        dist = np.linalg.norm(E, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = np.where(np.isfinite(deadline) & (deadline > t + self.T),
+                            1.5 * dist / np.maximum(deadline - t, self.T), 0.0)
+        vcap = np.maximum(self.v_max, np.minimum(need, 3 * self.v_max))
+        speed = np.minimum(np.minimum(vcap, np.sqrt(self.a * dist)), dist / (2 * self.T))
+        direction = np.divide(E, dist[:, None], out=np.zeros_like(E), where=dist[:, None] > 0)
+        Vdes = speed[:, None] * direction
+        # neighbours: every pair within the range R in which a row can bind this step
+        vr = 2 * float(np.max(np.linalg.norm(V, axis=1), initial=0.0))
+        R = self.d_safe + vr * vr / (2 * 2 * self.alpha) + 2 * vr * self.dt + self.d_safe
+        R_tb = 3 * self.d_safe + self.v_max ** 2 / (2 * self.alpha)
+        R = max(R, R_tb)
+        pairs = (cKDTree(P).query_pairs(R, output_type="ndarray")
+                 if self.d_safe > 0 and len(P) > 1 else np.zeros((0, 2), dtype=int))
+        if len(pairs):
+            Vdes = self._yield(P, Vdes, pairs)
+        if self.config.tie_break > 0 and len(pairs) and P.shape[1] == 2:
+            Vdes = self._tie_break(P, Vdes, direction, dist, pairs, R_tb, parked)
+        U_nom = np.clip((Vdes - V) / self.T, self.u_min, self.u_max)
+        U, stats = self._filter(P, V, U_nom, pairs)
+        stats.time_s = time.perf_counter() - t0
+        self.stats.append(stats)
+        return U
+
+    def _yield(self, P, Vdes, pairs):
+        """Cap each agent's commanded speed towards a neighbour ahead at the speed from which
+        it can stop, with half its braking, before ``D_s`` (the nominal slows down behind
+        others instead of leaving it all to the filter)."""
+        i, j = pairs[:, 0], pairs[:, 1]
+        D = P[j] - P[i]
+        s = np.linalg.norm(D, axis=1)
+        n = D / np.maximum(s, 1e-300)[:, None]
+        cap = np.sqrt(np.maximum(s - self.d_safe, 0.0) * self.alpha)
+        out = Vdes.copy()
+        for a, sgn in ((i, 1.0), (j, -1.0)):
+            along = sgn * np.einsum("ij,ij->i", out[a], n)  # speed towards the other
+            over = along - cap
+            k = np.flatnonzero(over > 0)
+            if len(k):
+                # remove the excess along the normal (np.subtract.at: an agent may have several)
+                np.subtract.at(out, a[k], (sgn * over[k])[:, None] * n[k])
+        return out
+
+    def _tie_break(self, P, Vdes, direction, dist, pairs, R_tb, parked):
+        i, j = pairs[:, 0], pairs[:, 1]
+        D = P[j] - P[i]
+        s = np.linalg.norm(D, axis=1)
+        near = s < R_tb
+        cos60 = 0.5
+        ahead_i = near & (np.einsum("ij,ij->i", D, direction[i]) > cos60 * s)
+        ahead_j = near & (np.einsum("ij,ij->i", -D, direction[j]) > cos60 * s)
+        turn = np.zeros(len(P), dtype=bool)
+        turn[i[ahead_i]] = True
+        turn[j[ahead_j]] = True
+        turn &= (dist > 3 * self.d_safe) & ~parked
+        if turn.any():
+            c, sn = math.cos(self.config.tie_break), math.sin(self.config.tie_break)
+            v = Vdes[turn]
+            Vdes = Vdes.copy()
+            Vdes[turn] = np.column_stack([c * v[:, 0] + sn * v[:, 1],
+                                          -sn * v[:, 0] + c * v[:, 1]])
+        return Vdes
+
+    def _rows(self, P, V, pairs):
+        """Barrier rows ``G u_i <= g`` of every agent: (agent, row (m,), g) arrays."""
+        rows_a, rows_G, rows_g = [], [], []
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            dp, dv = P[i] - P[j], V[i] - V[j]
+            G, g = self._barrier(dp, dv, 2 * self.alpha, self.d_safe)
+            # -dp' u_i <= b/2 and dp' u_j <= b/2 (rows divided by |dp|)
+            rows_a += [i, j]
+            rows_G += [-G, G]
+            rows_g += [0.5 * g, 0.5 * g]
+        for k, st in enumerate(self.states):
+            for ob in st.plan.obstacles:
+                c = np.asarray(ob.center, dtype=float)
+                dp, dv = P[k:k + 1] - c, V[k:k + 1]
+                G, g = self._barrier(dp, dv, self.alpha, ob.radius * (1 + 0.5 * self.config.margin))
+                rows_a.append(np.array([k]))
+                rows_G.append(-G)
+                rows_g.append(g)
+        if not rows_a:
+            m = P.shape[1]
+            return np.zeros(0, dtype=int), np.zeros((0, m)), np.zeros(0)
+        return np.concatenate(rows_a), np.vstack(rows_G), np.concatenate(rows_g)
+
+    def _barrier(self, dp, dv, A, Ds):
+        """Unit row dp/|dp| and right-hand side b/|dp| of ``-dp' du <= b`` (module doc)."""
+        s = np.linalg.norm(dp, axis=1)
+        s = np.maximum(s, 1e-12 * max(Ds, 1.0))
+        q = np.einsum("ij,ij->i", dp, dv) / s
+        gap = np.maximum(s - Ds, 1e-3 * Ds)
+        root = np.sqrt(2 * A * gap)
+        h = root + q
+        dv2 = np.einsum("ij,ij->i", dv, dv)
+        b = self.gamma * h * s + dv2 - q * q + A * q * s / root
+        return dp / s[:, None], b / s
+
+    def _filter(self, P, V, U_nom, pairs) -> tuple[np.ndarray, StepStats]:
+        stats = StepStats(neighbour_pairs=len(pairs))
+        ag, G, g = self._rows(P, V, pairs)
+        U = U_nom.copy()
+        if not len(ag):
+            return U, stats
+        viol = np.einsum("ij,ij->i", G, U_nom[ag]) - g
+        tol = 1e-9 * self.a
+        bad = np.unique(ag[viol > tol])
+        if not len(bad):
+            return U, stats
+        order = np.argsort(ag, kind="stable")
+        ag_s, G_s, g_s = ag[order], G[order], g[order]
+        starts = np.searchsorted(ag_s, bad, side="left")
+        ends = np.searchsorted(ag_s, bad, side="right")
+        m = U.shape[1]
+        H = np.eye(m)
+        failed = []
+        for k, lo, hi in zip(bad, starts, ends, strict=True):
+            A = G_s[lo:hi]
+            bu = np.concatenate([self.u_max, g_s[lo:hi]])
+            bl = np.concatenate([self.u_min, np.full(hi - lo, -1e30)])
+            x, _f, flag, _info = self._daqp.solve(H, -U_nom[k], A, bu, bl)
+            stats.qp_solves += 1
+            if flag >= 1:
+                U[k] = x
+                continue
+            # relaxed: one slack on every barrier row, weighted; the box stays hard
+            w = self.config.relax_weight
+            Hr = np.diag([*([1.0] * m), w])
+            Ar = np.hstack([A, -np.ones((hi - lo, 1))])
+            bur = np.concatenate([self.u_max, [1e30], g_s[lo:hi]])
+            blr = np.concatenate([self.u_min, [0.0], np.full(hi - lo, -1e30)])
+            x, _f, flag, _info = self._daqp.solve(Hr, np.concatenate([-U_nom[k], [0.0]]),
+                                                  Ar, bur, blr)
+            stats.relaxed += 1
+            if flag >= 1:
+                U[k] = x[:m]
+            else:
+                stats.failures += 1
+                failed.append(int(k))
+                vk = V[k]
+                nv = np.linalg.norm(vk)
+                U[k] = np.clip(-self.a * vk / nv if nv > 0 else 0.0, self.u_min, self.u_max)
+        stats.failed_agents = tuple(failed)
+        return U, stats
