@@ -39,7 +39,7 @@ LAYERS = {
     # matplotlib; only the CLI imports it
     "team": 6,
     "sweeps": 7, "scenario_schema": 7, "problems": 7,
-    "cli": 8, "cli_sweep": 8, "cli_monitor": 8,
+    "cli": 8, "cli_sweep": 8, "cli_monitor": 8, "cli_team": 8,
     "": 8,  # "" is stlcontrol/__init__.py, the public facade
 }
 LAYER_NAMES = ("errors/interrupt/leaves < stl < dynamics < control < sim < report"

@@ -274,10 +274,15 @@ def list_scenarios() -> None:
     """List the shipped scenarios."""
     from .scenario import load_scenario, shipped_scenarios
 
+    from .team.scenario import load_team_scenario, shipped_team_scenarios
+
     _doing("listing the scenarios")
     for name in shipped_scenarios():
         desc = " ".join(load_scenario(name).description.split())
         console.print(f"[bold]{name}[/]: {escape(desc)}", highlight=False)
+    for name in shipped_team_scenarios():
+        desc = " ".join(load_team_scenario(name).description.split())
+        console.print(f"[bold]{name}[/] (team): {escape(desc)}", highlight=False)
 
 
 @main.command("schema")
@@ -411,6 +416,17 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: s
         no_figures: bool, method: str, strict: bool, animate: bool) -> None:
     """Simulate SCENARIO (a shipped name or a TOML path) with the decomposition controller,
     or with the one method given by --method."""
+    from .cli_team import team_source
+
+    if team_source(scenario) is not None:  # a [team] / [[agents]] scenario (docs/teams.md)
+        from .cli_team import run_team
+
+        if method != "decomposition" or cbf or horizon or solver or animate:
+            raise STLError("team scenarios run the decentralised team controller: --method,"
+                           " --cbf, --horizon, --solver and --animate do not apply")
+        _doing(f"running team scenario {scenario}")
+        run_team(scenario, out, no_figures, console)
+        return
     from .outputs import check_output_dir
     from .report.plots import save_run_figures
     from .runner import METHODS
