@@ -273,7 +273,6 @@ def monitor(formula: str, dt: float, bounds: tuple[str, ...], stop_on_violation:
 def list_scenarios() -> None:
     """List the shipped scenarios."""
     from .scenario import load_scenario, shipped_scenarios
-
     from .team.scenario import load_team_scenario, shipped_team_scenarios
 
     _doing("listing the scenarios")

@@ -29,7 +29,7 @@ def _draw_region(ax, r, colour, **kw):
     from matplotlib.patches import Circle, Rectangle
 
     if r.shape == "ball":
-        ax.add_patch(Circle(r.center, r.radius, fill=False, ec=colour, **kw))
+        ax.add_patch(Circle((r.center[0], r.center[1]), r.radius, fill=False, ec=colour, **kw))
     elif r.shape == "box":
         b = r.bounds
         ax.add_patch(Rectangle((b[0], b[2]), b[1] - b[0], b[3] - b[2], fill=False, ec=colour,
@@ -61,7 +61,7 @@ def save_team_figure(result, path: str | Path, controller=None) -> Path:
         for rc in ap.recurrences:
             _draw_region(ax, rc.region, colours[i], lw=1.2, ls="-.", alpha=0.8)
         for ob in ap.obstacles:
-            ax.add_patch(Circle(ob.center, ob.radius, fc="0.85", ec="0.4", hatch="//", lw=0.8))
+            ax.add_patch(Circle((ob.center[0], ob.center[1]), ob.radius, fc="0.85", ec="0.4", hatch="//", lw=0.8))
     for k, per in enumerate(plan.cover):
         g = next(iter(per.values()))
         _draw_region(ax, g.region, "0.35", lw=1.4)
