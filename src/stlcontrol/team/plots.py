@@ -61,7 +61,8 @@ def save_team_figure(result, path: str | Path, controller=None) -> Path:
         for rc in ap.recurrences:
             _draw_region(ax, rc.region, colours[i], lw=1.2, ls="-.", alpha=0.8)
         for ob in ap.obstacles:
-            ax.add_patch(Circle((ob.center[0], ob.center[1]), ob.radius, fc="0.85", ec="0.4", hatch="//", lw=0.8))
+            ax.add_patch(Circle((ob.center[0], ob.center[1]), ob.radius, fc="0.85", ec="0.4",
+                                hatch="//", lw=0.8))
     for k, per in enumerate(plan.cover):
         g = next(iter(per.values()))
         _draw_region(ax, g.region, "0.35", lw=1.4)
