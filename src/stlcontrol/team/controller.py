@@ -181,6 +181,7 @@ class TeamController:
         self.v_max = self.config.speed * math.sqrt(a * self.length)
         self.T = 2 * self.dt
         self.gamma = self.config.gamma / self.dt
+        self._obstacles = any(p.obstacles for p in plan.agents)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -350,7 +351,7 @@ class TeamController:
                  if self.d_safe > 0 and len(P) > 1 else np.zeros((0, 2), dtype=int))
         if len(pairs):
             Vdes = self._yield(P, Vdes, pairs)
-        if self.config.tie_break > 0 and len(pairs) and P.shape[1] == 2:
+        if self.config.tie_break > 0 and P.shape[1] == 2 and (len(pairs) or self._obstacles):
             Vdes = self._tie_break(P, Vdes, direction, dist, pairs, R_tb, parked)
         U_nom = np.clip((Vdes - V) / self.T, self.u_min, self.u_max)
         U, stats = self._filter(P, V, U_nom, pairs)
@@ -388,6 +389,12 @@ class TeamController:
         turn = np.zeros(len(P), dtype=bool)
         turn[i[ahead_i]] = True
         turn[j[ahead_j]] = True
+        for k, st in enumerate(self.states):  # obstacles ahead turn the same way
+            for ob in st.plan.obstacles:
+                Dk = np.asarray(ob.center) - P[k]
+                sk = float(np.linalg.norm(Dk))
+                if sk - ob.radius < R_tb and Dk @ direction[k] > cos60 * sk:
+                    turn[k] = True
         turn &= (dist > 3 * self.d_safe) & ~parked
         if turn.any():
             c, sn = math.cos(self.config.tie_break), math.sin(self.config.tie_break)
@@ -426,9 +433,11 @@ class TeamController:
         s = np.linalg.norm(dp, axis=1)
         s = np.maximum(s, 1e-12 * max(Ds, 1.0))
         q = np.einsum("ij,ij->i", dp, dv) / s
-        gap = np.maximum(s - Ds, 1e-3 * Ds)
-        root = np.sqrt(2 * A * gap)
-        h = root + q
+        gap = s - Ds
+        # signed: inside D_s the barrier is negative (the row then pushes out); the
+        # derivative's denominator sqrt(2 A |gap|) is kept away from 0
+        root = np.sqrt(2 * A * np.maximum(np.abs(gap), 1e-3 * Ds))
+        h = np.sign(gap) * np.sqrt(2 * A * np.abs(gap)) + q
         dv2 = np.einsum("ij,ij->i", dv, dv)
         b = self.gamma * h * s + dv2 - q * q + A * q * s / root
         return dp / s[:, None], b / s

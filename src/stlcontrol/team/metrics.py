@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..stl.ast import TrueF
 from ..stl.semantics import robustness
 
 
@@ -144,6 +145,8 @@ def verdicts(scen, states: np.ndarray, dt: float) -> list[dict]:
     out = []
     for i, agent in enumerate(team.agents):
         phi = scen.agent_specs[agent.name]
+        if isinstance(phi, TrueF):  # no task of its own (only pair or cover tasks)
+            continue
         trace = {s: states[:, i, j] for j, s in enumerate(agent.system.state_names)}
         rho = float(robustness(phi, trace, dt)[0])
         out.append({"task": f"agent {agent.name}", "agent": agent.name, "robustness": rho,

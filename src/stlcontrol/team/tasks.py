@@ -29,6 +29,7 @@ import numpy as np
 from ..stl.ast import Always, And, Eventually, Formula, Or, Predicate, TrueF, conjuncts, to_text
 from ..stl.shapes import Region, spec_regions
 from .model import TeamError
+from .spec import PairTask
 
 #: Fraction of a meeting half-distance r/2 the parts aim inside (both within
 #: (1 - MEET_MARGIN) r/2 of the meeting point: distance <= r with room to spare).
@@ -264,9 +265,10 @@ def plan_tasks(scen, d_safe: float | None = None) -> TeamPlan:
         d_safe = team.separation * (1 + scen.config().margin)
     parts: dict[str, list[Goal]] = {a.name: [] for a in team.agents}
     for task in scen.pair_tasks:
-        ga, gb = split_pair(task, team, d_safe)
-        parts[task.a].append(ga)
-        parts[task.b].append(gb)
+        for c in conjuncts(task.formula):  # each conjunct of a pair task is split alone
+            ga, gb = split_pair(PairTask(task.a, task.b, c, to_text(c)), team, d_safe)
+            parts[task.a].append(ga)
+            parts[task.b].append(gb)
     plans = []
     for agent in team.agents:
         pos = agent.system.position_names
