@@ -182,6 +182,13 @@ class TeamController:
         self.T = 2 * self.dt
         self.gamma = self.config.gamma / self.dt
         self._obstacles = any(p.obstacles for p in plan.agents)
+        names = team.names
+        self._cover_c = np.array([[c[n].center for n in names] for c in plan.cover]
+                                 ).reshape(len(plan.cover), len(names), -1)
+        self._cover_a = np.array([[c[n].a for n in names] for c in plan.cover]
+                                 ).reshape(len(plan.cover), len(names))
+        self._cover_b = np.array([[c[n].b for n in names] for c in plan.cover]
+                                 ).reshape(len(plan.cover), len(names))
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -220,16 +227,17 @@ class TeamController:
                 if st.cover is None or (st.cover_k is not None and st.cover_k in open_k)]
         if not free:
             return
-        cost = np.full((len(free), len(open_k)), 1e9)
-        for r, i in enumerate(free):
-            busy = sum(1 for g in self.states[i].goals if not (g.done or g.missed))
-            for c, k in enumerate(open_k):
-                g = self.plan.cover[k][names[i]]
-                eta = t + float(np.linalg.norm(g.center - P[i])) / self.v_max + 2 * self.T
-                late = max(0.0, eta - g.b)
-                cost[r, c] = eta + 10 * late + busy * (g.b - g.a + self.T)
-                if self.states[i].cover_k == k:
-                    cost[r, c] *= 0.8  # hysteresis: keep a point unless another is much better
+        fi, ok = np.array(free), np.array(open_k)
+        C = self._cover_c[ok][:, fi]                                   # (points, agents, dim)
+        eta = t + np.linalg.norm(C - P[fi][None], axis=2) / self.v_max + 2 * self.T
+        b, a = self._cover_b[ok][:, fi], self._cover_a[ok][:, fi]
+        busy = np.array([sum(1 for g in self.states[i].goals if not (g.done or g.missed))
+                         for i in free])
+        cost = (eta + 10 * np.maximum(0.0, eta - b) + busy[None] * (b - a + self.T)).T
+        mine = np.array([self.states[i].cover_k for i in free], dtype=object)
+        for r, k in enumerate(mine):  # hysteresis: keep a point unless another is much better
+            if k is not None and k in open_k:
+                cost[r, open_k.index(k)] *= 0.8
         rows, cols = linear_sum_assignment(cost)
         for i in free:
             st = self.states[i]

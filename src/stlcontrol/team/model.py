@@ -98,6 +98,7 @@ class Team:
     agents: tuple[Agent, ...]
     separation: float = 0.0
     _index: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "agents", tuple(self.agents))
@@ -137,12 +138,17 @@ class Team:
 
     def signals(self) -> set[str]:
         """Every qualified signal: ``name.state`` for each agent and state."""
-        return {f"{a.name}.{s}" for a in self.agents for s in a.system.state_names}
+        if "signals" not in self._cache:
+            self._cache["signals"] = frozenset(
+                f"{a.name}.{s}" for a in self.agents for s in a.system.state_names)
+        return set(self._cache["signals"])
 
     def aliases(self) -> dict[str, tuple[str, ...]]:
         """Qualified vector aliases: ``name.p`` = (``name.x``, ``name.y``), ..."""
-        return {f"{a.name}.{k}": tuple(f"{a.name}.{s}" for s in v)
-                for a in self.agents for k, v in a.system.aliases.items()}
+        if "aliases" not in self._cache:
+            self._cache["aliases"] = {f"{a.name}.{k}": tuple(f"{a.name}.{s}" for s in v)
+                                      for a in self.agents for k, v in a.system.aliases.items()}
+        return dict(self._cache["aliases"])
 
     def starts(self) -> np.ndarray:
         """(N, dim) start positions."""

@@ -17,12 +17,14 @@ An unknown placeholder, or a formula that does not parse for an agent, raises
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from ..errors import STLError
 from ..stl.ast import Formula, Or, to_text
+from ..stl.expr import Node, Var
 from ..stl.parser import parse
 from .model import Agent, Team, TeamError
 
@@ -72,14 +74,37 @@ def parse_for_agent(text: str, agent: Agent, where: str) -> Formula:
         raise TeamError(f"{where}: agent {agent.name!r}: {exc}") from exc
 
 
+def qualified_text(phi: Formula, agent: Agent) -> str:
+    """The text of ``phi`` (over ``agent``'s own signals) with every signal qualified:
+    ``x`` -> ``r1.x``."""
+    names = set(agent.system.state_names)
+    return re.sub(r"(?<![A-Za-z0-9_.])([A-Za-z_][A-Za-z0-9_]*)(?![A-Za-z0-9_(])",
+                  lambda m: f"{agent.name}.{m.group(1)}" if m.group(1) in names
+                  else m.group(1), to_text(phi))
+
+
+def rename_signals(node, prefix: str):
+    """A copy of a formula or expression tree with every signal ``s`` renamed
+    ``prefix + s`` (built node by node: no parse)."""
+    if isinstance(node, Var):
+        return Var(prefix + node.name)
+    if not dataclasses.is_dataclass(node):
+        return node
+    changes = {}
+    for f in dataclasses.fields(node):
+        if f.name in ("span", "label"):
+            continue
+        v = getattr(node, f.name)
+        if isinstance(v, Node):
+            changes[f.name] = rename_signals(v, prefix)
+        elif isinstance(v, tuple) and v and all(isinstance(x, Node) for x in v):
+            changes[f.name] = tuple(rename_signals(x, prefix) for x in v)
+    return dataclasses.replace(node, **changes) if changes else node
+
+
 def qualify(phi: Formula, agent: Agent, team: Team) -> Formula:
     """``phi`` (over ``agent``'s own signals) with every signal qualified: ``x`` -> ``r1.x``."""
-    names = set(agent.system.state_names)
-    text = to_text(phi)
-    out = re.sub(r"(?<![A-Za-z0-9_.])([A-Za-z_][A-Za-z0-9_]*)(?![A-Za-z0-9_(])",
-                 lambda m: f"{agent.name}.{m.group(1)}" if m.group(1) in names
-                 else m.group(1), text)
-    return parse_team(out, team, f"agent {agent.name!r}")
+    return parse_team(qualified_text(phi, agent), team, f"agent {agent.name!r}")
 
 
 def parse_team(text: str, team: Team, where: str) -> Formula:
@@ -142,7 +167,8 @@ def expand_cover(template: str, points: Sequence[Sequence[float]], team: Team
             values = {**agent_values(agent, i), "point": vector_text(pt), "k": str(k)}
             text = expand(template, values, f"point {k} {vector_text(pt)}")
             instances[agent.name] = parse_for_agent(text, agent, f"spec.some (point {k})")
-        qualified = [qualify(f, team.agent(n), team) for n, f in instances.items()]
+        # renamed node by node (a parse of the N-way disjunction costs ~1 ms per agent)
+        qualified = [rename_signals(f, n + ".") for n, f in instances.items()]
         formula = qualified[0] if len(qualified) == 1 else Or(tuple(qualified))
         out.append(CoverTask(k, tuple(float(v) for v in pt), instances, formula))
     return tuple(out)

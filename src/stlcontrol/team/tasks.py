@@ -276,14 +276,18 @@ def plan_tasks(scen, d_safe: float | None = None) -> TeamPlan:
         plans.append(AgentPlan(p.name, p.goals + tuple(parts[agent.name]), p.branches,
                                p.recurrences, p.obstacles))
     cover = []
+    seen: dict = {}  # instances are often equal for every agent: read each once
     for ct in scen.cover_tasks:
         per = {}
         for name, phi in ct.instances.items():
             pos = team.agent(name).system.position_names
-            ap = read_agent(name, phi, pos, owner=f"point {ct.k}, agent {name!r}")
-            if len(ap.goals) != 1 or ap.branches or ap.recurrences or ap.obstacles:
-                raise TeamError(f"point {ct.k}: spec.some must be one F task of a region"
-                                f" (agent {name!r} reads {len(ap.goals)} goals)")
-            per[name] = ap.goals[0]
+            key = (phi, pos)
+            if key not in seen:
+                ap = read_agent(name, phi, pos, owner=f"point {ct.k}, agent {name!r}")
+                if len(ap.goals) != 1 or ap.branches or ap.recurrences or ap.obstacles:
+                    raise TeamError(f"point {ct.k}: spec.some must be one F task of a region"
+                                    f" (agent {name!r} reads {len(ap.goals)} goals)")
+                seen[key] = ap.goals[0]
+            per[name] = seen[key]
         cover.append(per)
     return TeamPlan(tuple(plans), tuple(cover), tuple(c.point for c in scen.cover_tasks))
