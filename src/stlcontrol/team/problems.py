@@ -81,7 +81,7 @@ def team_instance(family: str, n: int, seed: int) -> dict:
     }
     spec = table["spec"]
 
-    def deadline(dist: float) -> float:
+    def deadline(dist) -> float:
         return float(math.ceil(8 + 1.6 * dist / v))
 
     if family == "cover":

@@ -99,7 +99,7 @@ def rename_signals(node, prefix: str):
             changes[f.name] = rename_signals(v, prefix)
         elif isinstance(v, tuple) and v and all(isinstance(x, Node) for x in v):
             changes[f.name] = tuple(rename_signals(x, prefix) for x in v)
-    return dataclasses.replace(node, **changes) if changes else node
+    return dataclasses.replace(node, **changes) if changes else node  # type: ignore[type-var]
 
 
 def qualify(phi: Formula, agent: Agent, team: Team) -> Formula:
