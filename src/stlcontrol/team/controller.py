@@ -183,8 +183,9 @@ class TeamController:
         self.gamma = self.config.gamma / self.dt
         self._obstacles = any(p.obstacles for p in plan.agents)
         names = team.names
+        dim = len(self.pos_idx)
         self._cover_c = np.array([[c[n].center for n in names] for c in plan.cover]
-                                 ).reshape(len(plan.cover), len(names), -1)
+                                 ).reshape(len(plan.cover), len(names), dim)
         self._cover_a = np.array([[c[n].a for n in names] for c in plan.cover]
                                  ).reshape(len(plan.cover), len(names))
         self._cover_b = np.array([[c[n].b for n in names] for c in plan.cover]
