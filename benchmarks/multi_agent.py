@@ -29,7 +29,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import command, machine, table_from_columns, write_markdown  # noqa: E402
-
 from stlcontrol.team import build_team_controller, parse_team_scenario, simulate_team  # noqa: E402
 from stlcontrol.team.problems import FAMILIES, team_instance  # noqa: E402
 
