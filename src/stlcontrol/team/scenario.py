@@ -309,7 +309,10 @@ def parse_team_scenario(data: dict, source: str = "<team scenario>") -> TeamScen
     scen.config()
     from .tasks import plan_tasks
 
-    plan_tasks(scen)  # the controller's reading of every task: errors now, not mid-run
+    try:
+        plan_tasks(scen)  # the controller's reading of every task: errors now, not mid-run
+    except TeamError as exc:
+        raise TeamError(f"{source}: {exc}") from None
     return scen
 
 
