@@ -11,8 +11,12 @@ import pytest
 
 from stlcontrol.scenario import read_scenario_table
 from stlcontrol.stl.semantics import robustness
-from stlcontrol.team import build_team_controller, load_team_scenario, parse_team_scenario
-from stlcontrol.team import simulate_team
+from stlcontrol.team import (
+    build_team_controller,
+    load_team_scenario,
+    parse_team_scenario,
+    simulate_team,
+)
 from stlcontrol.team.scenario import team_scenario_path
 
 
