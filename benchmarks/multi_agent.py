@@ -1,5 +1,6 @@
 """Teams of N double integrators on random instances (stlcontrol.team.problems): success
-rate, team step time and least separation by family and N, decentralised controller.
+rate, team step time and least separation by family and N, decentralised controller (and
+the centralised baseline at small N).
 
 Instance ``(family, N, seed)`` for seeds ``S .. S + count - 1`` (default S = 1,000,000: the
 held-out range of stlcontrol.problems; tune on ``--seed 0``, the tuning range 0..9999).
@@ -39,15 +40,16 @@ def _ints(text: str) -> list[int]:
     return [int(v) for v in text.split(",") if v]
 
 
-def run_one(family: str, n: int, seed: int) -> dict:
+def run_one(family: str, n: int, seed: int, centralised: bool = False) -> dict:
     table = team_instance(family, n, seed)
     scen = parse_team_scenario(table, table["name"])
-    ctrl = build_team_controller(scen)
+    ctrl = build_team_controller(scen, centralised=centralised)
     t0 = time.perf_counter()
     res = simulate_team(scen, ctrl)
     m = res.metrics()
     ok = bool(res.satisfied and res.solver_failures == 0)
-    return {"family": family, "n": len(scen.team), "seed": seed, "success": ok,
+    return {"family": family, "n": len(scen.team), "seed": seed,
+            "controller": "centralised" if centralised else "decentralised", "success": ok,
             "tasks": m["tasks"], "tasks_satisfied": m["tasks_satisfied"],
             "min_distance": m["min_distance"], "separation": m["separation"],
             "collisions": res.collisions, "solver_failures": m["solver_failures"],
@@ -59,12 +61,12 @@ def run_one(family: str, n: int, seed: int) -> dict:
 
 def summarise(rows: list[dict]) -> list[dict]:
     out = []
-    keys = sorted({(r["family"], r["n"]) for r in rows},
-                  key=lambda k: (FAMILIES.index(k[0]), k[1]))
-    for fam, n in keys:
-        rs = [r for r in rows if r["family"] == fam and r["n"] == n]
+    keys = sorted({(r["family"], r["n"], r["controller"]) for r in rows},
+                  key=lambda k: (FAMILIES.index(k[0]), k[1], k[2] != "decentralised"))
+    for fam, n, ctrl in keys:
+        rs = [r for r in rows if r["family"] == fam and r["n"] == n and r["controller"] == ctrl]
         out.append({
-            "family": fam, "n": n, "instances": len(rs),
+            "family": fam, "n": n, "controller": ctrl, "instances": len(rs),
             "success": f"{sum(r['success'] for r in rs)}/{len(rs)}",
             "success_rate": sum(r["success"] for r in rs) / len(rs),
             "step_median_ms": float(np.median([r["step_median_ms"] for r in rs])),
@@ -78,7 +80,8 @@ def summarise(rows: list[dict]) -> list[dict]:
     return out
 
 
-COLUMNS = [("family", "family", "{}"), ("N", "n", "{}"), ("success", "success", "{}"),
+COLUMNS = [("family", "family", "{}"), ("N", "n", "{}"), ("controller", "controller", "{}"),
+           ("success", "success", "{}"),
            ("step median (ms)", "step_median_ms", "{:.2f}"),
            ("step p95 (ms)", "step_p95_ms", "{:.2f}"), ("step max (ms)", "step_max_ms", "{:.1f}"),
            ("min dist / d", "min_distance_over_d", "{:.3f}"),
@@ -93,6 +96,8 @@ def main(argv=None) -> int:
     ap.add_argument("--count", type=int, default=5, help="instances per family and N")
     ap.add_argument("--seed", type=int, default=HELD_OUT_START,
                     help="first seed (default: the held-out range; tune on 0..9999)")
+    ap.add_argument("--centralised-max-n", type=int, default=32,
+                    help="also run the centralised baseline at N up to this (0: never)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--markdown", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -104,12 +109,14 @@ def main(argv=None) -> int:
     for fam in fams:
         for n in args.ns:
             for seed in range(args.seed, args.seed + args.count):
-                r = run_one(fam, n, seed)
-                rows.append(r)
-                print(f"{fam:10s} N={r['n']:3d} seed={seed}: "
-                      f"{'ok  ' if r['success'] else 'FAIL'} tasks {r['tasks_satisfied']}/"
-                      f"{r['tasks']} min dist {r['min_distance']:.3f} step median"
-                      f" {r['step_median_ms']:.2f} ms ({r['run_s']:.1f} s)", flush=True)
+                for central in (False, True) if n <= args.centralised_max_n else (False,):
+                    r = run_one(fam, n, seed, central)
+                    rows.append(r)
+                    print(f"{fam:10s} N={r['n']:3d} {r['controller'][:7]} seed={seed}: "
+                          f"{'ok  ' if r['success'] else 'FAIL'} tasks"
+                          f" {r['tasks_satisfied']}/{r['tasks']} min dist"
+                          f" {r['min_distance']:.3f} step median {r['step_median_ms']:.2f} ms"
+                          f" ({r['run_s']:.1f} s)", flush=True)
     summary = summarise(rows)
     table = table_from_columns(COLUMNS, summary, right=range(1, len(COLUMNS)))
     print()
@@ -122,8 +129,9 @@ def main(argv=None) -> int:
     if args.markdown:
         write_markdown(args.markdown, cmd, table, notes=[
             f"Seeds {args.seed}..{args.seed + args.count - 1} per family and N"
-            " (decentralised controller, defaults). Success: every task satisfied, 0"
-            " collisions (samples and between them), 0 solver failures."])
+            f" (defaults; the centralised baseline at N <= {args.centralised_max_n})."
+            " Success: every task satisfied, 0 collisions (samples and between them), 0"
+            " solver failures."])
     return 0
 
 

@@ -497,3 +497,69 @@ class TeamController:
                 U[k] = np.clip(-self.a * vk / nv if nv > 0 else 0.0, self.u_min, self.u_max)
         stats.failed_agents = tuple(failed)
         return U, stats
+
+
+class CentralisedController(TeamController):
+    """The centralised baseline: the same targets, nominal inputs, tie-break, barriers and
+    neighbour range, but one QP over the stacked inputs of the whole team,
+
+        min sum_i |u_i - u_nom_i|^2  s.t.  -dp_ij' (u_i - u_j) <= b_ij  (each pair, unsplit),
+        -dp_io' u_i <= b_io (obstacles),  u_min <= u_i <= u_max,
+
+    so that the responsibility of each pair is shared as the program finds best rather than
+    half and half. Dense (DAQP): meant for small teams (N <= 32).
+    """
+
+    name = "team-centralised"
+
+    def _filter(self, P, V, U_nom, pairs) -> tuple[np.ndarray, StepStats]:
+        stats = StepStats(neighbour_pairs=len(pairs))
+        N, m = U_nom.shape
+        rows, rhs = [], []
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            G, g = self._barrier(P[i] - P[j], V[i] - V[j], 2 * self.alpha, self.d_safe)
+            A = np.zeros((len(pairs), N * m))
+            for c in range(m):
+                A[np.arange(len(pairs)), i * m + c] = -G[:, c]
+                A[np.arange(len(pairs)), j * m + c] = G[:, c]
+            rows.append(A)
+            rhs.append(g)
+        for k, st in enumerate(self.states):
+            for ob in st.plan.obstacles:
+                c = np.asarray(ob.center, dtype=float)
+                G, g = self._barrier(P[k:k + 1] - c, V[k:k + 1], self.alpha,
+                                     ob.radius * (1 + 0.5 * self.config.margin))
+                A = np.zeros((1, N * m))
+                A[0, k * m:(k + 1) * m] = -G[0]
+                rows.append(A)
+                rhs.append(g)
+        if not rows:
+            return U_nom.copy(), stats
+        A = np.vstack(rows)
+        g = np.concatenate(rhs)
+        u0 = U_nom.reshape(-1)
+        if np.all(A @ u0 <= g + 1e-9 * self.a):
+            return U_nom.copy(), stats
+        lo, hi = np.tile(self.u_min, N), np.tile(self.u_max, N)
+        x, _f, flag, _info = self._daqp.solve(np.eye(N * m), -u0, A,
+                                              np.concatenate([hi, g]),
+                                              np.concatenate([lo, np.full(len(g), -1e30)]))
+        stats.qp_solves += 1
+        if flag >= 1:
+            return x.reshape(N, m), stats
+        w = self.config.relax_weight
+        Hr = np.diag([*([1.0] * (N * m)), w])
+        Ar = np.hstack([A, -np.ones((len(g), 1))])
+        x, _f, flag, _info = self._daqp.solve(
+            Hr, np.concatenate([-u0, [0.0]]), Ar, np.concatenate([hi, [1e30], g]),
+            np.concatenate([lo, [0.0], np.full(len(g), -1e30)]))
+        stats.relaxed += 1
+        if flag >= 1:
+            return x[:N * m].reshape(N, m), stats
+        stats.failures += 1
+        stats.failed_agents = tuple(range(N))
+        nv = np.linalg.norm(V, axis=1, keepdims=True)
+        U = np.clip(-self.a * np.divide(V, nv, out=np.zeros_like(V), where=nv > 0),
+                    self.u_min, self.u_max)
+        return U, stats

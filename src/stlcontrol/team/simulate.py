@@ -150,12 +150,14 @@ def simulate_team(scen, controller, progress=None) -> TeamResult:
                       controller.name)
 
 
-def build_team_controller(scen, **overrides):
+def build_team_controller(scen, centralised: bool = False, **overrides):
     """The decentralised :class:`~stlcontrol.team.controller.TeamController` of ``scen``
-    (its ``[controller]`` settings, then ``overrides``)."""
+    (its ``[controller]`` settings, then ``overrides``), or with ``centralised`` the
+    baseline :class:`~stlcontrol.team.controller.CentralisedController` with the same
+    settings."""
     from dataclasses import replace
 
-    from .controller import TeamController
+    from .controller import CentralisedController, TeamController
     from .tasks import plan_tasks
 
     config = scen.config()
@@ -165,7 +167,8 @@ def build_team_controller(scen, **overrides):
         except (TypeError, ValueError) as exc:
             raise TeamError(f"team controller settings: {exc}") from exc
     plan = plan_tasks(scen, team_d_safe(scen, config))
-    return TeamController(scen.team, plan, scen.dt, config)
+    cls = CentralisedController if centralised else TeamController
+    return cls(scen.team, plan, scen.dt, config)
 
 
 def team_d_safe(scen, config) -> float:
