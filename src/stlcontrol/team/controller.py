@@ -527,8 +527,8 @@ class CentralisedController(TeamController):
             rhs.append(g)
         for k, st in enumerate(self.states):
             for ob in st.plan.obstacles:
-                c = np.asarray(ob.center, dtype=float)
-                G, g = self._barrier(P[k:k + 1] - c, V[k:k + 1], self.alpha,
+                oc = np.asarray(ob.center, dtype=float)
+                G, g = self._barrier(P[k:k + 1] - oc, V[k:k + 1], self.alpha,
                                      ob.radius * (1 + 0.5 * self.config.margin))
                 A = np.zeros((1, N * m))
                 A[0, k * m:(k + 1) * m] = -G[0]
