@@ -31,7 +31,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import command, machine, table_from_columns, write_markdown  # noqa: E402
 from stlcontrol.team import build_team_controller, parse_team_scenario, simulate_team  # noqa: E402
-from stlcontrol.team.problems import FAMILIES, team_instance  # noqa: E402
+from stlcontrol.team.problems import FAMILIES, SPACING, team_instance  # noqa: E402
 
 HELD_OUT_START = 1_000_000
 
@@ -40,8 +40,9 @@ def _ints(text: str) -> list[int]:
     return [int(v) for v in text.split(",") if v]
 
 
-def run_one(family: str, n: int, seed: int, centralised: bool = False) -> dict:
-    table = team_instance(family, n, seed)
+def run_one(family: str, n: int, seed: int, centralised: bool = False,
+            spacing: float = SPACING) -> dict:
+    table = team_instance(family, n, seed, spacing)
     scen = parse_team_scenario(table, table["name"])
     ctrl = build_team_controller(scen, centralised=centralised)
     t0 = time.perf_counter()
@@ -98,6 +99,9 @@ def main(argv=None) -> int:
                     help="first seed (default: the held-out range; tune on 0..9999)")
     ap.add_argument("--centralised-max-n", type=int, default=32,
                     help="also run the centralised baseline at N up to this (0: never)")
+    ap.add_argument("--spacing", type=float, default=SPACING,
+                    help=f"start grid spacing in separations (default {SPACING:g}; smaller:"
+                         " denser teams)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--markdown", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -110,7 +114,7 @@ def main(argv=None) -> int:
         for n in args.ns:
             for seed in range(args.seed, args.seed + args.count):
                 for central in (False, True) if n <= args.centralised_max_n else (False,):
-                    r = run_one(fam, n, seed, central)
+                    r = run_one(fam, n, seed, central, args.spacing)
                     rows.append(r)
                     print(f"{fam:10s} N={r['n']:3d} {r['controller'][:7]} seed={seed}: "
                           f"{'ok  ' if r['success'] else 'FAIL'} tasks"
@@ -128,7 +132,8 @@ def main(argv=None) -> int:
         print(f"wrote {args.json}")
     if args.markdown:
         write_markdown(args.markdown, cmd, table, notes=[
-            f"Seeds {args.seed}..{args.seed + args.count - 1} per family and N"
+            f"Seeds {args.seed}..{args.seed + args.count - 1} per family and N, start grid"
+            f" spacing {args.spacing:g} d"
             f" (defaults; the centralised baseline at N <= {args.centralised_max_n})."
             " Success: every task satisfied, 0 collisions (samples and between them), 0"
             " solver failures."])

@@ -342,6 +342,15 @@ class TeamController:
         tgt, deadline, parked = self._targets(t, P)
         if self._orphaned():  # a point whose owner dropped it: reassign at the next step
             self._next_assign = min(self._next_assign, t + self.dt)
+        # neighbours: every pair within the range R in which a row can bind this step
+        vr = 2 * float(np.max(np.linalg.norm(V, axis=1), initial=0.0))
+        R = self.d_safe + vr * vr / (2 * 2 * self.alpha) + 2 * vr * self.dt + self.d_safe
+        R_tb = 3 * self.d_safe + self.v_max ** 2 / (2 * self.alpha)
+        R = max(R, R_tb)
+        pairs = (cKDTree(P).query_pairs(R, output_type="ndarray")
+                 if self.d_safe > 0 and len(P) > 1 else np.zeros((0, 2), dtype=int))
+        if len(pairs) and parked.any():
+            tgt, parked = self._make_way(P, tgt, parked, pairs)
         E = tgt - P
         dist = np.linalg.norm(E, axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -351,13 +360,9 @@ class TeamController:
         speed = np.minimum(np.minimum(vcap, np.sqrt(self.a * dist)), dist / (2 * self.T))
         direction = np.divide(E, dist[:, None], out=np.zeros_like(E), where=dist[:, None] > 0)
         Vdes = speed[:, None] * direction
-        # neighbours: every pair within the range R in which a row can bind this step
-        vr = 2 * float(np.max(np.linalg.norm(V, axis=1), initial=0.0))
-        R = self.d_safe + vr * vr / (2 * 2 * self.alpha) + 2 * vr * self.dt + self.d_safe
-        R_tb = 3 * self.d_safe + self.v_max ** 2 / (2 * self.alpha)
-        R = max(R, R_tb)
-        pairs = (cKDTree(P).query_pairs(R, output_type="ndarray")
-                 if self.d_safe > 0 and len(P) > 1 else np.zeros((0, 2), dtype=int))
+        # An agent with nothing left to do only damps its speed (no pull back to where it
+        # stopped): pushed by a neighbour's barrier share, it yields the spot.
+        Vdes[parked] = 0.0
         if len(pairs):
             Vdes = self._yield(P, Vdes, pairs)
         if self.config.tie_break > 0 and P.shape[1] == 2 and (len(pairs) or self._obstacles):
@@ -367,6 +372,27 @@ class TeamController:
         stats.time_s = time.perf_counter() - t0
         self.stats.append(stats)
         return U
+
+    def _make_way(self, P, tgt, parked, pairs):
+        """A parked agent within ``2 D_s`` of an active neighbour's target moves to
+        ``2 D_s`` from it, straight away from it (else the neighbour's barrier stops it
+        at ``D_s`` short of its goal for ever)."""
+        tgt = tgt.copy()
+        parked = parked.copy()
+        reach = 2 * self.d_safe
+        for a, b in ((pairs[:, 0], pairs[:, 1]), (pairs[:, 1], pairs[:, 0])):
+            sel = parked[a] & ~parked[b]
+            if not sel.any():
+                continue
+            a, b = a[sel], b[sel]
+            D = P[a] - tgt[b]
+            s = np.linalg.norm(D, axis=1)
+            near = s < reach
+            for i, j, dvec, dist in zip(a[near], b[near], D[near], s[near], strict=True):
+                u = dvec / dist if dist > 0 else np.eye(P.shape[1])[0]
+                tgt[i] = tgt[j] + reach * u
+                parked[i] = False
+        return tgt, parked
 
     def _yield(self, P, Vdes, pairs):
         """Cap each agent's commanded speed towards a neighbour ahead at the speed from which

@@ -5,7 +5,8 @@
 be parsed with :func:`~stlcontrol.team.scenario.parse_team_scenario` and saved as a file.
 The same ``(family, n, seed)`` always gives the same table (a generator seeded from the
 triple). The arena grows with sqrt(N) so that the density of agents is the same at every N:
-agents start on a grid of spacing ``SPACING`` separations... in units of the separation d.
+agents start on a jittered grid of spacing ``SPACING`` separations (``spacing=`` for
+denser or sparser teams), and goals are within a few grid spacings of them.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def _points(rng, k: int, half: float, min_gap: float, avoid=()) -> np.ndarray:
     return np.array(out)
 
 
-def team_instance(family: str, n: int, seed: int) -> dict:
+def team_instance(family: str, n: int, seed: int, spacing: float = SPACING) -> dict:
     """The scenario table of instance ``(family, n, seed)``.
 
     Parameters
@@ -54,15 +55,17 @@ def team_instance(family: str, n: int, seed: int) -> dict:
     n : int
         Number of agents (``rendezvous``: rounded down to an even number).
     seed : int
+    spacing : float, optional
+        The start grid's spacing in separations (the density: agents per area).
     """
     if family not in FAMILIES:
         raise ValueError(f"family {family!r} is not one of {', '.join(FAMILIES)}")
-    rng = _rng(family, n, seed)
+    rng = _rng(family, n, seed) if spacing == SPACING else _rng(f"{family}@{spacing:g}", n, seed)
     d = SEPARATION
     if family == "rendezvous":
         n -= n % 2
     cols = math.ceil(math.sqrt(n))
-    spacing = SPACING * d
+    spacing = spacing * d
     k = np.arange(n)
     starts = np.column_stack([k % cols, k // cols]).astype(float)
     starts = (starts - starts.mean(axis=0)) * spacing
@@ -71,7 +74,7 @@ def team_instance(family: str, n: int, seed: int) -> dict:
     v = 2.0 * math.sqrt(U_MAX * d)   # the controller's default cruise speed
     r = GOAL * d
     table: dict = {
-        "name": f"{family}-{n}-{seed}",
+        "name": f"{family}-{n}-{seed}" + (f"-s{spacing:g}" if spacing != SPACING else ""),
         "team": {"separation": d},
         "agents": [{"name": f"r{i + 1}", "system": {"kind": "double_integrator", "dim": 2,
                                                    "u_max": U_MAX},
