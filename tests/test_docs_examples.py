@@ -48,6 +48,7 @@ EXPECTED = {
     "scenarios.md": {"python": 1, "pycon": 16, "console": 0, "not_run": 17},
     "supervisor.md": {"python": 0, "pycon": 0, "console": 0, "not_run": 1},
     "sweeps.md": {"python": 0, "pycon": 0, "console": 0, "not_run": 4},
+    "teams.md": {"python": 1, "pycon": 0, "console": 0, "not_run": 2},
 }
 
 #: Source modules whose docstrings hold ``>>>`` examples (found by scanning; pinned so that
