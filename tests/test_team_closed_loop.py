@@ -115,3 +115,15 @@ def test_the_tie_break_turns_the_same_way_in_every_orientation():
     turned = ~np.all(np.isclose(base, Vdes), axis=1)
     right = np.column_stack([direction[:, 1], -direction[:, 0]])
     assert np.all(np.einsum("ij,ij->i", base[turned], right[turned]) > 0)
+
+
+@pytest.mark.parametrize("family", ["cover", "seq", "branch", "loop", "rendezvous"])
+def test_random_team_instances_parse_and_are_solved_at_small_n(family):
+    from stlcontrol.team.problems import team_instance
+
+    table = team_instance(family, 4, 0)   # a tuning seed
+    assert team_instance(family, 4, 0) == table  # the same triple gives the same table
+    scen = parse_team_scenario(table, table["name"])
+    res = simulate_team(scen, build_team_controller(scen))
+    assert res.satisfied and res.solver_failures == 0
+    assert _fine_min_distance(res) >= scen.separation
