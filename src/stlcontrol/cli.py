@@ -420,11 +420,11 @@ def run(scenario: str, out: str, cbf: str | None, horizon: int | None, solver: s
     if team_source(scenario) is not None:  # a [team] / [[agents]] scenario (docs/teams.md)
         from .cli_team import run_team
 
-        if method != "decomposition" or cbf or horizon or solver or animate:
+        if method != "decomposition" or cbf or horizon or solver:
             raise STLError("team scenarios run the decentralised team controller: --method,"
-                           " --cbf, --horizon, --solver and --animate do not apply")
+                           " --cbf, --horizon and --solver do not apply")
         _doing(f"running team scenario {scenario}")
-        run_team(scenario, out, no_figures, console)
+        run_team(scenario, out, no_figures, console, animate=animate)
         return
     from .outputs import check_output_dir
     from .report.plots import save_run_figures

@@ -12,7 +12,7 @@ from rich.table import Table
 from .errors import ScenarioError
 
 #: Files a team run writes (results.json last).
-TEAM_FILES = ("results.json", "trajectory.csv", "trajectory.png")
+TEAM_FILES = ("results.json", "trajectory.csv", "trajectory.png", "trajectory.gif")
 
 
 def team_source(scenario: str) -> str | None:
@@ -55,11 +55,12 @@ def team_table(result) -> Table:
     return t
 
 
-def run_team(scenario: str, out: str, no_figures: bool, console: Console, progress=None):
+def run_team(scenario: str, out: str, no_figures: bool, console: Console, progress=None,
+             animate: bool = False):
     """Load, run and report a team scenario; return the result."""
     from .outputs import StagedOutputs, check_output_dir, remove_stale
     from .team import build_team_controller, load_team_scenario, simulate_team
-    from .team.plots import save_team_figure
+    from .team.plots import save_team_animation, save_team_figure
 
     scen = load_team_scenario(scenario)
     outdir = Path(out)
@@ -80,6 +81,9 @@ def run_team(scenario: str, out: str, no_figures: bool, console: Console, progre
         if not no_figures:
             save_team_figure(result, d / "trajectory.png", controller)
             names.append("trajectory.png")
+        if animate:
+            save_team_animation(result, d / "trajectory.gif", controller)
+            names.append("trajectory.gif")
         stage.commit(last=["results.json"])
     remove_stale(outdir, TEAM_FILES, names)
     console.print(f"wrote {', '.join(names)} to {outdir}/", highlight=False)

@@ -96,3 +96,55 @@ def save_team_figure(result, path: str | Path, controller=None) -> Path:
     fig.savefig(out, dpi=130)
     plt.close(fig)
     return out
+
+
+def save_team_animation(result, path: str | Path, controller=None, fps: int = 10,
+                        max_frames: int = 120) -> Path:
+    """A GIF of the run: every agent a dot in its colour with a short trail, over its
+    tasks' regions (at most ``max_frames`` frames, always the last sample)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    from ..report.animate import frame_indices
+
+    scen = result.scenario
+    team = scen.team
+    plan = controller.plan if controller is not None else plan_tasks(scen)
+    sys0 = team.agents[0].system
+    pos = [sys0.state_index(n) for n in sys0.position_names]
+    P = result.states[:, :, pos]
+    N = len(team)
+    colours = agent_colours(N)
+    fig, ax = plt.subplots(figsize=(6, 6))
+    for i, ap in enumerate(plan.agents):
+        for g in ap.goals:
+            _draw_region(ax, g.region, colours[i], lw=1.0, ls="--", alpha=0.7)
+    for per in plan.cover:
+        _draw_region(ax, next(iter(per.values())).region, "0.35", lw=1.2)
+    lo, hi = P.reshape(-1, 2).min(axis=0), P.reshape(-1, 2).max(axis=0)
+    pad = 0.05 * float(np.max(hi - lo)) + scen.separation
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    dots = ax.scatter(P[0, :, 0], P[0, :, 1], c=colours, s=18, zorder=3)
+    trails = [ax.plot([], [], color=colours[i], lw=0.8)[0] for i in range(N)]
+    title = ax.set_title("", fontsize=9)
+    frames = frame_indices(len(result.times), max_frames=max_frames)
+    tail = max(1, int(round(2.0 / scen.dt)))
+
+    def update(k):
+        dots.set_offsets(P[k])
+        for i, line in enumerate(trails):
+            line.set_data(P[max(0, k - tail):k + 1, i, 0], P[max(0, k - tail):k + 1, i, 1])
+        title.set_text(f"{scen.name}  t = {result.times[k]:.1f} s")
+        return (dots, *trails, title)
+
+    anim = FuncAnimation(fig, update, frames=[int(k) for k in frames], blit=False)
+    out = Path(path)
+    anim.save(out, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return out
