@@ -68,6 +68,9 @@ class TeamConfig:
         Period of the cover assignment's revision, in seconds over ``dt`` steps (0: once).
     relax_weight : float
         Weight of the relaxed QP's slack (relative to the input cost).
+    share : {"half", "load"}
+        How a pair's barrier row is shared: half each (Wang, Ames and Egerstedt), or by load
+        (the agent with more binding rows takes less).
     """
 
     margin: float = 0.3
@@ -77,6 +80,7 @@ class TeamConfig:
     tie_break: float = 0.6
     reassign: float = 20.0
     relax_weight: float = 1e4
+    share: str = "half"
 
     def __post_init__(self) -> None:
         for name in ("margin", "tie_break", "reassign"):
@@ -87,6 +91,8 @@ class TeamConfig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise TeamError(f"{name} = {v!r} must be a positive number")
+        if self.share not in ("half", "load"):
+            raise TeamError(f"share = {self.share!r} is not 'half' or 'load'")
         if not (isinstance(self.brake, int | float) and 0 < self.brake <= 1):
             raise TeamError(f"brake = {self.brake!r} must be a number in (0, 1]")
 
@@ -446,10 +452,11 @@ class TeamController:
             i, j = pairs[:, 0], pairs[:, 1]
             dp, dv = P[i] - P[j], V[i] - V[j]
             G, g = self._barrier(dp, dv, 2 * self.alpha, self.d_safe)
-            # -dp' u_i <= b/2 and dp' u_j <= b/2 (rows divided by |dp|)
+            # -dp' u_i <= c_i b and dp' u_j <= c_j b (rows divided by |dp|), c_i + c_j = 1
+            ci = self._shares(i, j, g, len(P))
             rows_a += [i, j]
             rows_G += [-G, G]
-            rows_g += [0.5 * g, 0.5 * g]
+            rows_g += [ci * g, (1.0 - ci) * g]
         for k, st in enumerate(self.states):
             for ob in st.plan.obstacles:
                 c = np.asarray(ob.center, dtype=float)
@@ -462,6 +469,18 @@ class TeamController:
             m = P.shape[1]
             return np.zeros(0, dtype=int), np.zeros((0, m)), np.zeros(0)
         return np.concatenate(rows_a), np.vstack(rows_G), np.concatenate(rows_g)
+
+    def _shares(self, i, j, g, N):
+        """Agent i's share c_i of each pair's row (j's is 1 - c_i): one half each
+        (``share = "half"``), or with ``share = "load"`` in inverse proportion to the number
+        of rows each agent has that can bind (right-hand side below 1.5 a): an agent hemmed
+        in by several neighbours leaves more of each pair to the other."""
+        if self.config.share == "half":
+            return np.full(len(i), 0.5)
+        tight = g < 1.5 * self.a
+        n = np.bincount(i[tight], minlength=N) + np.bincount(j[tight], minlength=N)
+        wi, wj = 1.0 / np.maximum(n[i], 1), 1.0 / np.maximum(n[j], 1)
+        return wi / (wi + wj)
 
     def _barrier(self, dp, dv, A, Ds):
         """Unit row dp/|dp| and right-hand side b/|dp| of ``-dp' du <= b`` (module doc)."""
