@@ -127,3 +127,76 @@ def test_random_team_instances_parse_and_are_solved_at_small_n(family):
     res = simulate_team(scen, build_team_controller(scen))
     assert res.satisfied and res.solver_failures == 0
     assert _fine_min_distance(res) >= scen.separation
+
+
+def _fine_min_distance_unicycle(res, sub: int = 50) -> float:
+    """Least pairwise distance of a unicycle team on its exact arcs, ``sub`` times a step
+    (the arcs written out here, not the simulator's step function)."""
+    X, U, dt = res.states, res.inputs, res.scenario.dt
+    s = np.linspace(0, dt, sub + 1)[None, :]
+    iu = np.triu_indices(X.shape[1], 1)
+    best = np.inf
+    for k in range(len(U)):
+        x, y, th = (X[k, :, i][:, None] for i in range(3))
+        v, w = U[k, :, 0][:, None], U[k, :, 1][:, None]
+        turning = np.abs(w) > 1e-12
+        wsafe = np.where(turning, w, 1.0)
+        px = np.where(turning, x + v / wsafe * (np.sin(th + w * s) - np.sin(th)),
+                      x + v * s * np.cos(th))
+        py = np.where(turning, y - v / wsafe * (np.cos(th + w * s) - np.cos(th)),
+                      y + v * s * np.sin(th))
+        Pk = np.stack([px, py], axis=2)                       # (N, sub+1, 2)
+        D = np.linalg.norm(Pk[:, None] - Pk[None], axis=3)[iu]
+        best = min(best, float(D.min()))
+    return best
+
+
+@pytest.mark.parametrize("family", ["cover", "seq", "branch", "loop", "rendezvous"])
+def test_unicycle_teams_are_solved_without_a_collision_between_samples(family):
+    from stlcontrol.team.problems import team_instance
+
+    table = team_instance(family, 8, 1, model="unicycle")   # a tuning seed
+    scen = parse_team_scenario(table, table["name"])
+    assert all(a.system.name == "unicycle" for a in scen.team.agents)
+    res = simulate_team(scen, build_team_controller(scen))
+    assert res.solver_failures == 0
+    assert res.satisfied, [t["task"] for t in res.tasks if not t["satisfied"]]
+    fine = _fine_min_distance_unicycle(res)
+    assert fine >= scen.separation
+    # the reported between-sample minimum is the sampled arcs' (20 sub-steps): within the
+    # distance the two agents cover in one of them
+    v_max = float(scen.team.agents[0].system.u_max[0])
+    assert res.sep.min_between >= fine - 1e-9
+    assert res.sep.min_between <= fine + 2 * v_max * scen.dt / 20
+    assert res.sep.min_between <= res.sep.min_samples + 1e-12
+    u_max = np.array(scen.team.agents[0].system.u_max)
+    assert np.all(np.abs(res.inputs) <= u_max + 1e-9)
+
+
+def test_the_unicycle_filter_turns_a_unicycle_that_faces_its_neighbour():
+    # a heads at -0.6 rad (the tie-break's turn of its way to the goal on the x axis) and
+    # b's look-ahead point is 0.3 rad off that heading, exactly at the barrier's edge
+    # (|q_a - q_b| = d_q): the row is then almost all on a's speed v. Projected in
+    # (v, omega), a would stop (its nominal omega is ~0); projected in the look-ahead
+    # point's velocity, the sideways part of the nominal is kept, which is a turn.
+    UNI = {"kind": "unicycle", "v_max": 1.0, "omega_max": 2.0}
+    heading = -0.6
+    data = {"team": {"separation": 0.5},
+            "agents": [{"name": "a", "system": UNI, "x0": [0.0, 0.0, heading],
+                        "goal": [8.0, 0.0]},
+                       {"name": "b", "system": UNI, "x0": [0.0, -5.0, 0.0],
+                        "goal": [0.0, -5.0]}],
+            "simulation": {"t_final": 20.0, "dt": 0.1},
+            "spec": {"each": "F[0, 18] norm(p - {goal}) <= 0.4"}}
+    scen = parse_team_scenario(data, "facing")
+    ctrl = build_team_controller(scen)
+    ell, d_q = ctrl.ell, ctrl.d_q
+    q_a = ell * np.array([math.cos(heading), math.sin(heading)])
+    q_b = q_a + d_q * np.array([math.cos(heading + 0.3), math.sin(heading + 0.3)])
+    X = np.array([[0.0, 0.0, heading], [q_b[0] - ell, q_b[1], 0.0]])
+    U = ctrl(0.0, X)
+    assert U[0, 1] < -1.0                 # a turns (clockwise, away from b) ...
+    dq = q_a - q_b                        # ... and its look-ahead point does not close in
+    w = np.array([math.cos(heading) * U[0, 0] - ell * math.sin(heading) * U[0, 1],
+                  math.sin(heading) * U[0, 0] + ell * math.cos(heading) * U[0, 1]])
+    assert dq @ w >= -1e-9

@@ -71,6 +71,10 @@ class TeamConfig:
     share : {"half", "load"}
         How a pair's barrier row is shared: half each (Wang, Ames and Egerstedt), or by load
         (the agent with more binding rows takes less).
+    make_way : {"target", "path"}
+        Which parked agents (nothing left to do) move out of an active neighbour's way:
+        those near its target, or (``"path"``) also those near the straight segment ahead
+        of it to its target (they step aside, perpendicular to it).
     """
 
     margin: float = 0.3
@@ -81,6 +85,7 @@ class TeamConfig:
     reassign: float = 20.0
     relax_weight: float = 1e4
     share: str = "half"
+    make_way: str = "path"
 
     def __post_init__(self) -> None:
         for name in ("margin", "tie_break", "reassign"):
@@ -93,6 +98,8 @@ class TeamConfig:
                 raise TeamError(f"{name} = {v!r} must be a positive number")
         if self.share not in ("half", "load"):
             raise TeamError(f"share = {self.share!r} is not 'half' or 'load'")
+        if self.make_way not in ("target", "path"):
+            raise TeamError(f"make_way = {self.make_way!r} is not 'target' or 'path'")
         if not (isinstance(self.brake, int | float) and 0 < self.brake <= 1):
             raise TeamError(f"brake = {self.brake!r} must be a number in (0, 1]")
 
@@ -134,17 +141,26 @@ class _AgentState:
     events: list = field(default_factory=list)
 
 
-def _double_integrator_indices(team: Team) -> tuple[np.ndarray, np.ndarray]:
+#: The models the team controller drives (one model per team).
+MODELS = ("double_integrator", "unicycle")
+
+
+def _model(team: Team) -> tuple[str, np.ndarray, np.ndarray]:
+    """The team's model and its state indices: positions, then velocities (double
+    integrator) or the heading (unicycle)."""
     a0 = team.agents[0].system
     for a in team.agents:
         s = a.system
-        if s.name != "double_integrator" or s.state_names != a0.state_names:
+        if s.name not in MODELS or s.state_names != a0.state_names or s.name != a0.name:
             raise TeamError(f"agent {a.name!r}: the team controller drives teams of one"
-                            f" double integrator model (system {s.name!r} with states"
-                            f" {list(s.state_names)}); other models are not done yet")
-    pos = [a0.state_index(n) for n in a0.position_names]
-    vel = [a0.state_index("v" + n) for n in a0.position_names]
-    return np.array(pos), np.array(vel)
+                            f" model, a double integrator or a unicycle (system {s.name!r}"
+                            f" with states {list(s.state_names)}, the first agent's"
+                            f" {a0.name!r})")
+    pos = np.array([a0.state_index(n) for n in a0.position_names])
+    if a0.name == "unicycle":
+        return "unicycle", pos, np.array([a0.state_index("theta")])
+    return "double_integrator", pos, np.array([a0.state_index("v" + n)
+                                               for n in a0.position_names])
 
 
 class TeamController:
@@ -168,23 +184,28 @@ class TeamController:
         self._daqp = daqp
         self.team, self.plan, self.dt = team, plan, float(dt)
         self.config = config or TeamConfig()
-        self.pos_idx, self.vel_idx = _double_integrator_indices(team)
+        self.kind, self.pos_idx, self.vel_idx = _model(team)
         sys0 = team.agents[0].system
         self.u_min = np.array(sys0.u_min, dtype=float)
         self.u_max = np.array(sys0.u_max, dtype=float)
-        a = float(min(np.min(self.u_max), np.min(-self.u_min)))
-        if not math.isfinite(a):
-            raise TeamError(f"agent {team.agents[0].name!r}: the team controller needs a"
-                            " finite input bound u_max (its braking barrier counts on it)")
-        self.a = a
-        self.alpha = self.config.brake * a
         d = team.separation
         goals = [g for p in plan.agents for g in p.goals] + \
             [g for c in plan.cover for g in c.values()]
         size = min([region_size(g.region) for g in goals], default=1.0)
         self.length = d if d > 0 else size
         self.d_safe = d * (1 + self.config.margin)
-        self.v_max = self.config.speed * math.sqrt(a * self.length)
+        self.d_point = self.d_safe  # what the steered points keep (unicycles: d_q)
+        if self.kind == "unicycle":
+            self._init_unicycle(sys0, size)
+        else:
+            a = float(min(np.min(self.u_max), np.min(-self.u_min)))
+            if not math.isfinite(a):
+                raise TeamError(f"agent {team.agents[0].name!r}: the team controller needs a"
+                                " finite input bound u_max (its braking barrier counts on"
+                                " it)")
+            self.a = a
+            self.alpha = self.config.brake * a
+            self.v_max = self.config.speed * math.sqrt(a * self.length)
         self.T = 2 * self.dt
         self.gamma = self.config.gamma / self.dt
         self._obstacles = any(p.obstacles for p in plan.agents)
@@ -197,6 +218,28 @@ class TeamController:
         self._cover_b = np.array([[c[n].b for n in names] for c in plan.cover]
                                  ).reshape(len(plan.cover), len(names))
         self.reset()
+
+    def _init_unicycle(self, sys0, size: float) -> None:
+        """Unicycles: the barrier and the nominal act on the point ``q = p + l (cos, sin)``
+        ahead of the axle, whose velocity ``w = M(theta) (v, omega)`` is the input through
+        an invertible matrix (l > 0): a single integrator, so ``w = 0`` stops it at once and
+        every row ``-n' w <= c gamma h`` holds at w = 0 while ``h >= 0`` (the filter is
+        feasible whenever no pair is already inside ``d_q``)."""
+        v_hi, w_hi = float(self.u_max[0]), float(self.u_max[1])
+        if not (math.isfinite(v_hi) and math.isfinite(w_hi)):
+            raise TeamError(f"agent {self.team.agents[0].name!r}: the team controller needs"
+                            " finite unicycle bounds v_max and omega_max")
+        if self.u_min[0] > 0:
+            raise TeamError(f"agent {self.team.agents[0].name!r}: v_min = {self.u_min[0]:g}"
+                            " > 0: a unicycle that cannot stop cannot keep a barrier")
+        self.ell = 0.25 * min(self.length, size)
+        self.a = v_hi
+        self.alpha = self.config.brake * v_hi
+        self.v_max = self.config.brake * v_hi          # cruise speed of the point q
+        self.d_q = self.d_safe + 2 * self.ell           # |q_i - q_j| >= d_q => |p_i - p_j| >= D_s
+        self.d_point = self.d_q
+        v_abs = max(v_hi, -float(self.u_min[0]))
+        self._w_max = math.hypot(v_abs, self.ell * w_hi)  # fastest a look-ahead point moves
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -337,6 +380,8 @@ class TeamController:
     def __call__(self, t: float, X: np.ndarray) -> np.ndarray:
         """The team's input (N, m) at time ``t`` for states ``X`` (N, n)."""
         t0 = time.perf_counter()
+        if self.kind == "unicycle":
+            return self._step_unicycle(t, X, t0)
         P = X[:, self.pos_idx]
         V = X[:, self.vel_idx]
         if not self._branches_decided:
@@ -379,24 +424,124 @@ class TeamController:
         self.stats.append(stats)
         return U
 
+    def _plan_step(self, t: float, P: np.ndarray):
+        """What both models share before the nominal: branches, cover assignment, targets."""
+        if not self._branches_decided:
+            self._decide_branches(P)
+        if self.plan.cover and t >= self._next_assign - 1e-9:
+            self._assign(t, P)
+            period = self.config.reassign * self.dt
+            self._next_assign = t + period if period > 0 else np.inf
+        tgt, deadline, parked = self._targets(t, P)
+        if self._orphaned():
+            self._next_assign = min(self._next_assign, t + self.dt)
+        return tgt, deadline, parked
+
+    def _step_unicycle(self, t: float, X: np.ndarray, t0: float) -> np.ndarray:
+        """One team step of unicycles (docs/teams.md, "Unicycles").
+
+        The look-ahead point ``q = p + l (cos, sin)`` moves with ``w = M(theta) u``, M
+        invertible: the nominal, the tie-break and the barrier rows are those of a single
+        integrator in w, and the filter is solved in w too (``min |w - w_nom|^2`` with the
+        input box as rows ``u_min <= M^-1 w <= u_max``). Why in w rather than in (v, omega):
+        the rows' omega coefficients are ``l`` times smaller, so a projection in (v, omega)
+        stops a unicycle that faces its neighbour (v = 0) instead of turning it (the w
+        projection keeps the tangential part, which is a turn).
+        """
+        P = X[:, self.pos_idx]
+        th = X[:, self.vel_idx[0]]
+        c, sn = np.cos(th), np.sin(th)
+        Q = P + self.ell * np.column_stack([c, sn])
+        tgt, deadline, parked = self._plan_step(t, P)
+        R_tb = 3 * self.d_q + 4 * self.v_max * self.T
+        # a row binds this step only within d_q + the most both points move in 2 dt
+        R = max(self.d_q + 4 * self._w_max * self.dt, R_tb)
+        pairs = (cKDTree(Q).query_pairs(R, output_type="ndarray")
+                 if self.d_safe > 0 and len(Q) > 1 else np.zeros((0, 2), dtype=int))
+        if len(pairs) and parked.any():
+            tgt, parked = self._make_way(Q, tgt, parked, pairs)
+        E = tgt - Q
+        dist = np.linalg.norm(E, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = np.where(np.isfinite(deadline) & (deadline > t + self.T),
+                            1.5 * dist / np.maximum(deadline - t, self.T), 0.0)
+        vcap = np.minimum(np.maximum(self.v_max, need), self.a)
+        speed = np.minimum(vcap, dist / (2 * self.T))
+        direction = np.divide(E, dist[:, None], out=np.zeros_like(E), where=dist[:, None] > 0)
+        W = speed[:, None] * direction
+        W[parked] = 0.0
+        if self.config.tie_break > 0 and (len(pairs) or self._obstacles):
+            W = self._tie_break(Q, W, direction, dist, pairs, R_tb, parked)
+        # M^-1 (rows: v = c wx + s wy, omega = (-s wx + c wy) / l), per agent (N, 2, 2)
+        Minv = np.stack([np.column_stack([c, sn]),
+                         np.column_stack([-sn, c]) / self.ell], axis=1)
+        U_nom = np.clip(np.einsum("kij,kj->ki", Minv, W), self.u_min, self.u_max)
+        W_nom = np.column_stack([c * U_nom[:, 0] - self.ell * sn * U_nom[:, 1],
+                                 sn * U_nom[:, 0] + self.ell * c * U_nom[:, 1]])
+        ag, G, g = self._rows_unicycle(Q, pairs)
+        W_f, stats = self._solve_rows(ag, G, g, W_nom, None, len(pairs), box=Minv)
+        U = np.clip(np.einsum("kij,kj->ki", Minv, W_f), self.u_min, self.u_max)
+        stats.time_s = time.perf_counter() - t0
+        self.stats.append(stats)
+        return U
+
+    def _rows_unicycle(self, Q, pairs):
+        """Rows ``G w_i <= g`` on the look-ahead points' velocities: for each pair
+        ``h = |dq| - d_q`` and ``n' (w_i - w_j) >= -gamma h``, shared as the double
+        integrator's rows are; an obstacle's row is the agent's alone."""
+        rows_a, rows_G, rows_g = [], [], []
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            D = Q[i] - Q[j]
+            s = np.linalg.norm(D, axis=1)
+            n = D / np.maximum(s, 1e-300)[:, None]
+            g = self.gamma * (s - self.d_q)
+            ci = self._shares(i, j, g, len(Q))
+            rows_a += [i, j]
+            rows_G += [-n, n]
+            rows_g += [ci * g, (1.0 - ci) * g]
+        for k, st in enumerate(self.states):
+            for ob in st.plan.obstacles:
+                D = Q[k:k + 1] - np.asarray(ob.center, dtype=float)
+                s = np.linalg.norm(D, axis=1)
+                n = D / np.maximum(s, 1e-300)[:, None]
+                h = s - (ob.radius * (1 + 0.5 * self.config.margin) + self.ell)
+                rows_a.append(np.array([k]))
+                rows_G.append(-n)
+                rows_g.append(self.gamma * h)
+        if not rows_a:
+            return np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros(0)
+        return np.concatenate(rows_a), np.vstack(rows_G), np.concatenate(rows_g)
+
     def _make_way(self, P, tgt, parked, pairs):
         """A parked agent within ``2 D_s`` of an active neighbour's target moves to
         ``2 D_s`` from it, straight away from it (else the neighbour's barrier stops it
-        at ``D_s`` short of its goal for ever)."""
+        at ``D_s`` short of its goal for ever). With ``make_way = "path"`` the same holds
+        for the nearest point of the segment ahead of the neighbour to its target (a
+        parked agent beside the way steps aside): two parked agents less than ``2 D_s``
+        either side of the way otherwise pinch the neighbour between their rows."""
         tgt = tgt.copy()
         parked = parked.copy()
-        reach = 2 * self.d_safe
+        reach = 2 * self.d_point
+        path = self.config.make_way == "path"
         for a, b in ((pairs[:, 0], pairs[:, 1]), (pairs[:, 1], pairs[:, 0])):
             sel = parked[a] & ~parked[b]
             if not sel.any():
                 continue
             a, b = a[sel], b[sel]
-            D = P[a] - tgt[b]
+            C = tgt[b]
+            if path:  # nearest point of the segment P[b] -> tgt[b], if ahead of P[b]
+                seg = tgt[b] - P[b]
+                L2 = np.einsum("ij,ij->i", seg, seg)
+                lam = np.einsum("ij,ij->i", P[a] - P[b], seg) / np.maximum(L2, 1e-300)
+                ahead = lam > 0
+                C = np.where(ahead[:, None], P[b] + np.minimum(lam, 1.0)[:, None] * seg, C)
+            D = P[a] - C
             s = np.linalg.norm(D, axis=1)
             near = s < reach
-            for i, j, dvec, dist in zip(a[near], b[near], D[near], s[near], strict=True):
+            for i, c, dvec, dist in zip(a[near], C[near], D[near], s[near], strict=True):
                 u = dvec / dist if dist > 0 else np.eye(P.shape[1])[0]
-                tgt[i] = tgt[j] + reach * u
+                tgt[i] = c + reach * u
                 parked[i] = False
         return tgt, parked
 
@@ -430,13 +575,20 @@ class TeamController:
         turn = np.zeros(len(P), dtype=bool)
         turn[i[ahead_i]] = True
         turn[j[ahead_j]] = True
+        # the nearest agent ahead of each agent (inf: none)
+        blocker = np.full(len(P), np.inf)
+        np.minimum.at(blocker, i[ahead_i], s[ahead_i])
+        np.minimum.at(blocker, j[ahead_j], s[ahead_j])
         for k, st in enumerate(self.states):  # obstacles ahead turn the same way
             for ob in st.plan.obstacles:
                 Dk = np.asarray(ob.center) - P[k]
                 sk = float(np.linalg.norm(Dk))
                 if sk - ob.radius < R_tb and Dk @ direction[k] > cos60 * sk:
                     turn[k] = True
-        turn &= (dist > 3 * self.d_safe) & ~parked
+        # near its target an agent goes straight (no circling round it), unless the agent
+        # ahead is nearer than the target: two agents each heading for a point by the other
+        # deadlock face to face otherwise
+        turn &= ((dist > 3 * self.d_point) | (blocker < dist)) & ~parked
         if turn.any():
             c, sn = math.cos(self.config.tie_break), math.sin(self.config.tie_break)
             v = Vdes[turn]
@@ -497,8 +649,18 @@ class TeamController:
         return dp / s[:, None], b / s
 
     def _filter(self, P, V, U_nom, pairs) -> tuple[np.ndarray, StepStats]:
-        stats = StepStats(neighbour_pairs=len(pairs))
         ag, G, g = self._rows(P, V, pairs)
+        return self._solve_rows(ag, G, g, U_nom, V, len(pairs))
+
+    def _solve_rows(self, ag, G, g, U_nom, V, n_pairs, box=None
+                    ) -> tuple[np.ndarray, StepStats]:
+        """Per agent with a broken row: min |x - x_nom|^2 over the box and its rows (DAQP);
+        relaxed with one slack when infeasible; a failed relaxed QP brakes (V None: stops).
+
+        x is the input, or with ``box`` (N, m, m) a variable with ``u = box[k] x``: the
+        input box is then the rows ``u_min <= box[k] x <= u_max`` (unicycles: x = w, the
+        look-ahead point's velocity)."""
+        stats = StepStats(neighbour_pairs=n_pairs)
         U = U_nom.copy()
         if not len(ag):
             return U, stats
@@ -515,9 +677,11 @@ class TeamController:
         H = np.eye(m)
         failed = []
         for k, lo, hi in zip(bad, starts, ends, strict=True):
-            A = G_s[lo:hi]
+            nr = hi - lo
+            # DAQP reads the first len(bu) - len(A) bounds as simple bounds on x
+            A = G_s[lo:hi] if box is None else np.vstack([box[k], G_s[lo:hi]])
             bu = np.concatenate([self.u_max, g_s[lo:hi]])
-            bl = np.concatenate([self.u_min, np.full(hi - lo, -1e30)])
+            bl = np.concatenate([self.u_min, np.full(nr, -1e30)])
             x, _f, flag, _info = self._daqp.solve(H, -U_nom[k], A, bu, bl)
             stats.qp_solves += 1
             if flag >= 1:
@@ -526,9 +690,16 @@ class TeamController:
             # relaxed: one slack on every barrier row, weighted; the box stays hard
             w = self.config.relax_weight
             Hr = np.diag([*([1.0] * m), w])
-            Ar = np.hstack([A, -np.ones((hi - lo, 1))])
-            bur = np.concatenate([self.u_max, [1e30], g_s[lo:hi]])
-            blr = np.concatenate([self.u_min, [0.0], np.full(hi - lo, -1e30)])
+            if box is None:
+                Ar = np.hstack([G_s[lo:hi], -np.ones((nr, 1))])
+                bur = np.concatenate([self.u_max, [1e30], g_s[lo:hi]])
+                blr = np.concatenate([self.u_min, [0.0], np.full(nr, -1e30)])
+            else:
+                Ar = np.block([[box[k], np.zeros((m, 1))],
+                               [np.zeros((1, m)), np.ones((1, 1))],
+                               [G_s[lo:hi], -np.ones((nr, 1))]])
+                bur = np.concatenate([self.u_max, [1e30], g_s[lo:hi]])
+                blr = np.concatenate([self.u_min, [0.0], np.full(nr, -1e30)])
             x, _f, flag, _info = self._daqp.solve(Hr, np.concatenate([-U_nom[k], [0.0]]),
                                                   Ar, bur, blr)
             stats.relaxed += 1
@@ -537,6 +708,9 @@ class TeamController:
             else:
                 stats.failures += 1
                 failed.append(int(k))
+                if V is None:  # a single integrator (the look-ahead point) stops at once
+                    U[k] = 0.0
+                    continue
                 vk = V[k]
                 nv = np.linalg.norm(vk)
                 U[k] = np.clip(-self.a * vk / nv if nv > 0 else 0.0, self.u_min, self.u_max)
@@ -556,6 +730,12 @@ class CentralisedController(TeamController):
     """
 
     name = "team-centralised"
+
+    def __init__(self, team: Team, plan: TeamPlan, dt: float, config: TeamConfig | None = None):
+        super().__init__(team, plan, dt, config)
+        if self.kind != "double_integrator":
+            raise TeamError(f"agent {team.agents[0].name!r}: the centralised baseline drives"
+                            f" double integrators only (system {self.kind!r})")
 
     def _filter(self, P, V, U_nom, pairs) -> tuple[np.ndarray, StepStats]:
         stats = StepStats(neighbour_pairs=len(pairs))

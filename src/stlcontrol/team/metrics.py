@@ -165,3 +165,47 @@ def verdicts(scen, states: np.ndarray, dt: float) -> list[dict]:
         out.append({"task": "spec.text", "agent": "", "robustness": rho,
                     "satisfied": bool(rho >= 0)})
     return out
+
+
+def separation_sampled(names, X: np.ndarray, U: np.ndarray, dt: float, d: float, step,
+                       sub: int = 20) -> Separation:
+    """The :class:`Separation` of a team whose motion within a step is not quadratic
+    (unicycles): each step's candidate pairs are evaluated at ``sub`` sub-steps of the exact
+    motion ``step(x, u, s)`` (positions the first two states). Between the sub-steps it is
+    a sampled value: within ``v_max dt / sub`` of the true minimum."""
+    K1, N = X.shape[:2]
+    if N < 2:
+        return Separation(np.inf, np.inf, 0.0, ("", ""), 0, 0, 0)
+    P = X[:, :, :2]
+    min_s, at_samples = np.inf, 0
+    for k in range(K1):
+        tree = cKDTree(P[k])
+        dd, _ = tree.query(P[k], k=2)
+        min_s = min(min_s, float(dd[:, 1].min()))
+        if d > 0:
+            at_samples += len(tree.query_pairs(d * (1 - 1e-9), output_type="ndarray"))
+    ref = max(d, min_s)
+    s = np.linspace(0.0, dt, sub + 1)
+    best = (np.inf, 0.0, (0, 1))
+    steps = 0
+    hit_pairs: set[tuple[int, int]] = set()
+    vmax = float(np.max(np.abs(U[..., 0]), initial=0.0))
+    for k in range(K1 - 1):
+        pairs = cKDTree(P[k]).query_pairs(ref + 2 * vmax * dt, output_type="ndarray")
+        if not len(pairs):
+            continue
+        i, j = pairs[:, 0], pairs[:, 1]
+        Xi = step(X[k, i][:, None, :], U[k, i][:, None, :], s[None, :])   # (pairs, sub+1, 3)
+        Xj = step(X[k, j][:, None, :], U[k, j][:, None, :], s[None, :])
+        D = np.linalg.norm(Xi[..., :2] - Xj[..., :2], axis=2)
+        m = D.min(axis=1)
+        a = int(np.argmin(m))
+        if m[a] < best[0]:
+            best = (float(m[a]), k * dt + float(s[int(np.argmin(D[a]))]), (int(i[a]), int(j[a])))
+        if d > 0:
+            hit = m < d * (1 - 1e-9)
+            steps += int(hit.sum())
+            hit_pairs.update(zip(i[hit].tolist(), j[hit].tolist(), strict=True))
+    a, b = best[2]
+    return Separation(min_s, best[0], best[1], (names[a], names[b]), steps, len(hit_pairs),
+                      at_samples)

@@ -23,7 +23,11 @@ FAMILIES = ("cover", "seq", "branch", "loop", "rendezvous")
 SEPARATION = 0.5
 SPACING = 6.0    # start grid spacing / d
 GOAL = 1.2       # goal radius / d
-U_MAX = 1.0
+U_MAX = 1.0      # double integrators: acceleration bound
+#: The models of :func:`team_instance`.
+MODELS = ("double_integrator", "unicycle")
+V_MAX = 1.0      # unicycles: speed bound (m/s, reversing allowed)
+OMEGA_MAX = 2.0  # unicycles: turn rate bound (rad/s)
 
 
 def _rng(family: str, n: int, seed: int) -> np.random.Generator:
@@ -46,7 +50,8 @@ def _points(rng, k: int, half: float, min_gap: float, avoid=()) -> np.ndarray:
     return np.array(out)
 
 
-def team_instance(family: str, n: int, seed: int, spacing: float = SPACING) -> dict:
+def team_instance(family: str, n: int, seed: int, spacing: float = SPACING,
+                  model: str = "double_integrator") -> dict:
     """The scenario table of instance ``(family, n, seed)``.
 
     Parameters
@@ -57,9 +62,15 @@ def team_instance(family: str, n: int, seed: int, spacing: float = SPACING) -> d
     seed : int
     spacing : float, optional
         The start grid's spacing in separations (the density: agents per area).
+    model : {"double_integrator", "unicycle"}, optional
+        Every agent's system. Unicycles start with a random heading; the instance's
+        geometry and random draws are the same for both models (the deadlines differ: they
+        follow the controller's default cruise speed of the model).
     """
     if family not in FAMILIES:
         raise ValueError(f"family {family!r} is not one of {', '.join(FAMILIES)}")
+    if model not in MODELS:
+        raise ValueError(f"model {model!r} is not one of {', '.join(MODELS)}")
     rng = _rng(family, n, seed) if spacing == SPACING else _rng(f"{family}@{spacing:g}", n, seed)
     d = SEPARATION
     if family == "rendezvous":
@@ -71,14 +82,25 @@ def team_instance(family: str, n: int, seed: int, spacing: float = SPACING) -> d
     starts = (starts - starts.mean(axis=0)) * spacing
     starts += rng.uniform(-0.15, 0.15, size=starts.shape) * spacing
     half = 0.5 * spacing * cols
-    v = 2.0 * math.sqrt(U_MAX * d)   # the controller's default cruise speed
+    # the controller's default cruise speed (TeamConfig speed 2 and brake 0.8)
+    v = 2.0 * math.sqrt(U_MAX * d) if model == "double_integrator" else 0.8 * V_MAX
     r = GOAL * d
+    if model == "unicycle":
+        # a generator of its own, so that the other draws are those of the double integrator
+        heading = _rng(f"{family}@heading", n, seed).uniform(-np.pi, np.pi, size=n)
+        agents = [{"name": f"r{i + 1}", "system": {"kind": "unicycle", "v_max": V_MAX,
+                                                   "omega_max": OMEGA_MAX},
+                   "x0": [float(starts[i, 0]), float(starts[i, 1]), float(heading[i])]}
+                  for i in range(n)]
+    else:
+        agents = [{"name": f"r{i + 1}", "system": {"kind": "double_integrator", "dim": 2,
+                                                  "u_max": U_MAX},
+                   "start": [float(x) for x in starts[i]]} for i in range(n)]
     table: dict = {
-        "name": f"{family}-{n}-{seed}" + (f"-s{spacing:g}" if spacing != SPACING else ""),
+        "name": f"{family}-{n}-{seed}" + (f"-s{spacing:g}" if spacing != SPACING else "")
+        + ("-uni" if model == "unicycle" else ""),
         "team": {"separation": d},
-        "agents": [{"name": f"r{i + 1}", "system": {"kind": "double_integrator", "dim": 2,
-                                                   "u_max": U_MAX},
-                    "start": [float(x) for x in starts[i]]} for i in range(n)],
+        "agents": agents,
         "simulation": {"dt": 0.1},
         "spec": {},
     }

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..dynamics import exact_zoh
 from ..jsonsafe import json_safe
-from .metrics import Separation, separation, verdicts
+from .metrics import Separation, separation, separation_sampled, verdicts
 from .model import TeamError
 
 
@@ -120,11 +120,17 @@ def simulate_team(scen, controller, progress=None) -> TeamResult:
     team of ``scen`` from its starts to ``scen.t_final``; score the run."""
     team = scen.team
     sys0 = team.agents[0].system
-    if sys0.linear is None:
-        raise TeamError(f"agent {team.agents[0].name!r}: the team simulator needs linear"
-                        f" models (system {sys0.name!r} is not)")
-    A, B = sys0.linear
-    Ad, Bd = exact_zoh(A, B, scen.dt)
+    if sys0.name == "unicycle":
+        step = _unicycle_step
+    elif sys0.linear is not None:
+        A, B = sys0.linear
+        Ad, Bd = exact_zoh(A, B, scen.dt)
+
+        def step(X, U, dt):
+            return X @ Ad.T + U @ Bd.T
+    else:
+        raise TeamError(f"agent {team.agents[0].name!r}: the team simulator steps linear"
+                        f" models and unicycles (system {sys0.name!r} is neither)")
     K = int(round(scen.t_final / scen.dt))
     N, n, m = len(team), sys0.n, sys0.m
     X = np.zeros((K + 1, N, n))
@@ -137,17 +143,34 @@ def simulate_team(scen, controller, progress=None) -> TeamResult:
         t0 = time.perf_counter()
         U[k] = controller(k * scen.dt, X[k])
         step_times[k] = time.perf_counter() - t0
-        X[k + 1] = X[k] @ Ad.T + U[k] @ Bd.T
+        X[k + 1] = step(X[k], U[k], scen.dt)
         if progress is not None:
             progress(k + 1, K)
     wall = time.perf_counter() - t_run
     times = scen.dt * np.arange(K + 1)
-    P = X[:, :, controller.pos_idx]
-    V = X[:, :, controller.vel_idx]
-    sep = separation(team.names, P, V, U, scen.dt, team.separation)
+    if sys0.name == "unicycle":
+        sep = separation_sampled(team.names, X, U, scen.dt, team.separation, _unicycle_step)
+    else:
+        P = X[:, :, controller.pos_idx]
+        V = X[:, :, controller.vel_idx]
+        sep = separation(team.names, P, V, U, scen.dt, team.separation)
     return TeamResult(scen, times, X, U, step_times, list(controller.stats),
                       verdicts(scen, X, scen.dt), sep, list(controller.events), wall,
                       controller.name)
+
+
+def _unicycle_step(X: np.ndarray, U: np.ndarray, dt) -> np.ndarray:
+    """Exact unicycle motion under a held (v, omega): arcs (straight where omega ~ 0).
+    ``dt`` may be an array (sub-steps), broadcast against the agents."""
+    x, y, th = X[..., 0], X[..., 1], X[..., 2]
+    v, w = U[..., 0], U[..., 1]
+    dt = np.asarray(dt, dtype=float)
+    th1 = th + w * dt
+    small = np.abs(w * dt) < 1e-9
+    ws = np.where(small, 1.0, w)
+    dx = np.where(small, v * dt * np.cos(th + 0.5 * w * dt), v / ws * (np.sin(th1) - np.sin(th)))
+    dy = np.where(small, v * dt * np.sin(th + 0.5 * w * dt), v / ws * (np.cos(th) - np.cos(th1)))
+    return np.stack([x + dx, y + dy, th1], axis=-1)
 
 
 def build_team_controller(scen, centralised: bool = False, **overrides):
