@@ -33,6 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import command, machine, table_from_columns, write_markdown  # noqa: E402
 from stlcontrol.team import build_team_controller, parse_team_scenario, simulate_team  # noqa: E402
+from stlcontrol.team.milp import solve_stacked_milp  # noqa: E402
 from stlcontrol.team.problems import FAMILIES, MODELS, SPACING, team_instance  # noqa: E402
 
 HELD_OUT_START = 1_000_000
@@ -42,31 +43,66 @@ def _ints(text: str) -> list[int]:
     return [int(v) for v in text.split(",") if v]
 
 
-def run_one(family: str, n: int, seed: int, centralised: bool = False,
-            spacing: float = SPACING, model: str = "double_integrator") -> dict:
+CONTROLLERS = ("decentralised", "centralised", "milp")
+
+
+def run_one(family: str, n: int, seed: int, controller: str = "decentralised",
+            spacing: float = SPACING, model: str = "double_integrator",
+            milp_time_limit: float = 60.0) -> dict:
     table = team_instance(family, n, seed, spacing, model=model)
     scen = parse_team_scenario(table, table["name"])
-    ctrl = build_team_controller(scen, centralised=centralised)
     t0 = time.perf_counter()
-    res = simulate_team(scen, ctrl)
+    plan_s = float("nan")
+    if controller == "milp":
+        out = solve_stacked_milp(scen, time_limit=milp_time_limit)
+        res = out.replay
+        plan_s = out.time_to_first_plan_s
+        ok = out.success
+        has_plan = out.has_plan
+    else:
+        ctrl = build_team_controller(scen, centralised=controller == "centralised")
+        res = simulate_team(scen, ctrl)
+        ok = bool(res.satisfied and res.solver_failures == 0)
+        has_plan = True
     m = res.metrics()
-    ok = bool(res.satisfied and res.solver_failures == 0)
+    steps = controller != "milp"   # the MILP's replay has no controller steps to time
+    nan = float("nan")
     return {"family": family, "model": model, "n": len(scen.team), "seed": seed,
-            "controller": "centralised" if centralised else "decentralised", "success": ok,
+            "controller": controller, "success": ok,
             "tasks": m["tasks"], "tasks_satisfied": m["tasks_satisfied"],
-            "min_distance": m["min_distance"], "separation": m["separation"],
-            "collisions": res.collisions, "solver_failures": m["solver_failures"],
-            "relaxed_qps": m["relaxed_qps"], "step_median_ms": 1e3 * m["step_time_median_s"],
-            "step_p95_ms": 1e3 * float(np.percentile(res.step_times_s, 95)),
-            "step_max_ms": 1e3 * m["step_time_max_s"], "steps": len(res.step_times_s),
+            # without a plan the MILP's replay stands still: no distance to report
+            "min_distance": m["min_distance"] if has_plan else nan,
+            "separation": m["separation"], "collisions": res.collisions,
+            "solver_failures": m["solver_failures"],
+            "relaxed_qps": m["relaxed_qps"],
+            "step_median_ms": 1e3 * m["step_time_median_s"] if steps else nan,
+            "step_p95_ms": 1e3 * float(np.percentile(res.step_times_s, 95)) if steps else nan,
+            "step_max_ms": 1e3 * m["step_time_max_s"] if steps else nan,
+            "steps": len(res.step_times_s), "first_plan_s": plan_s,
             "run_s": time.perf_counter() - t0}
+
+
+def _median_or_dash(values, fmt: str) -> str:
+    """The median of the finite values, formatted; "-" when there are none."""
+    v = [x for x in values if np.isfinite(x)]
+    return fmt.format(float(np.median(v))) if v else "-"
+
+
+def _max_or_dash(values, fmt: str) -> str:
+    v = [x for x in values if np.isfinite(x)]
+    return fmt.format(float(np.max(v))) if v else "-"
+
+
+def _min_or_dash(values, fmt: str) -> str:
+    v = [x for x in values if np.isfinite(x)]
+    return fmt.format(float(np.min(v))) if v else "-"
 
 
 def summarise(rows: list[dict]) -> list[dict]:
     out = []
     keys = sorted({(r["model"], r["family"], r["n"], r["controller"]) for r in rows},
                   key=lambda k: (MODELS.index(k[0]), FAMILIES.index(k[1]), k[2],
-                                 k[3] != "decentralised"))
+                                 CONTROLLERS.index(k[3])))
     for model, fam, n, ctrl in keys:
         rs = [r for r in rows if r["model"] == model and r["family"] == fam and r["n"] == n
               and r["controller"] == ctrl]
@@ -74,10 +110,12 @@ def summarise(rows: list[dict]) -> list[dict]:
             "model": model, "family": fam, "n": n, "controller": ctrl, "instances": len(rs),
             "success": f"{sum(r['success'] for r in rs)}/{len(rs)}",
             "success_rate": sum(r["success"] for r in rs) / len(rs),
-            "step_median_ms": float(np.median([r["step_median_ms"] for r in rs])),
-            "step_p95_ms": float(np.median([r["step_p95_ms"] for r in rs])),
-            "step_max_ms": float(np.max([r["step_max_ms"] for r in rs])),
-            "min_distance_over_d": float(min(r["min_distance"] / r["separation"] for r in rs)),
+            "first_plan_s": _median_or_dash([r["first_plan_s"] for r in rs], "{:.1f}"),
+            "step_median_ms": _median_or_dash([r["step_median_ms"] for r in rs], "{:.2f}"),
+            "step_p95_ms": _median_or_dash([r["step_p95_ms"] for r in rs], "{:.2f}"),
+            "step_max_ms": _max_or_dash([r["step_max_ms"] for r in rs], "{:.1f}"),
+            "min_distance_over_d": _min_or_dash([r["min_distance"] / r["separation"]
+                                                 for r in rs], "{:.3f}"),
             "collisions": sum(r["collisions"] for r in rs),
             "relaxed_qps": sum(r["relaxed_qps"] for r in rs),
             "failures": sum(r["solver_failures"] for r in rs),
@@ -87,10 +125,10 @@ def summarise(rows: list[dict]) -> list[dict]:
 
 COLUMNS = [("model", "model", "{}"), ("family", "family", "{}"), ("N", "n", "{}"),
            ("controller", "controller", "{}"),
-           ("success", "success", "{}"),
-           ("step median (ms)", "step_median_ms", "{:.2f}"),
-           ("step p95 (ms)", "step_p95_ms", "{:.2f}"), ("step max (ms)", "step_max_ms", "{:.1f}"),
-           ("min dist / d", "min_distance_over_d", "{:.3f}"),
+           ("success", "success", "{}"), ("first plan (s)", "first_plan_s", "{}"),
+           ("step median (ms)", "step_median_ms", "{}"),
+           ("step p95 (ms)", "step_p95_ms", "{}"), ("step max (ms)", "step_max_ms", "{}"),
+           ("min dist / d", "min_distance_over_d", "{}"),
            ("collisions", "collisions", "{}"), ("relaxed QPs", "relaxed_qps", "{}"),
            ("solver failures", "failures", "{}")]
 
@@ -106,6 +144,13 @@ def main(argv=None) -> int:
                     help="first seed (default: the held-out range; tune on 0..9999)")
     ap.add_argument("--centralised-max-n", type=int, default=32,
                     help="also run the centralised baseline at N up to this (0: never)")
+    ap.add_argument("--controllers", default="decentralised,centralised",
+                    help=f"comma-separated, of {', '.join(CONTROLLERS)} (milp: the stacked MILP,"
+                         " double integrators only)")
+    ap.add_argument("--milp-max-n", type=int, default=8,
+                    help="run the stacked MILP (when listed) at N up to this")
+    ap.add_argument("--milp-time-limit", type=float, default=60.0,
+                    help="seconds for HiGHS per stacked MILP")
     ap.add_argument("--spacing", type=float, default=SPACING,
                     help=f"start grid spacing in separations (default {SPACING:g}; smaller:"
                          " denser teams)")
@@ -120,22 +165,30 @@ def main(argv=None) -> int:
     bad = [m for m in models if m not in MODELS]
     if bad:
         ap.error(f"unknown models {bad}; known: {', '.join(MODELS)}")
+    ctrls = [c for c in args.controllers.split(",") if c]
+    bad = [c for c in ctrls if c not in CONTROLLERS]
+    if bad:
+        ap.error(f"unknown controllers {bad}; known: {', '.join(CONTROLLERS)}")
     rows = []
     for model in models:
-        # the centralised baseline drives double integrators only
-        central_max = args.centralised_max_n if model == "double_integrator" else 0
+        # the baselines drive double integrators only
+        di = model == "double_integrator"
+        max_n = {"decentralised": 10 ** 9, "centralised": args.centralised_max_n if di else 0,
+                 "milp": args.milp_max_n if di else 0}
         for fam in fams:
             for n in args.ns:
                 for seed in range(args.seed, args.seed + args.count):
-                    for central in (False, True) if n <= central_max else (False,):
-                        r = run_one(fam, n, seed, central, args.spacing, model)
+                    for ctrl in [c for c in ctrls if n <= max_n[c]]:
+                        r = run_one(fam, n, seed, ctrl, args.spacing, model,
+                                    args.milp_time_limit)
                         rows.append(r)
                         print(f"{model[:7]} {fam:10s} N={r['n']:3d} {r['controller'][:7]}"
                               f" seed={seed}: "
                               f"{'ok  ' if r['success'] else 'FAIL'} tasks"
                               f" {r['tasks_satisfied']}/{r['tasks']} min dist"
                               f" {r['min_distance']:.3f} step median"
-                              f" {r['step_median_ms']:.2f} ms ({r['run_s']:.1f} s)", flush=True)
+                              f" {r['step_median_ms']:.2f} ms first plan"
+                              f" {r['first_plan_s']:.1f} s ({r['run_s']:.1f} s)", flush=True)
     summary = summarise(rows)
     table = table_from_columns(COLUMNS, summary, right=range(1, len(COLUMNS)))
     print()
@@ -149,8 +202,9 @@ def main(argv=None) -> int:
         write_markdown(args.markdown, cmd, table, notes=[
             f"Seeds {args.seed}..{args.seed + args.count - 1} per family and N, start grid"
             f" spacing {args.spacing:g} d, models {', '.join(models)}"
-            f" (defaults; the centralised baseline at N <= {args.centralised_max_n},"
-            " double integrators only)."
+            f" (defaults; controllers {', '.join(ctrls)}: the centralised baseline at"
+            f" N <= {args.centralised_max_n}, the stacked MILP at N <= {args.milp_max_n} with"
+            f" {args.milp_time_limit:g} s for HiGHS, both double integrators only)."
             " Success: every task satisfied, 0 collisions (samples and between them), 0"
             " solver failures."])
     return 0

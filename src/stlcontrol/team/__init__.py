@@ -7,6 +7,7 @@ a decentralised controller (docs/teams.md).
 - :mod:`.tasks`: the controller's reading of the tasks (goals, pair parts, cover points).
 - :mod:`.controller`: :class:`TeamController` (nominal + per-agent barrier QP).
 - :mod:`.simulate`, :mod:`.metrics`: closed loop, separation between samples, verdicts.
+- :mod:`.milp`: the stacked MILP baseline (:func:`~.milp.solve_stacked_milp`).
 """
 
 from .controller import TeamConfig, TeamController

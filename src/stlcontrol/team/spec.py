@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from ..errors import STLError
@@ -83,11 +83,12 @@ def qualified_text(phi: Formula, agent: Agent) -> str:
                   else m.group(1), to_text(phi))
 
 
-def rename_signals(node, prefix: str):
+def rename_signals(node, prefix: str | Callable[[str], str]):
     """A copy of a formula or expression tree with every signal ``s`` renamed
-    ``prefix + s`` (built node by node: no parse)."""
+    ``prefix + s`` (``prefix`` a string), or ``prefix(s)`` (a callable); built node by
+    node: no parse."""
     if isinstance(node, Var):
-        return Var(prefix + node.name)
+        return Var(prefix(node.name) if callable(prefix) else prefix + node.name)
     if not dataclasses.is_dataclass(node):
         return node
     changes = {}

@@ -1,0 +1,85 @@
+"""The stacked MILP baseline of a team (stlcontrol.team.milp): its polygons imply the round
+predicates, its plan keeps the separation between samples, and it refuses what it cannot
+encode, naming the agent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stlcontrol.stl.semantics import robustness
+from stlcontrol.team import parse_team_scenario
+from stlcontrol.team.milp import (
+    _difference_polygon,
+    solve_stacked_milp,
+    stacked_system,
+    team_formula,
+)
+from stlcontrol.team.model import TeamError
+from stlcontrol.team.spec import parse_team
+
+DI = {"kind": "double_integrator", "dim": 2, "u_max": 1.0}
+
+
+def _crossing(t_final: float = 12.0):
+    data = {"team": {"separation": 0.5},
+            "agents": [{"name": "a", "system": DI, "start": [-3.0, 0.0], "goal": [3.0, 0.0]},
+                       {"name": "b", "system": DI, "start": [3.0, 0.2], "goal": [-3.0, 0.2]}],
+            "simulation": {"t_final": t_final, "dt": 0.1},
+            "spec": {"each": "F[0, 10] norm(p - {goal}) <= 0.5"}}
+    return parse_team_scenario(data, "crossing")
+
+
+@pytest.mark.parametrize("op", ["<=", ">="])
+def test_the_difference_polygon_implies_the_round_predicate(op):
+    scen = _crossing()
+    r = 0.7
+    pred = parse_team(f"norm(a.p - b.p) {op} {r}", scen.team, "test")
+    poly = _difference_polygon(pred, 8)
+    assert poly is not None
+    rng = np.random.default_rng(3)
+    D = rng.uniform(-1.2, 1.2, size=(4000, 2))
+    trace = {"a.x": D[:, 0], "a.y": D[:, 1], "b.x": np.zeros(len(D)), "b.y": np.zeros(len(D))}
+    # each sample on its own: robustness of the predicate itself at every time
+    holds_poly = np.array([robustness(poly, {k: v[i:i + 1] for k, v in trace.items()}, 1.0)[0]
+                           >= 0 for i in range(0, len(D), 10)])
+    dist = np.linalg.norm(D[::10], axis=1)
+    round_ok = dist <= r if op == "<=" else dist >= r
+    assert np.all(round_ok[holds_poly])          # the polygon implies the disc (or outside)
+    assert holds_poly.sum() > 0.5 * round_ok.sum()  # and is not empty
+
+
+def test_the_team_formula_has_every_pairs_separation():
+    data = {"team": {"count": 4, "name": "r{i}", "system": DI, "layout": "line",
+                     "spacing": 2.0, "separation": 0.5},
+            "simulation": {"t_final": 10.0, "dt": 0.1},
+            "spec": {"each": "F[0, 8] norm(p - {start}) <= 0.5"}}
+    scen = parse_team_scenario(data, "line")
+    text = str(team_formula(scen, 10.0))
+    for i in range(1, 5):
+        for j in range(i + 1, 5):
+            assert f"r{i}__x - r{j}__x" in text.replace("(", "").replace(")", "")
+    assert "." not in "".join(stacked_system(scen.team).state_names)
+
+
+def test_the_plan_keeps_the_separation_between_samples():
+    scen = _crossing()
+    out = solve_stacked_milp(scen, time_limit=60.0)
+    assert out.has_plan and out.time_to_first_plan_s <= out.total_s
+    res = out.replay
+    assert res.sep.min_between >= scen.separation    # exact, between samples
+    assert res.collisions == 0
+    assert all(t["satisfied"] for t in res.tasks)
+    assert out.success
+
+
+def test_unicycles_are_refused_naming_the_agent():
+    UNI = {"kind": "unicycle", "v_max": 1.0, "omega_max": 2.0}
+    data = {"team": {"separation": 0.5},
+            "agents": [{"name": "rover", "system": UNI, "x0": [0.0, 0.0, 0.0]},
+                       {"name": "b", "system": UNI, "x0": [3.0, 0.0, 0.0]}],
+            "simulation": {"t_final": 5.0, "dt": 0.1},
+            "spec": {"each": "F[0, 4] norm(p - [1, 1]) <= 0.5"}}
+    scen = parse_team_scenario(data, "uni")
+    with pytest.raises(TeamError, match="rover"):
+        solve_stacked_milp(scen, time_limit=1.0)
