@@ -200,3 +200,18 @@ def test_the_unicycle_filter_turns_a_unicycle_that_faces_its_neighbour():
     w = np.array([math.cos(heading) * U[0, 0] - ell * math.sin(heading) * U[0, 1],
                   math.sin(heading) * U[0, 0] + ell * math.cos(heading) * U[0, 1]])
     assert dq @ w >= -1e-9
+
+
+@pytest.mark.parametrize("phase", [0.0, 0.3])
+def test_the_unicycle_swap_is_solved(phase):
+    # 16 unicycles swap through the centre; at phase 0.3 they lock in a ring there without
+    # backing off (patience = 0), which this test also checks
+    uni = {"kind": "unicycle", "v_max": 1.0, "omega_max": 2.0}
+    scen = _swap(phase, system=uni)
+    res = simulate_team(scen, build_team_controller(scen))
+    assert res.satisfied and res.solver_failures == 0
+    assert _fine_min_distance_unicycle(res) >= scen.separation
+    if phase == 0.3:
+        res = simulate_team(scen, build_team_controller(scen, patience=0.0))
+        assert not res.satisfied
+        assert res.collisions == 0  # a deadlock, not a crash

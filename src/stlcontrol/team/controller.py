@@ -75,6 +75,10 @@ class TeamConfig:
         Which parked agents (nothing left to do) move out of an active neighbour's way:
         those near its target, or (``"path"``) also those near the straight segment ahead
         of it to its target (they step aside, perpendicular to it).
+    patience : float
+        Unicycles: seconds an active agent may stay stopped by the filter, in contact with
+        an agent of higher priority (earlier deadline), before it backs off for as long to
+        ``d_q`` away from its contacts (breaks gridlocks of three or more); 0: never.
     """
 
     margin: float = 0.3
@@ -86,9 +90,10 @@ class TeamConfig:
     relax_weight: float = 1e4
     share: str = "half"
     make_way: str = "path"
+    patience: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("margin", "tie_break", "reassign"):
+        for name in ("margin", "tie_break", "reassign", "patience"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise TeamError(f"{name} = {v!r} must be a number >= 0")
@@ -254,6 +259,10 @@ class TeamController:
         self._next_assign = 0.0
         self.events: list[dict] = []
         self.stats: list[StepStats] = []
+        N = len(self.plan.agents)
+        self._blocked = np.zeros(N, dtype=int)         # steps in a row the filter stopped it
+        self._backoff_until = np.full(N, -np.inf)
+        self._backoff_tgt = np.zeros((N, 2))
 
     def _decide_branches(self, P: np.ndarray) -> None:
         for i, st in enumerate(self.states):
@@ -453,6 +462,10 @@ class TeamController:
         c, sn = np.cos(th), np.sin(th)
         Q = P + self.ell * np.column_stack([c, sn])
         tgt, deadline, parked = self._plan_step(t, P)
+        backing = t < self._backoff_until
+        if backing.any():
+            tgt[backing] = self._backoff_tgt[backing]
+            parked = parked & ~backing
         R_tb = 3 * self.d_q + 4 * self.v_max * self.T
         # a row binds this step only within d_q + the most both points move in 2 dt
         R = max(self.d_q + 4 * self._w_max * self.dt, R_tb)
@@ -480,10 +493,46 @@ class TeamController:
                                  sn * U_nom[:, 0] + self.ell * c * U_nom[:, 1]])
         ag, G, g = self._rows_unicycle(Q, pairs)
         W_f, stats = self._solve_rows(ag, G, g, W_nom, None, len(pairs), box=Minv)
+        if self.config.patience > 0 and len(pairs):
+            self._back_off(t, Q, W_nom, W_f, deadline, parked | backing, pairs)
         U = np.clip(np.einsum("kij,kj->ki", Minv, W_f), self.u_min, self.u_max)
         stats.time_s = time.perf_counter() - t0
         self.stats.append(stats)
         return U
+
+    def _back_off(self, t, Q, W_nom, W_f, deadline, idle, pairs) -> None:
+        """Gridlock: an active agent that the filter has stopped for ``patience`` seconds
+        and that is in contact with an agent of higher priority (earlier deadline; ties: the
+        lower index) backs off, for ``patience`` seconds, to ``d_q`` straight away from its
+        contacts. Why: three or more agents pressing on each other in a cycle are each held
+        by two rows at once, and no right-hand turn frees any of them; the agent that gives
+        way opens the cycle, and the order makes exactly one of two give way."""
+        speed_nom = np.linalg.norm(W_nom, axis=1)
+        stopped = (~idle) & (speed_nom > 0.25 * self.v_max) & \
+            (np.linalg.norm(W_f, axis=1) < 0.2 * speed_nom)
+        self._blocked = np.where(stopped, self._blocked + 1, 0)
+        due = np.flatnonzero(self._blocked * self.dt >= self.config.patience - 1e-9)
+        if not len(due):
+            return
+        i, j = pairs[:, 0], pairs[:, 1]
+        gap = np.linalg.norm(Q[i] - Q[j], axis=1) - self.d_q
+        contact = gap < 0.25 * self.d_q
+        i, j = i[contact], j[contact]
+        for k in due:
+            others = np.concatenate([j[i == k], i[j == k]])
+            if not len(others):
+                continue
+            dl = deadline[others]
+            higher = (dl < deadline[k]) | ((dl == deadline[k]) & (others < k))
+            if not higher.any():
+                continue
+            away = Q[k] - Q[others].mean(axis=0)
+            nrm = float(np.linalg.norm(away))
+            away = away / nrm if nrm > 0 else -W_nom[k] / max(speed_nom[k], 1e-300)
+            self._backoff_tgt[k] = Q[k] + self.d_q * away
+            self._backoff_until[k] = t + self.config.patience
+            self._blocked[k] = 0
+            self.events.append({"t": t, "agent": self.team.names[k], "event": "back off"})
 
     def _rows_unicycle(self, Q, pairs):
         """Rows ``G w_i <= g`` on the look-ahead points' velocities: for each pair
