@@ -48,13 +48,13 @@ CONTROLLERS = ("decentralised", "centralised", "milp")
 
 def run_one(family: str, n: int, seed: int, controller: str = "decentralised",
             spacing: float = SPACING, model: str = "double_integrator",
-            milp_time_limit: float = 60.0) -> dict:
+            milp_time_limit: float = 60.0, milp_threads: int | None = 1) -> dict:
     table = team_instance(family, n, seed, spacing, model=model)
     scen = parse_team_scenario(table, table["name"])
     t0 = time.perf_counter()
     plan_s = float("nan")
     if controller == "milp":
-        out = solve_stacked_milp(scen, time_limit=milp_time_limit)
+        out = solve_stacked_milp(scen, time_limit=milp_time_limit, threads=milp_threads)
         res = out.replay
         plan_s = out.time_to_first_plan_s
         ok = out.success
@@ -151,6 +151,8 @@ def main(argv=None) -> int:
                     help="run the stacked MILP (when listed) at N up to this")
     ap.add_argument("--milp-time-limit", type=float, default=60.0,
                     help="seconds for HiGHS per stacked MILP")
+    ap.add_argument("--milp-threads", type=int, default=1,
+                    help="HiGHS threads of the stacked MILP (default 1; 0: HiGHS's default)")
     ap.add_argument("--spacing", type=float, default=SPACING,
                     help=f"start grid spacing in separations (default {SPACING:g}; smaller:"
                          " denser teams)")
@@ -180,7 +182,7 @@ def main(argv=None) -> int:
                 for seed in range(args.seed, args.seed + args.count):
                     for ctrl in [c for c in ctrls if n <= max_n[c]]:
                         r = run_one(fam, n, seed, ctrl, args.spacing, model,
-                                    args.milp_time_limit)
+                                    args.milp_time_limit, args.milp_threads or None)
                         rows.append(r)
                         print(f"{model[:7]} {fam:10s} N={r['n']:3d} {r['controller'][:7]}"
                               f" seed={seed}: "

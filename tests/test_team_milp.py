@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stlcontrol.errors import SolverError
 from stlcontrol.stl.semantics import robustness
 from stlcontrol.team import parse_team_scenario
 from stlcontrol.team.milp import (
@@ -83,3 +84,12 @@ def test_unicycles_are_refused_naming_the_agent():
     scen = parse_team_scenario(data, "uni")
     with pytest.raises(TeamError, match="rover"):
         solve_stacked_milp(scen, time_limit=1.0)
+
+
+def test_a_model_that_highs_did_not_run_is_an_error_not_a_missing_plan():
+    # HiGHS sizes its thread pool at a process's first solve and then leaves a model that
+    # asks for another count unsolved ("Not Set"): that must not read as "no plan found"
+    scen = _crossing()
+    solve_stacked_milp(scen, time_limit=10.0)            # the process's thread count
+    with pytest.raises(SolverError, match="did not run"):
+        solve_stacked_milp(scen, time_limit=10.0, threads=97)

@@ -25,6 +25,11 @@ Per step, for N double integrators (docs/teams.md, "Controller"):
    ``dp' u_j <= b_ij / 2``. The QP (DAQP) is solved only for agents whose nominal input
    breaks a row; when it is infeasible, a relaxed QP (one slack, large weight) is solved and
    the step counts as relaxed.
+
+Unicycles (docs/teams.md, "Unicycles"): the same rules on the look-ahead point
+``q = p + l (cos theta, sin theta)``, a single integrator in ``w = M(theta) (v, omega)``;
+barrier ``|q_i - q_j| - d_q``, the filter solved in w with the input box as rows, and
+backing off out of gridlocks (``patience``).
 """
 
 from __future__ import annotations

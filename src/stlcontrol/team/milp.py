@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import SolverError
 from ..stl.ast import And, Formula, Or, Predicate, TrueF
 from ..stl.expr import BinOp, Call, Const, Expr, Vector
 from .model import Team, TeamError
@@ -233,7 +234,7 @@ def team_state_box(scen) -> dict[str, float]:
 
 def solve_stacked_milp(scen, time_limit: float = 60.0, grid_dt: float = GRID_DT,
                        sides: int = SIDES, objective: str = "none",
-                       threads: int | None = 1, between: str = "auto",
+                       threads: int | None = None, between: str = "auto",
                        state_bounds=None) -> StackedMILPResult:
     """Plan the team of ``scen`` with one MILP over the stacked system (module doc).
 
@@ -250,7 +251,10 @@ def solve_stacked_milp(scen, time_limit: float = 60.0, grid_dt: float = GRID_DT,
     objective : {"none", "robustness", "input"}, optional
         ``"none"`` (default): stop at the first feasible plan (time to first plan).
     threads : int, optional
-        HiGHS threads (1: as the team controller, one core).
+        HiGHS threads (None: HiGHS's default). HiGHS sizes its global thread pool at the
+        first solve of the process and then does not run a model asking for another count
+        (its status stays "Not Set"): pass the same value in every solve of a process
+        (``benchmarks/multi_agent.py --milp-threads``, default 1).
     between : {"auto", "grid"}, optional
         ``"auto"``: every ``G`` operand (the separation) also between grid points (the
         hull); ``"grid"``: at grid points only (a weaker program; the replay still counts
@@ -275,6 +279,11 @@ def solve_stacked_milp(scen, time_limit: float = 60.0, grid_dt: float = GRID_DT,
                      sample_dt=scen.dt, replay=False, between=between,
                      state_bounds=state_bounds)
     total = time.perf_counter() - t0
+    if res.status == "Not Set":
+        # HiGHS did not run the model (another thread count than the process's first solve)
+        raise SolverError(f"team {scen.name!r}: HiGHS did not run the stacked MILP (status"
+                          f" 'Not Set'; threads = {threads!r}: a process must use one thread"
+                          " count for every HiGHS solve)")
     has = bool(res.has_solution and res.inputs is not None)
     first = float("nan")
     if res.incumbents:
