@@ -320,14 +320,19 @@ def test_random_formulas_long_windows(phi, tr, until):
 
 
 def _brute(phi, tr, until, n):
-    """The robustness from the definitions, one sample at a time (O(n w^2); tiny traces)."""
+    """The robustness from the definitions, one sample at a time (O(n w^2); tiny traces),
+    and whether a predicate evaluated to NaN somewhere (inf - inf: both paths raise then,
+    while Python's min and max can hide a NaN operand)."""
     memo = {}
+    saw_nan = []
 
     def rho(node):
         if id(node) in memo:
             return memo[id(node)]
         if isinstance(node, Predicate):
             v = np.broadcast_to(np.asarray(node.h.evaluate(tr), dtype=float), (n,)).copy()
+            if np.isnan(v).any():
+                saw_nan.append(True)
         elif isinstance(node, TrueF):
             v = np.ones(n)
         elif isinstance(node, Not):
@@ -355,7 +360,8 @@ def _brute(phi, tr, until, n):
         memo[id(node)] = v
         return v
 
-    return rho(phi)
+    out = rho(phi)
+    return out, bool(saw_nan)
 
 
 @settings(max_examples=200, deadline=None)
@@ -364,8 +370,8 @@ def test_random_formulas_match_the_definitions(phi, tr, until):
     """Both paths against the definitions (the numpy one always; numba's when installed)."""
     n = len(tr["x"])
     with np.errstate(invalid="ignore"):
-        want = _brute(phi, tr, until, n)
-    if np.isnan(want).any():  # inf - inf: an error on both paths (tested elsewhere)
+        want, saw_nan = _brute(phi, tr, until, n)
+    if saw_nan or np.isnan(want).any():  # inf - inf: an error on both paths (tested elsewhere)
         return
     assert np.array_equal(robustness(phi, tr, until=until, kernel="numpy"), want), phi
     if kernels.numba_available():
@@ -388,7 +394,7 @@ def test_table_of_values(phi, x_values, want, kernel):
     tr = {"x": np.array(x_values, dtype=float)}
     got = robustness(phi, tr, kernel="numpy") if kernel == "numpy" else compiled(phi, tr)
     assert np.array_equal(got, np.array(want, dtype=float)), got
-    assert np.array_equal(_brute(phi, tr, "standard", len(x_values)), got)
+    assert np.array_equal(_brute(phi, tr, "standard", len(x_values))[0], got)
 
 
 def test_an_unimportable_numba_falls_back_to_numpy(tmp_path):
