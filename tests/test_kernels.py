@@ -1,9 +1,9 @@
 """The compiled (numba) robustness path against the numpy one: same values, same errors.
 
-stlcontrol.stl.kernels chooses the path; every test here that runs the compiled kernels skips
-when numba is not installed (it is in the dev extra, so CI runs them). Values are compared
-with ``np.array_equal`` (exact; ``-0.0 == 0.0``: the sign of a zero is not specified by either
-path).
+stlcontrol.stl.kernels chooses the path; the tests here run the compiled kernels and need
+numba, which the dev extra installs (without it they fail, the first one saying why). Values
+are compared with ``np.array_equal`` (exact; ``-0.0 == 0.0``: the sign of a zero is not
+specified by either path).
 """
 
 from __future__ import annotations
@@ -38,7 +38,12 @@ from stlcontrol.stl.sliding import window_max, window_min
 INF = math.inf
 x, y = signal("x"), signal("y")
 
-numba_only = pytest.mark.skipif(not kernels.numba_available(), reason="numba not installed")
+
+
+def test_numba_is_installed_with_the_dev_extra():
+    """The compiled path's tests below need numba, which ``pip install -e '.[dev]'``
+    installs: without it they fail here first, with the reason, rather than being skipped."""
+    assert kernels.numba_available(), "numba is missing: pip install -e '.[dev]'"
 
 
 class _NumpyPathRan(AssertionError):
@@ -181,7 +186,6 @@ def _ref(v, lo, hi, op, acc=None):
     return (np.minimum if op == "min" else np.maximum)(acc, w)
 
 
-@numba_only
 @pytest.mark.parametrize("n", [1, 2, 7, 23, 24, 25, 100, 1023, 1024, 1025, 5000, 9001])
 @pytest.mark.parametrize("w", [1, 2, 3, 8, 16, 23, 24, 25, 40, 101, 4095, 4096, 4097, 9001])
 def test_window_kernel_matches_sliding(n, w):
@@ -200,7 +204,6 @@ def test_window_kernel_matches_sliding(n, w):
                 assert np.array_equal(got, want), (n, w, lo, op, a is None)
 
 
-@numba_only
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.sampled_from([-1.0, 0.0, 1.0, 2.0, INF, -INF]) | st.floats(-5, 5),
                 min_size=1, max_size=300),
@@ -212,7 +215,6 @@ def test_window_kernel_random(vals, lo, w, op, acc):
     assert np.array_equal(_window(v, lo, lo + w, op, a), _ref(v, lo, lo + w, op, a))
 
 
-@numba_only
 def test_window_kernel_counts_nan_and_reads_only_from_lo():
     k = _kernel()
     v = np.arange(50.0)
@@ -296,7 +298,6 @@ def _traces(draw, max_n=400):
     return tr
 
 
-@numba_only
 @settings(max_examples=300, deadline=None)
 @given(_formulas(), _traces(), st.sampled_from(["standard", "paper"]))
 def test_random_formulas_same_values(phi, tr, until):
@@ -310,7 +311,6 @@ def test_random_formulas_same_values(phi, tr, until):
     assert np.array_equal(ref, compiled(phi, tr, until=until)), phi
 
 
-@numba_only
 @settings(max_examples=40, deadline=None)
 @given(_formulas(depth=2, span=3000), _traces(max_n=12000), st.sampled_from(["standard", "paper"]))
 def test_random_formulas_long_windows(phi, tr, until):
@@ -367,15 +367,14 @@ def _brute(phi, tr, until, n):
 @settings(max_examples=200, deadline=None)
 @given(_formulas(depth=3, span=12), _traces(max_n=40), st.sampled_from(["standard", "paper"]))
 def test_random_formulas_match_the_definitions(phi, tr, until):
-    """Both paths against the definitions (the numpy one always; numba's when installed)."""
+    """Both paths against the definitions."""
     n = len(tr["x"])
     with np.errstate(invalid="ignore"):
         want, saw_nan = _brute(phi, tr, until, n)
     if saw_nan or np.isnan(want).any():  # inf - inf: an error on both paths (tested elsewhere)
         return
     assert np.array_equal(robustness(phi, tr, until=until, kernel="numpy"), want), phi
-    if kernels.numba_available():
-        assert np.array_equal(compiled(phi, tr, until=until), want), phi
+    assert np.array_equal(compiled(phi, tr, until=until), want), phi
 
 
 @pytest.mark.parametrize("phi, x_values, want", [
@@ -389,8 +388,6 @@ def test_random_formulas_match_the_definitions(phi, tr, until):
 ])
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])
 def test_table_of_values(phi, x_values, want, kernel):
-    if kernel == "numba" and not kernels.numba_available():
-        pytest.skip("numba not installed")
     tr = {"x": np.array(x_values, dtype=float)}
     got = robustness(phi, tr, kernel="numpy") if kernel == "numpy" else compiled(phi, tr)
     assert np.array_equal(got, np.array(want, dtype=float)), got
@@ -427,7 +424,6 @@ def test_an_unimportable_numba_falls_back_to_numpy(tmp_path):
     subprocess.run([sys.executable, "-c", code], check=True, env=env)
 
 
-@numba_only
 def test_compiled_kernels_are_cached_on_disk(tmp_path):
     """A second process loads the kernels from numba's cache instead of compiling them."""
     code = (
@@ -462,7 +458,6 @@ ISSUE = {
 }
 
 
-@numba_only
 @pytest.mark.parametrize("key", list(ISSUE))
 @pytest.mark.parametrize("n", [1, 50, 151, 1001, 1051, 30000])
 @pytest.mark.parametrize("until", ["standard", "paper"])
@@ -473,7 +468,6 @@ def test_issue_formulas(key, n, until):
     assert np.array_equal(ref, got)
 
 
-@numba_only
 def test_shared_nodes_and_mixed_operators():
     n = 5000
     rng = np.random.default_rng(3)
@@ -497,7 +491,6 @@ def test_shared_nodes_and_mixed_operators():
 # Traces: layouts, dtypes, dt, names, errors
 
 
-@numba_only
 def test_layouts_dtypes_names_and_dt():
     n = 3000
     rng = np.random.default_rng(5)
@@ -526,7 +519,6 @@ def _error(phi, tr, **kw):
     return type(info.value), str(info.value)
 
 
-@numba_only
 @pytest.mark.parametrize("where", [0, 2, 9, 500, 2999])
 @pytest.mark.parametrize("phi", [
     Always(x >= 0, 0, 10), Eventually(x >= 0, 5, 40), Eventually(x >= 0, 4000, 5000),
@@ -543,7 +535,6 @@ def test_nan_in_trace_same_error(phi, where, until):
         _error(phi, tr, until=until, kernel="numpy")
 
 
-@numba_only
 @pytest.mark.parametrize("phi", [
     Always(Call("sqrt", x) >= 0, 0, 10),  # sqrt of a negative sample: NaN
     Always(0.0 * x >= 0, 0, 10),  # 0 * inf
@@ -558,7 +549,6 @@ def test_nan_from_predicate_same_error(phi):
         assert _error(phi, tr, kernel="numba") == _error(phi, tr, kernel="numpy")
 
 
-@numba_only
 def test_other_trace_errors_unchanged():
     tr = {"x": np.zeros(3000), "y": np.zeros(3000)}
     bad = dict(tr, x=np.where(np.arange(3000) == 7, np.nan, 0.0))
@@ -572,9 +562,8 @@ def test_other_trace_errors_unchanged():
             _error(phi, trace, dt=dt, kernel="numpy")
 
 
-@numba_only
 def test_agrees_with_rtamt_on_long_traces():
-    rtamt = pytest.importorskip("rtamt")
+    import rtamt
     n = 3000
     rng = np.random.default_rng(11)
     tr = {"x": rng.normal(0, 2, n), "y": rng.normal(0, 2, n)}
