@@ -70,6 +70,13 @@ def least_time(distance: float, speed: float, accel: float, v0: float) -> float:
     return float("nan")
 
 
+def travel_phrase(speed: float, accel: float, v0: float) -> str:
+    """How :func:`least_time` covered the distance, for messages (same units as given)."""
+    if np.isfinite(speed) and speed > 0:
+        return f"at the largest speed {speed:.4g}"
+    return f"at the largest acceleration {accel:.4g} from speed {v0:.4g}"
+
+
 def drift_speed(system, x0: np.ndarray) -> float:
     """Speed of the position states at x0 with zero input (the drift's position part)."""
     names = tuple(getattr(system, "position_names", ()) or ())
@@ -108,8 +115,7 @@ def precheck(system, decomposition, x0, t0: float = 0.0) -> list[Finding]:
             need = least_time(distance, speed, accel, v0)
             left = task.b - t0
             if np.isfinite(need) and need > left + _TOL:
-                how = (f"at the largest speed {speed:.4g}" if np.isfinite(speed) and speed > 0
-                       else f"at the largest acceleration {accel:.4g} from speed {v0:.4g}")
+                how = travel_phrase(speed, accel, v0)
                 out.append(Finding("deadline", task.name,
                                    f"Eventually task {task.name!r} is {distance:.4g} away at"
                                    f" the start: covering it {how} takes at least"

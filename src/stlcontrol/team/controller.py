@@ -412,15 +412,10 @@ class TeamController:
         R = self.d_safe + vr * vr / (2 * 2 * self.alpha) + 2 * vr * self.dt + self.d_safe
         R_tb = 3 * self.d_safe + self.v_max ** 2 / (2 * self.alpha)
         R = max(R, R_tb)
-        pairs = (cKDTree(P).query_pairs(R, output_type="ndarray")
-                 if self.d_safe > 0 and len(P) > 1 else np.zeros((0, 2), dtype=int))
-        if len(pairs) and parked.any():
-            tgt, parked = self._make_way(P, tgt, parked, pairs)
+        pairs, tgt, parked = self._neighbours(P, R, tgt, parked)
         E = tgt - P
         dist = np.linalg.norm(E, axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            need = np.where(np.isfinite(deadline) & (deadline > t + self.T),
-                            1.5 * dist / np.maximum(deadline - t, self.T), 0.0)
+        need = self._needed_speed(dist, deadline, t)
         vcap = np.maximum(self.v_max, np.minimum(need, 3 * self.v_max))
         speed = np.minimum(np.minimum(vcap, np.sqrt(self.a * dist)), dist / (2 * self.T))
         direction = np.divide(E, dist[:, None], out=np.zeros_like(E), where=dist[:, None] > 0)
@@ -474,15 +469,10 @@ class TeamController:
         R_tb = 3 * self.d_q + 4 * self.v_max * self.T
         # a row binds this step only within d_q + the most both points move in 2 dt
         R = max(self.d_q + 4 * self._w_max * self.dt, R_tb)
-        pairs = (cKDTree(Q).query_pairs(R, output_type="ndarray")
-                 if self.d_safe > 0 and len(Q) > 1 else np.zeros((0, 2), dtype=int))
-        if len(pairs) and parked.any():
-            tgt, parked = self._make_way(Q, tgt, parked, pairs)
+        pairs, tgt, parked = self._neighbours(Q, R, tgt, parked)
         E = tgt - Q
         dist = np.linalg.norm(E, axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            need = np.where(np.isfinite(deadline) & (deadline > t + self.T),
-                            1.5 * dist / np.maximum(deadline - t, self.T), 0.0)
+        need = self._needed_speed(dist, deadline, t)
         vcap = np.minimum(np.maximum(self.v_max, need), self.a)
         speed = np.minimum(vcap, dist / (2 * self.T))
         direction = np.divide(E, dist[:, None], out=np.zeros_like(E), where=dist[:, None] > 0)
@@ -566,6 +556,22 @@ class TeamController:
         if not rows_a:
             return np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros(0)
         return np.concatenate(rows_a), np.vstack(rows_G), np.concatenate(rows_g)
+
+    def _neighbours(self, P, R, tgt, parked):
+        """The pairs of points ``P`` within ``R`` of each other (cKDTree), and the targets
+        and parked flags after parked agents made way for their neighbours."""
+        pairs = (cKDTree(P).query_pairs(R, output_type="ndarray")
+                 if self.d_safe > 0 and len(P) > 1 else np.zeros((0, 2), dtype=int))
+        if len(pairs) and parked.any():
+            tgt, parked = self._make_way(P, tgt, parked, pairs)
+        return pairs, tgt, parked
+
+    def _needed_speed(self, dist, deadline, t: float) -> np.ndarray:
+        """1.5 times the mean speed that covers ``dist`` by the deadline (0 without one, or
+        when it is within two control periods)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(np.isfinite(deadline) & (deadline > t + self.T),
+                            1.5 * dist / np.maximum(deadline - t, self.T), 0.0)
 
     def _make_way(self, P, tgt, parked, pairs):
         """A parked agent within ``2 D_s`` of an active neighbour's target moves to

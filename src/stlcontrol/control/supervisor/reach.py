@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from ..precheck import least_time
+from ..precheck import least_time, travel_phrase
 from .events import Event
 
 
@@ -42,10 +40,7 @@ def reach_step(names, windows, satisfied, ev_off, rho, t: float, travel, speed_n
         if not (math.isfinite(need) and need > left + tol):
             continue
         out[k] = True
-        how = (f"at the largest speed {speed * length:.4g}"
-               if np.isfinite(speed) and speed > 0 else
-               f"at the largest acceleration {accel * length:.4g} from speed"
-               f" {speed_now * length:.4g}")
+        how = travel_phrase(speed * length, accel * length, speed_now * length)
         events.append(Event("lost", name, f"lost {name}: {distance * length:.4g} away at"
                             f" {t:g} s; covering it {how} takes at least {need:.4g} s, and"
                             f" its window closes in {left:.4g} s"))
