@@ -15,21 +15,27 @@ from ..errors import ScenarioError, STLError
 from ..outputs import remove_stale
 from ..stats import wilson_interval
 from .run import Job, apply_params, run_key, run_seed
-from .spec import Parameter, SweepSpec, parse_sweep
+from .spec import SweepSpec, candidates, parse_sweep
 from .store import RunStore
+from .team_run import team_summary
 
 
 def load_sweep(scenario: str | Path | dict) -> tuple[dict, str, SweepSpec]:
     """The scenario's raw table, its source name and its validated ``[sweep]`` table.
 
-    ``scenario`` is a shipped name, a TOML path, or a table as :mod:`tomllib` reads one.
+    ``scenario`` is a shipped name (a team scenario's too), a TOML path, or a table as
+    :mod:`tomllib` reads one. A team scenario (a ``[team]`` or ``[[agents]]`` table) has a
+    team sweep (:mod:`.team_spec`; ``spec.team`` is true).
     """
     from ..scenario import _SCHEMA, parse_scenario, read_scenario_table
+    from ..team.scenario import is_team_table
 
     if isinstance(scenario, dict):
         data, source = scenario, str(scenario.get("name", "<table>"))
     else:
-        data, source = read_scenario_table(scenario)
+        data, source = read_scenario_table(_team_path(scenario) or scenario)
+    if is_team_table(data):
+        return _load_team_sweep(data, source)
     scen = parse_scenario(data, source)  # the scenario itself must be valid
     if "sweep" not in data:
         raise ScenarioError(f"{source}: no [sweep] table: add one to say what varies (see "
@@ -41,29 +47,26 @@ def load_sweep(scenario: str | Path | dict) -> tuple[dict, str, SweepSpec]:
     return data, source, spec
 
 
-#: A normal distribution is checked at its mean and this many standard deviations either
-#: side: a draw outside the key's range would be an error row, counted as a failure.
-NORMAL_CHECK_STDS = 3.0
+def _team_path(scenario: str | Path) -> Path | None:
+    """The file of a shipped team scenario named ``scenario`` (not a path), or None."""
+    from ..team.scenario import team_scenario_path
+
+    if Path(scenario).is_file():
+        return None
+    return team_scenario_path(str(scenario))
 
 
-def _candidates(p: Parameter) -> list[tuple[Any, str]]:
-    """Values that stand for a distribution when the sweep's values are checked, each with
-    a note for the error message: every listed value; both ends and the middle of a uniform
-    range (the middle is not an integer where the ends are, which an integer key refuses);
-    the mean of a normal and 3 standard deviations either side of it."""
-    if p.distribution == "values":
-        return [(v, "") for v in p.args]
-    if p.distribution == "uniform":
-        lo, hi = p.args
-        return [(lo, ""), (hi, ""), (0.5 * (lo + hi), "")]
-    mean, std = p.args
-    k = NORMAL_CHECK_STDS
+def _load_team_sweep(data: dict, source: str) -> tuple[dict, str, SweepSpec]:
+    from ..team import parse_team_scenario
+    from .team_spec import check_team_values, parse_team_sweep
 
-    def note(sign: str) -> str:
-        return (f" (the normal's mean {sign} {k:g} std: a draw this far out would be an error"
-                " row; use a uniform range or a smaller std)")
-
-    return [(mean, ""), (mean - k * std, note("-")), (mean + k * std, note("+"))]
+    parse_team_scenario(data, source)  # the scenario itself must be valid
+    if "sweep" not in data:
+        raise ScenarioError(f"{source}: no [sweep] table: add one to say what varies (see "
+                            "docs/sweeps.md, 'Team scenarios')")
+    spec = parse_team_sweep(data["sweep"], source, data)
+    check_team_values(data, source, spec)
+    return data, source, spec
 
 
 def check_values(data: dict, source: str, spec: SweepSpec) -> None:
@@ -80,7 +83,7 @@ def check_values(data: dict, source: str, spec: SweepSpec) -> None:
     # the fixed uncertainty first, with no value applied, so that its error names it
     checks: list[tuple[str, dict]] = [("sweep.uncertainty", {})]
     checks += [(f"sweep.vary.{p.name!r} = {v!r}{note}", {p.name: v})
-               for p in spec.parameters for v, note in _candidates(p)]
+               for p in spec.parameters for v, note in candidates(p)]
     for where, params in checks:
         try:
             table, unc = apply_params(data, params, 0, spec.uncertainty, adds)
@@ -99,14 +102,14 @@ def plan_jobs(data: dict, spec: SweepSpec, samples: int | None = None,
     """Every run of the sweep, in order, with its key."""
     seed = spec.seed if seed is None else seed
     adds = tuple(p.name for p in spec.parameters if p.add)
+    stop = stop_when_decided and not spec.team  # a team run always runs to its end
     jobs = []
     for i, params in enumerate(spec.draws(samples, seed)):
         s = run_seed(seed, i)
-        key = run_key(data, params, s, spec.method, spec.uncertainty, adds,
-                      stop_when_decided)
+        key = run_key(data, params, s, spec.method, spec.uncertainty, adds, stop)
         jobs.append(Job(i, key, data, params, s, spec.method,
                         spec.time_limit if time_limit is None else time_limit,
-                        spec.uncertainty, adds, stop_when_decided))
+                        spec.uncertainty, adds, stop, spec.team))
     return jobs
 
 
@@ -140,6 +143,7 @@ def summarise(rows: list[dict], spec: SweepSpec, wall_s: float, workers: Any,
                    "run_total_s_median": med, "workers": workers},
         "design": spec.design,
         "parameters": [p.name for p in spec.parameters],
+        **({"team": team_summary(rows)} if spec.team else {}),
     }
 
 
@@ -240,9 +244,9 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
     drawn: list[str] = []
     if figures and rows:
         from ..report.sweep_plots import save_sweep_figures
-        from ..scenario import parse_scenario
 
-        drawn = [p.name for p in save_sweep_figures(rows, parse_scenario(data, source),
+        drawn = [p.name for p in save_sweep_figures(rows, _figure_scenario(data, source,
+                                                                           spec.team),
                                                     outdir)]
         summary["figures"] = drawn
         _write_json(outdir / "summary.json", summary)
@@ -251,6 +255,18 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
     import pandas as pd
 
     return pd.DataFrame(rows)
+
+
+def _figure_scenario(data: dict, source: str, team: bool):
+    """What the sweep figures draw the runs over: the scenario (its regions), or for a team
+    its name and no regions (the team's goals are drawn by ``stlcontrol run``'s figure)."""
+    if team:
+        from types import SimpleNamespace
+
+        return SimpleNamespace(name=str(data.get("name", Path(source).stem)), regions=())
+    from ..scenario import parse_scenario
+
+    return parse_scenario(data, source)
 
 
 def sweep_figure_names(outdir: str | Path) -> list[str]:

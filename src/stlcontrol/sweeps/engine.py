@@ -27,6 +27,7 @@ from contextlib import suppress
 from .. import interrupt
 from ..errors import STLError
 from .run import Job, blank_row, error_cells, run_job
+from .team_run import run_team_job
 
 #: Dask settings of the workers of our own LocalCluster (read when the workers start).
 LOCAL_WORKER_CONFIG = {
@@ -73,8 +74,14 @@ def _error_row(job: Job, exc: BaseException) -> dict:
     return {**blank_row(job, None), **error_cells(exc)}
 
 
+def execute_job(job: Job) -> dict:
+    """One job's row: a team run (:func:`~.team_run.run_team_job`) or a single-agent run
+    (:func:`~.run.run_job`)."""
+    return run_team_job(job) if job.team else run_job(job)
+
+
 def execute_serial(jobs: Iterable[Job], on_row: Callable[[dict], None],
-                   fn: Callable[[Job], dict] = run_job) -> None:
+                   fn: Callable[[Job], dict] = execute_job) -> None:
     """Run ``jobs`` one after the other in this process (``fn`` runs one job)."""
     for job in jobs:
         interrupt.check()
@@ -83,7 +90,7 @@ def execute_serial(jobs: Iterable[Job], on_row: Callable[[dict], None],
 
 def execute_dask(jobs: list[Job], on_row: Callable[[dict], None], *, workers: int | None = None,
                  scheduler: str | None = None, client=None,
-                 fn: Callable[[Job], dict] = run_job) -> None:
+                 fn: Callable[[Job], dict] = execute_job) -> None:
     """Run ``jobs`` on Dask; ``on_row`` is called in this process for every finished run
     (``fn`` runs one job on a worker: the engine's overhead is measured with a no-op)."""
     try:

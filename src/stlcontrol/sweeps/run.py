@@ -49,6 +49,8 @@ class Job:
     adds: tuple[str, ...] = ()
     #: Stop a run once its spec is certainly violated (``simulate(stop_when_decided=True)``).
     stop_when_decided: bool = True
+    #: A team scenario's run (:func:`~stlcontrol.sweeps.team_run.run_team_job`).
+    team: bool = False
 
 
 def run_key(data: dict, params: dict, seed: int, method: str, fixed: tuple = (),
@@ -155,7 +157,12 @@ METRIC_COLUMNS = ("satisfied", "robustness", "violating_samples", "distance",
                   "solve_ms_median", "solve_ms_p99", "solver_failures", "solver_retries",
                   "total_time_s", "decided_at",
                   "error", "error_traceback", "trace_x", "trace_y")
-
+#: The team metrics of a team run's row (:mod:`.team_run`), after the columns above; their
+#: Arrow types are :data:`stlcontrol.sweeps.store.TEAM_TYPES`.
+TEAM_COLUMNS = ("agents", "tasks", "tasks_satisfied", "min_distance", "min_distance_time",
+                "min_distance_pair", "min_distance_samples", "collisions",
+                "collisions_between_samples", "collisions_at_samples", "colliding_pairs",
+                "relaxed_qps", "qp_solves", "step_ms_median", "step_ms_max")
 
 
 def blank_row(job: Job, worker_pid: int | None) -> dict[str, Any]:
@@ -165,6 +172,8 @@ def blank_row(job: Job, worker_pid: int | None) -> dict[str, Any]:
                            "method": job.method, "worker_pid": worker_pid}
     row.update({f"param:{k}": _cell(v) for k, v in job.params.items()})
     row.update(dict.fromkeys(METRIC_COLUMNS))
+    if job.team:
+        row.update(dict.fromkeys(TEAM_COLUMNS))
     return row
 
 
@@ -200,6 +209,9 @@ def _controller(scenario, method: str):
 
 def run_job(job: Job) -> dict:
     """Run one job and return its row (never raises for a failed run)."""
+    if job.team:  # a team run: team_run.run_team_job (the engine calls execute_job)
+        raise ScenarioError(f"run {job.index}: a team scenario's job goes to"
+                            " stlcontrol.sweeps.team_run.run_team_job")
     from ..scenario import parse_scenario
     from ..sim.simulate import simulate
 

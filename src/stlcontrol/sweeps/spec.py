@@ -81,6 +81,8 @@ class SweepSpec:
     method: str = "decomposition"
     parameters: tuple[Parameter, ...] = ()
     uncertainty: tuple[tuple[str, Any], ...] = ()
+    #: A team scenario's sweep (:mod:`.team_spec`): its runs are team runs.
+    team: bool = False
 
     def draws(self, samples: int | None = None, seed: int | None = None) -> list[dict]:
         """Parameter values of every run, in order. Run i's values depend only on the seed
@@ -97,6 +99,31 @@ class SweepSpec:
             rng = np.random.default_rng([seed, i])
             out.append({p.name: p.draw(rng) for p in self.parameters})
         return out
+
+
+#: A normal distribution is checked at its mean and this many standard deviations either
+#: side: a draw outside the key's range would be an error row, counted as a failure.
+NORMAL_CHECK_STDS = 3.0
+
+
+def candidates(p: Parameter) -> list[tuple[Any, str]]:
+    """Values that stand for a distribution when the sweep's values are checked, each with
+    a note for the error message: every listed value; both ends and the middle of a uniform
+    range (the middle is not an integer where the ends are, which an integer key refuses);
+    the mean of a normal and 3 standard deviations either side of it."""
+    if p.distribution == "values":
+        return [(v, "") for v in p.args]
+    if p.distribution == "uniform":
+        lo, hi = p.args
+        return [(lo, ""), (hi, ""), (0.5 * (lo + hi), "")]
+    mean, std = p.args
+    k = NORMAL_CHECK_STDS
+
+    def note(sign: str) -> str:
+        return (f" (the normal's mean {sign} {k:g} std: a draw this far out would be an error"
+                " row; use a uniform range or a smaller std)")
+
+    return [(mean, ""), (mean - k * std, note("-")), (mean + k * std, note("+"))]
 
 
 def _product(lists):
@@ -229,7 +256,14 @@ def _check_name(name, source, state_names, controller_keys, cbf_keys, lets) -> N
                             f" ({hint})")
 
 
-def _parse_distribution(name, dist, source, design) -> Parameter:
+#: The parameter names ``add = true`` applies to (single-agent scenarios).
+ADDABLE = ("x0.", "x0[", "controller.", "cbf_design.")
+
+
+def _parse_distribution(name, dist, source, design, addable: tuple[str, ...] = ADDABLE,
+                        add_note: str = "x0, controller and cbf_design values only (a spec"
+                                        " binding or a noise level is set, not added)"
+                        ) -> Parameter:
     where = f"{source}: sweep.vary.{name!r}"
     if not isinstance(dist, dict):
         raise ScenarioError(f"{where} = {dist!r} must be a table such as "
@@ -241,9 +275,8 @@ def _parse_distribution(name, dist, source, design) -> Parameter:
     if len(kinds) != 1 or kinds[0] not in DISTRIBUTIONS:
         raise ScenarioError(f"{where} = {dist!r} needs exactly one of {', '.join(DISTRIBUTIONS)}"
                             " (and optionally add = true)")
-    if add and not (name.startswith(("x0.", "x0[", "controller.", "cbf_design."))):
-        raise ScenarioError(f"{where}: add = true applies to x0, controller and cbf_design"
-                            " values only (a spec binding or a noise level is set, not added)")
+    if add and not name.startswith(addable):
+        raise ScenarioError(f"{where}: add = true applies to {add_note}")
     kind = kinds[0]
     args = dist[kind]
     if not isinstance(args, list):

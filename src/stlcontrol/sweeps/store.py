@@ -9,7 +9,8 @@ second study sharing the directory) to ``other_runs.parquet``, both the same ato
 rerun reads all of them to skip the keys already done.
 
 Every file has one schema whatever the outcomes: the fixed columns have the Arrow types of
-:data:`FIXED_TYPES`, ``t_satisfied:<task>`` columns are float64, and a ``param:<name>``
+:data:`FIXED_TYPES` (a team sweep's team metrics those of :data:`TEAM_TYPES`),
+``t_satisfied:<task>`` and ``rho:<task>`` columns are float64, and a ``param:<name>``
 column is float64 when each of its values is a number and a string otherwise (arrays as
 JSON, as :func:`stlcontrol.sweeps.run._cell` writes them). So an all-failed sweep's file has
 the types of a successful one, and files of several sweeps concatenate.
@@ -43,11 +44,24 @@ FIXED_TYPES: dict[str, pa.DataType] = {
     "error_traceback": pa.string(), "trace_x": pa.list_(pa.float64()),
     "trace_y": pa.list_(pa.float64()),
 }
+#: Arrow type of every team metric column (run.py: ``TEAM_COLUMNS``), present in the rows of
+#: a team scenario's sweep.
+TEAM_TYPES: dict[str, pa.DataType] = {
+    "agents": pa.int64(), "tasks": pa.int64(), "tasks_satisfied": pa.int64(),
+    "min_distance": pa.float64(), "min_distance_time": pa.float64(),
+    "min_distance_pair": pa.string(), "min_distance_samples": pa.float64(),
+    "collisions": pa.int64(), "collisions_between_samples": pa.int64(),
+    "collisions_at_samples": pa.int64(), "colliding_pairs": pa.int64(),
+    "relaxed_qps": pa.int64(), "qp_solves": pa.int64(), "step_ms_median": pa.float64(),
+    "step_ms_max": pa.float64(),
+}
 #: The columns before the ``param:*`` ones.
 _HEAD = ("key", "index", "seed", "method", "worker_pid")
 
 PARAM_PREFIX = "param:"
 TASK_TIME_PREFIX = "t_satisfied:"
+#: A team task's robustness (team_run.py: ``TASK_RHO_PREFIX``).
+TASK_RHO_PREFIX = "rho:"
 
 
 class StoreError(STLError):
@@ -97,7 +111,9 @@ def column_type(name: str, values: Iterable) -> pa.DataType | None:
     """The Arrow type of column ``name`` holding ``values`` (None: inferred from them)."""
     if name in FIXED_TYPES:
         return FIXED_TYPES[name]
-    if name.startswith(TASK_TIME_PREFIX):
+    if name in TEAM_TYPES:
+        return TEAM_TYPES[name]
+    if name.startswith((TASK_TIME_PREFIX, TASK_RHO_PREFIX)):
         return pa.float64()
     if name.startswith(PARAM_PREFIX):
         ok = all(v is None or _is_number(v) for v in values)
@@ -127,15 +143,18 @@ def _array(name: str, values: list, keys: list) -> pa.Array:
 
 def _table(rows: list[dict]) -> pa.Table:
     """One table of ``rows``, with every fixed column (null where a row lacks it). Columns
-    in run_job's order: the run's identity, ``param:*``, the metrics, ``t_satisfied:*``,
-    then any other column, each group in the order the rows name them."""
+    in run_job's order: the run's identity, ``param:*``, the metrics, the team metrics
+    (a team sweep's rows), ``t_satisfied:*`` or ``rho:*``, then any other column, each
+    group in the order the rows name them."""
     seen: dict[str, None] = {}
     for r in rows:
         seen.update(dict.fromkeys(r))
     params = [k for k in seen if k.startswith(PARAM_PREFIX)]
-    tasks = [k for k in seen if k.startswith(TASK_TIME_PREFIX)]
-    others = [k for k in seen if k not in FIXED_TYPES and k not in params and k not in tasks]
-    names = [*_HEAD, *params, *METRIC_COLUMNS, *tasks, *others]
+    team = [k for k in TEAM_TYPES if k in seen]
+    tasks = [k for k in seen if k.startswith((TASK_TIME_PREFIX, TASK_RHO_PREFIX))]
+    grouped = {*FIXED_TYPES, *team, *params, *tasks}
+    others = [k for k in seen if k not in grouped]
+    names = [*_HEAD, *params, *METRIC_COLUMNS, *team, *tasks, *others]
     keys = [r.get("key") for r in rows]
     return pa.table({k: _array(k, [r.get(k) for r in rows], keys) for k in names})
 

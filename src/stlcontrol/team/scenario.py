@@ -37,13 +37,14 @@ _NUM = (int, float)
 KEYS: dict[str, dict[str, str]] = {
     "": {"name": "a string", "description": "a string", "team": "a table",
          "agents": "an array of tables", "simulation": "a table", "spec": "a table",
-         "controller": "a table"},
+         "controller": "a table", "sweep": "a table"},
     "team": {"count": "an integer >= 1", "name": "a name template with {i} ('r{i}')",
              "system": "a table (as [system] of a scenario)",
              "layout": "'circle', 'grid' or 'line'", "radius": "a positive number",
              "spacing": "a positive number", "center": "an array of numbers",
              "columns": "an integer >= 1", "phase": "a number (radians)",
-             "goals": "'antipodal' or 'start'", "separation": "a number >= 0"},
+             "goals": "'antipodal' or 'start'", "separation": "a number >= 0",
+             "jitter": "a number >= 0", "seed": "an integer >= 0"},
     "agents": {"name": "a string", "system": "a table", "start": "an array of numbers",
                "x0": "an array of numbers", "goal": "an array of numbers",
                "spec": "formula text over the agent's own signals"},
@@ -56,7 +57,7 @@ KEYS: dict[str, dict[str, str]] = {
 _TYPES: dict[str, Any] = {
     "a string": str, "a table": dict, "an array of tables": list, "an integer >= 1": int,
     "an array of numbers": list, "a positive number": _NUM, "a number >= 0": _NUM,
-    "a number (radians)": _NUM, "an array of positions": list,
+    "a number (radians)": _NUM, "an array of positions": list, "an integer >= 0": int,
 }
 
 
@@ -167,6 +168,10 @@ def _state(sys_, start: tuple[float, ...], who: str, source: str) -> tuple[float
 
 def _layout_agents(t: dict, source: str) -> list[Agent]:
     if "count" not in t:
+        for key in ("jitter", "seed"):
+            if key in t:
+                raise TeamError(f"{source}: team.{key} = {t[key]!r} moves the layout's starts;"
+                                " it needs team.count (named [[agents]] keep their start)")
         return []
     count = t["count"]
     if count < 1:
@@ -185,6 +190,8 @@ def _layout_agents(t: dict, source: str) -> list[Agent]:
                               where=f"{source}: [team]")
     goals = (goal_positions(t["goals"], starts, center, f"{source}: [team]")
              if "goals" in t else None)
+    starts = jitter_starts(starts, float(t.get("jitter", 0.0)), t.get("seed", 0),
+                           float(t.get("separation", 0.0)), source)
     template = t.get("name", "r{i}")
     out = []
     for i in range(count):
@@ -193,6 +200,35 @@ def _layout_agents(t: dict, source: str) -> list[Agent]:
         out.append(Agent(name, sys_, _state(sys_, tuple(starts[i]), name, source),
                          tuple(goals[i]) if goals is not None else ()))
     return out
+
+
+def jitter_starts(starts: np.ndarray, jitter: float, seed: int, separation: float,
+                  source: str) -> np.ndarray:
+    """The layout's starts, each moved by a uniform draw in ``[-jitter, jitter]`` per
+    coordinate from ``numpy.random.default_rng(seed)`` (``[team] jitter`` and ``seed``).
+
+    The goals are the layout's own (computed before the jitter): the starts move, the tasks
+    do not. A jitter that could bring two starts closer than the separation, whatever the
+    seed (more than ``(s_min - d) / (2 sqrt 2)``, s_min the least distance between two
+    layout starts), is refused, so that a seed never decides whether a file is valid.
+    """
+    if seed < 0:
+        raise TeamError(f"{source}: team.seed = {seed} must be an integer >= 0")
+    if jitter < 0:
+        raise TeamError(f"{source}: team.jitter = {jitter:g} must be a number >= 0")
+    if jitter == 0:
+        return starts
+    if len(starts) > 1:
+        diff = starts[:, None, :] - starts[None, :, :]
+        dist = np.linalg.norm(diff, axis=2)
+        s_min = float(dist[np.triu_indices(len(starts), 1)].min())
+        most = (s_min - separation) / (2 * math.sqrt(2))
+        if jitter > most:
+            raise TeamError(f"{source}: team.jitter = {jitter:g} could bring two starts closer"
+                            f" than the separation {separation:g} (the layout's starts are"
+                            f" {s_min:.4g} apart; at most {max(most, 0.0):.4g})")
+    rng = np.random.default_rng(seed)
+    return starts + rng.uniform(-jitter, jitter, size=starts.shape)
 
 
 def parse_team_scenario(data: dict, source: str = "<team scenario>") -> TeamScenario:
