@@ -16,6 +16,17 @@ out_console = Console(soft_wrap=True)
 err_console = Console(soft_wrap=True, stderr=True)
 
 
+def team_line(team: dict) -> str:
+    """The team line of a team sweep's report (``summary.json``'s ``team`` block)."""
+    dist = team["min_distance"]
+    step = team["step_ms_median"]
+    return (f"team: {team['tasks_satisfied']} of {team['tasks']} tasks satisfied,"
+            f" {team['runs_with_collisions']} runs with collisions, least inter-agent"
+            f" distance {'-' if dist is None else f'{dist:.4g}'},"
+            f" {team['solver_failures']} solver failures, median team step"
+            f" {'-' if step is None else f'{step:.3g}'} ms")
+
+
 def _positive_int(ctx, param, value):
     if value is not None and value < 1:
         raise click.BadParameter(f"{value!r} must be a positive integer")
@@ -103,10 +114,14 @@ def sweep_command(scenario, samples, seed, workers, scheduler, out, time_limit, 
     made = s["timing"]["runs_executed"]
     out_console.print(
         f"{s['runs']} runs: success rate {s['success_rate']:.3f} (95% Wilson interval "
-        f"{lo:.3f}-{hi:.3f}), {s['errors']} errors, "
-        f"{s['violations']['runs_with_violations']} runs with violating samples; "
+        f"{lo:.3f}-{hi:.3f}), {s['errors']} errors"
+        # a team run has no violating-sample count (its collisions are on the team line)
+        + ("; " if "team" in s else
+           f", {s['violations']['runs_with_violations']} runs with violating samples; ")
         + (f"{s['timing']['runs_per_s']:.3g} runs/s over the {made} runs made now"
            if made else "no runs made now") + f" ({s['resumed_runs']} resumed)", highlight=False)
+    if "team" in s:
+        out_console.print(team_line(s["team"]), highlight=False)
     gone = sorted(older - set(sweep_figure_names(out)))
     if gone:
         out_console.print(f"removed {escape(', '.join(gone))} of an older sweep (not drawn by"
