@@ -138,31 +138,43 @@ def separation(names, P: np.ndarray, V: np.ndarray, U: np.ndarray, dt: float, d:
                       at_samples)
 
 
+def team_tasks(scen):
+    """Every task of ``scen`` in the order of :func:`verdicts`: ``(label, agent, formula,
+    i)`` with ``i`` the index of the agent whose own trace the formula reads (its own
+    formula), or None for a formula over the team's qualified trace (a pair task, a cover
+    point, ``spec.text``). Agents without a formula of their own are left out."""
+    for i, agent in enumerate(scen.team.agents):
+        phi = scen.agent_specs[agent.name]
+        if not isinstance(phi, TrueF):  # no task of its own (only pair or cover tasks)
+            yield f"agent {agent.name}", agent.name, phi, i
+    for p in scen.pair_tasks:
+        yield f"pair ({p.a}, {p.b})", f"{p.a},{p.b}", p.formula, None
+    for c in scen.cover_tasks:
+        yield f"point {c.k}", "", c.formula, None
+    if scen.extra is not None:
+        yield "spec.text", "", scen.extra, None
+
+
+def task_trace(scen, states: np.ndarray, i: int | None) -> dict[str, np.ndarray]:
+    """The trace a task reads: agent ``i``'s own signals, or (None) the team's qualified
+    trace."""
+    if i is None:
+        return scen.team.trace(states)
+    agent = scen.team.agents[i]
+    return {s: states[:, i, j] for j, s in enumerate(agent.system.state_names)}
+
+
 def verdicts(scen, states: np.ndarray, dt: float) -> list[dict]:
     """Every task's robustness at time 0 and verdict: each agent's own formula (on its own
     trace), each pair task, each cover point, and ``spec.text``."""
-    team = scen.team
     out = []
-    for i, agent in enumerate(team.agents):
-        phi = scen.agent_specs[agent.name]
-        if isinstance(phi, TrueF):  # no task of its own (only pair or cover tasks)
-            continue
-        trace = {s: states[:, i, j] for j, s in enumerate(agent.system.state_names)}
+    full: dict[str, np.ndarray] = {}  # the team's qualified trace, built when first read
+    for label, who, phi, i in team_tasks(scen):
+        if i is None and not full:
+            full = task_trace(scen, states, None)
+        trace = full if i is None else task_trace(scen, states, i)
         rho = float(robustness(phi, trace, dt)[0])
-        out.append({"task": f"agent {agent.name}", "agent": agent.name, "robustness": rho,
-                    "satisfied": bool(rho >= 0)})
-    full = team.trace(states) if (scen.pair_tasks or scen.cover_tasks or scen.extra) else {}
-    for p in scen.pair_tasks:
-        rho = float(robustness(p.formula, full, dt)[0])
-        out.append({"task": f"pair ({p.a}, {p.b})", "agent": f"{p.a},{p.b}",
-                    "robustness": rho, "satisfied": bool(rho >= 0)})
-    for c in scen.cover_tasks:
-        rho = float(robustness(c.formula, full, dt)[0])
-        out.append({"task": f"point {c.k}", "agent": "", "robustness": rho,
-                    "satisfied": bool(rho >= 0)})
-    if scen.extra is not None:
-        rho = float(robustness(scen.extra, full, dt)[0])
-        out.append({"task": "spec.text", "agent": "", "robustness": rho,
+        out.append({"task": label, "agent": who, "robustness": rho,
                     "satisfied": bool(rho >= 0)})
     return out
 
