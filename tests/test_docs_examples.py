@@ -47,7 +47,7 @@ EXPECTED = {
     "monitor.md": {"python": 0, "pycon": 2, "console": 1, "not_run": 0},
     "scenarios.md": {"python": 1, "pycon": 16, "console": 0, "not_run": 17},
     "supervisor.md": {"python": 0, "pycon": 0, "console": 0, "not_run": 1},
-    "sweeps.md": {"python": 0, "pycon": 0, "console": 0, "not_run": 4},
+    "sweeps.md": {"python": 1, "pycon": 0, "console": 0, "not_run": 6},
     "teams.md": {"python": 1, "pycon": 0, "console": 0, "not_run": 2},
 }
 
