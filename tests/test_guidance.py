@@ -164,3 +164,33 @@ def test_the_reach_rule_reports_only_what_full_input_cannot_reach_in_time():
         reported, events = reach_step(["F1"], [(0.0, 1.0)], [satisfied], [off], [-50.0], t,
                                       (float("nan"), a), 0.0, (), 1.0, 1e-9)
         assert reported == (False,) and events == []
+
+
+#: A wall from the bottom of the room to 4 m below its top, the goal behind it and below
+#: the wall's end: the attraction pulls down (the goal's nearer face) while the way out is
+#: up round the end.
+BEHIND_A_WALL_END = ("F[0, 40] (x >= 2.5 & x <= 3.5 & y >= -0.5 & y <= 0.5)"
+                     " & G[0, 40] !(x >= 0.5 & x <= 0.9 & y >= -6.5 & y <= 4)"
+                     " & G[0, 40] (x >= -5 & x <= 5 & y >= -6 & y <= 6)"
+                     " & G[0, 40] (vx >= -1 & vx <= 1 & vy >= -1 & vy <= 1)")
+
+
+@pytest.mark.parametrize("transposed", [False, True])
+def test_a_followed_route_leads_round_the_end_of_a_wall(transposed):
+    """Added to the potential, the route's term is cancelled by the attraction (pointing
+    down the wall, towards the goal's nearer face) before the wall's end, and the chord to
+    the route's point 3 l on cuts through the end of the wall: either parks the robot at
+    the wall. The route followed in place of the potential, with a chord that does not cut
+    the bend, leads round it. Transposed (x <-> y), the same."""
+    spec, x0 = BEHIND_A_WALL_END, np.array([0.0, -3.0, 0.0, 0.0])
+    if transposed:
+        spec = (spec.replace("vx", "VX").replace("vy", "vx").replace("VX", "vy")
+                .replace("x ", "X ").replace("y ", "x ").replace("X ", "y "))
+        x0 = x0[[1, 0, 3, 2]]
+    system = double_integrator(2, u_max=0.5)
+    ctrl = StepController(system, spec, 0.1)
+    res = sc.simulate(system, ctrl, x0, 40.0, 0.1)
+    events = [e for s in res.steps for e in s.events]
+    assert any(e.kind == "route_on" for e in events)
+    assert float(sc.robustness(sc.parse(spec), res.trace(), 0.1)[0]) > 0
+    assert res.metrics.violating_samples == 0 and res.metrics.solver_failures == 0

@@ -62,3 +62,63 @@ def test_off_by_default_and_the_program_is_unchanged():
 def test_margin_settings_are_checked(key, value, msg):
     with pytest.raises(ConfigError, match=msg):
         ProgramConfig(**{key: value})
+
+
+# -- the deepen rule (supervisor/deepen.py) ---------------------------------------------
+
+from stlcontrol.control.supervisor import SupervisorConfig  # noqa: E402
+from stlcontrol.control.supervisor.deepen import deepen_step  # noqa: E402
+
+TWO = decompose("F[0, 10] (x >= 1) & F[0, 20] (y >= 1)").eventually
+NAMES = tuple(t.name for t in TWO)
+WINDOWS = ((0.0, 10.0), (0.0, 20.0))
+CFG = SupervisorConfig()  # pull_slack 2
+
+
+def _deepen(deepening, old, new, rho, t, travel=(1.0, float("nan")), stalled=False,
+            goal=0.5):
+    return deepen_step(CFG, TWO, NAMES, goal, deepening, old, new, WINDOWS, (False, False),
+                       np.asarray(rho, float), t, 0.1, travel, stalled)
+
+
+def test_a_task_just_met_starts_to_deepen_and_stops_at_its_margin():
+    k, ev = _deepen(None, (None, None), (3.0, None), [0.05, -1.0], 3.0)
+    assert k == 0 and ev[0].kind == "deepen"
+    k, ev = _deepen(0, (3.0, None), (3.0, None), [0.3, -1.0], 4.0)
+    assert k == 0 and not ev
+    k, ev = _deepen(0, (3.0, None), (3.0, None), [0.5, -1.0], 5.0)
+    assert k is None and ev[0].kind == "deepen_end" and "margin reached" in ev[0]
+
+
+def test_deepening_is_off_without_a_margin_goal_or_time_left():
+    assert _deepen(None, (None, None), (3.0, None), [0.05, -1.0], 3.0, goal=0.0) == (None, [])
+    # met in the last step of its window: nothing to gain
+    assert _deepen(None, (None, None), (9.95, None), [0.05, -1.0], 9.95)[0] is None
+    k, ev = _deepen(0, (3.0, None), (3.0, None), [0.2, -1.0], 9.95)
+    assert k is None and "window closes" in ev[0]
+    k, ev = _deepen(0, (3.0, None), (3.0, None), [0.2, -1.0], 5.0, stalled=True)
+    assert k is None and "no deeper point" in ev[0]
+
+
+@pytest.mark.parametrize("t, pressing", [(3.5, False), (4.5, True)])
+def test_deepening_ends_when_another_deadline_presses(t, pressing):
+    """F2 is 8 l away at speed 1 l/s: 8 s of travel; it presses once 2 x 8 s exceeds the
+    time to its deadline (20 - t): at 4.5 s (15.5 s left) it does, at 3.5 s (16.5 s) not."""
+    k, ev = _deepen(0, (3.0, None), (3.0, None), [0.2, -8.0], t)
+    assert (k is None) == pressing
+    if pressing:
+        assert "F2's deadline presses" in ev[0]
+
+
+def test_deepening_raises_the_robustness_of_an_eventually_task():
+    """With a margin goal the met task is pulled on into its region while the window is
+    open: the spec's robustness (bound by how deep the goal is entered) rises well above
+    the soft margin's alone; measured on the simulated trajectory."""
+    soft, _ = _run(margin_goal=0.6, margin_weight=100.0)
+    events = [e for s in soft.steps for e in s.events]
+    assert any(e.kind == "deepen" for e in events)
+    task = decompose(SPEC).eventually[0]
+    from stlcontrol.stl.semantics import robustness
+
+    assert float(robustness(task.formula, soft.trace(), 0.1)[0]) > 0.2  # 0.4 l of 0.5 l
+    assert soft.metrics.violating_samples == 0 and soft.metrics.solver_failures == 0

@@ -131,16 +131,28 @@ def test_the_exact_rule_matches_a_brute_force_search_over_the_plane(faces, cx, c
              f"{-(math.cos(a) * cx + math.sin(a) * cy + d)})" for a, d in faces]
     task = decompose(parse("F[0, 5] (" + " & ".join(preds) + ")")).eventually[0]
     value = affine_largest_robustness(task, ("x", "y"))
-    # brute force: the largest min_i h_i over a fine grid about the centre
-    g = np.linspace(-6, 6, 481)
-    X, Y = np.meshgrid(cx + g, cy + g)
-    h = np.min([(math.cos(a) * cx + math.sin(a) * cy + d) - math.cos(a) * X
-                - math.sin(a) * Y for a, d in faces], axis=0)
     normals = np.array([[math.cos(a), math.sin(a)] for a, _ in faces])
+    offsets = np.array([math.cos(a) * cx + math.sin(a) * cy + d for a, d in faces])
     bounded = all(np.any(normals @ [math.cos(t), math.sin(t)] > 1e-9)
                   for t in np.linspace(0, 2 * math.pi, 721))
+    # brute force: the largest min_i h_i over a fine grid of the polygon's bounding box (the
+    # best point is inside the polygon, which holds the centre; a long thin polygon reaches
+    # far beyond a fixed box about the centre); the box from the polygon's vertices, every
+    # feasible crossing of two faces
+    corners = [np.linalg.solve(normals[[i, j]], offsets[[i, j]])
+               for i in range(len(faces)) for j in range(i)
+               if abs(np.linalg.det(normals[[i, j]])) > 1e-9]
+    corners = [q for q in corners if np.all(normals @ q <= offsets + 1e-9)]
+    if bounded and corners:
+        lo, hi = np.min(corners, axis=0), np.max(corners, axis=0)
+    else:
+        lo, hi = np.array([cx - 6.0, cy - 6.0]), np.array([cx + 6.0, cy + 6.0])
+    X, Y = np.meshgrid(np.linspace(lo[0], hi[0], 481), np.linspace(lo[1], hi[1], 481))
+    h = np.min([o - n[0] * X - n[1] * Y for n, o in zip(normals, offsets, strict=True)],
+               axis=0)
     if not bounded:
         assert value == math.inf or value >= h.max() - 1e-9
         return
+    step = float(np.max(hi - lo)) / 480
     assert value >= h.max() - 1e-9  # never below a point's value
-    assert value <= h.max() + 12 / 480 + 1e-9  # within one grid step of the best point
+    assert value <= h.max() + step + 1e-9  # within one grid step of the best point

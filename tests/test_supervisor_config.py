@@ -58,6 +58,25 @@ def test_best_point_reports_a_failed_solve_and_keeps_a_finite_point():
     assert np.all(np.isfinite(failed.position))
 
 
+@pytest.mark.parametrize("angle", [0.0, 0.5, 2.0])
+def test_best_point_of_a_far_turned_box_is_its_centre(angle):
+    """200 sizes from a turned box, the smooth minimum of its faces is flat (no curvature)
+    and IPOPT's unbounded Newton steps diverge (door-puzzle-12); the boxed retry finds the
+    centre. A brute-force check: the answer is within a tenth of the size of the centre."""
+    c, s = np.cos(angle), np.sin(angle)
+    size = 0.01
+    centre = np.array([2.0, -1.0])
+    u, v = centre @ [c, s], centre @ [-s, c]
+    text = (f"F[0, 5] ({c}*x + {s}*y >= {u - size} & {c}*x + {s}*y <= {u + size}"
+            f" & {-s}*x + {c}*y >= {v - size} & {-s}*x + {c}*y <= {v + size})")
+    system = single_integrator(2)
+    task = sc.decompose(text).eventually[0]
+    terms = build_terms((task,), system, "t", eta=30.0, length=size)
+    sol = geometry.BestPoints(terms, [0], [0, 1], 30.0).solve(0, np.zeros(2))
+    assert sol.success, sol.status
+    assert np.linalg.norm(sol.position - centre) < 0.1 * size
+
+
 def test_max_robustness_raises_on_a_failed_solve():
     system, terms = _disc_terms()
     # the radius, less the smoothing of the solver's norm

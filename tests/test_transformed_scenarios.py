@@ -36,8 +36,9 @@ CASES += [(n, k) for k in ("mirrored", "rotated 37 deg") for n in SHIPPED]
 #: Known failures, each with its reason (NOTES.md): none is hidden by a skip.
 KNOWN = {
     ("stlpy-door-puzzle", "rotated 37 deg"):
-        "after key2 the robot presses on a rotated obstacle at 26 s and misses the goal's"
-        " deadline (rho -4.96): the 30 s deadline leaves no time for a detour",
+        "key2 met at 17.4 s, then 12 m to the goal in 12.6 s (at least 8.3 s at full"
+        " input): the robot covers 6.4 m in 7 s, reaches an obstacle at 24.5 s and misses"
+        " the goal's 30 s deadline (rho -1.07)",
 }
 
 
@@ -46,10 +47,14 @@ def _verdict(scen, res):
     return rho, res.metrics.violating_samples, res.metrics.solver_failures
 
 
-@pytest.mark.parametrize("name, copy", CASES, ids=[f"{n}-{k}" for n, k in CASES])
+@pytest.mark.parametrize("name, copy", [
+    pytest.param(n, k, id=f"{n}-{k}",
+                 marks=[pytest.mark.xfail(reason=KNOWN[(n, k)], strict=True)]
+                 if (n, k) in KNOWN else [])
+    for n, k in CASES])
 def test_a_copy_of_a_shipped_scenario_is_solved_with_the_defaults(name, copy):
-    if (name, copy) in KNOWN:
-        pytest.xfail(KNOWN[(name, copy)])
+    """Run every case, the known failures too (strict: one that passes fails the test, so
+    KNOWN cannot go stale)."""
     scen = COPIES[copy](name)
     rho, violations, failures = _verdict(scen, run_scenario(scen))
     assert rho > 0 and violations == 0 and failures == 0, (rho, violations, failures)

@@ -193,6 +193,7 @@ class StepController:
                                      dt=self.dt, exact_until=exact_until,
                                      position_index=pos if len(pos) == 2 else None,
                                      eta=config.eta2, target=config.target,
+                                     margin_goal=config.margin_goal,
                                      choice_terms=self.choice_terms,
                                      pull_max=config.pull_max,
                                      # distances are in units of l

@@ -23,6 +23,12 @@ import numpy as np
 from ..errors import ControllerError
 from .terms import OFF, TermSet, smooth_min_sx
 
+#: The first box of a best-point retry (half-width, units of l), the number of times it may
+#: double, and how near its edge (as a fraction of it) an answer counts as on the edge.
+BOX_START = 64.0
+BOX_DOUBLINGS = 12
+BOX_EDGE = 1e-3
+
 _QUIET: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
 
 
@@ -89,12 +95,35 @@ class BestPoints:
                                   f" {sorted(self._nlp)})")
         nlp = self._nlp[i]
         start = np.asarray(start, float)
-        out = np.asarray(nlp(x0=start / self.length)["x"]).ravel() * self.length
+        p0 = start / self.length
+        out = np.asarray(nlp(x0=p0)["x"]).ravel()
         stats = nlp.stats()
         ok = bool(stats.get("success", False))
+        if not ok:
+            out, stats, ok = self._bounded(nlp, p0, stats)
+        out = out * self.length
         if not ok and not np.all(np.isfinite(out)):
             out = start.copy()
         return PointSolve(out, ok, str(stats.get("return_status", "unknown")))
+
+    @staticmethod
+    def _bounded(nlp, p0: np.ndarray, stats):
+        """The solve again within a box about the start, grown while the answer is on its
+        edge. Far from the target the smooth minimum of affine terms is nearly flat (no
+        curvature), and IPOPT's Newton steps run off to infinity ("Diverging_Iterates", a
+        door puzzle 200 l from its key); within bounds the barrier keeps each step finite.
+        The objective is concave for affine terms, so the boxed solve is well posed."""
+        radius = BOX_START
+        x, last = p0, stats
+        for _ in range(BOX_DOUBLINGS):
+            sol = np.asarray(nlp(x0=x, lbx=p0 - radius, ubx=p0 + radius)["x"]).ravel()
+            last = nlp.stats()
+            if not bool(last.get("success", False)) or not np.all(np.isfinite(sol)):
+                return sol, last, False
+            if np.max(np.abs(sol - p0)) < (1.0 - BOX_EDGE) * radius:
+                return sol, last, True
+            x, radius = sol, 2.0 * radius
+        return x, last, False
 
 
 def max_robustness(terms: TermSet, position_index, x0: np.ndarray, box: float,

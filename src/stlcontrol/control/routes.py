@@ -13,18 +13,42 @@ kept in :attr:`RouteGuides.messages`.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ControllerError
 from .guide import GeodesicGuide, GuideConfig, guide_for_tasks
 
+#: A chord along the route counts as straight when it is at least this fraction of the arc
+#: it cuts (an arc of a circle bent through about 50 degrees has a chord of 0.97 times it).
+STRAIGHT = 0.97
+
+
+@dataclass(frozen=True)
+class RouteDirection:
+    """Where the route leads from a state.
+
+    Attributes
+    ----------
+    ahead : (2,) array
+        Unit direction from the position to the route's point ``lookahead`` further on.
+    local : (2,) array
+        The same to a nearer point where the route bends within the lookahead
+        (:meth:`RouteGuides._chord`): a direction that does not cut a wall's end.
+    detour : bool
+        The route is longer than the straight line
+        (:meth:`~.guide.GeodesicGuide.straight_is_free`).
+    """
+
+    ahead: np.ndarray
+    local: np.ndarray
+    detour: bool
+
 
 class RouteGuides:
-    """``route(i, x, on)``: ``(d, detour)`` with ``d`` the unit direction from the position
-    of ``x`` to the point ``lookahead`` further along the geodesic route to Eventually task
-    ``i`` with the barrier tasks ``on`` as obstacles, and ``detour`` whether the route is
-    longer than the straight line (:meth:`~.guide.GeodesicGuide.straight_is_free`); None
+    """``route(i, x, on)``: a :class:`RouteDirection` along the geodesic route to Eventually
+    task ``i`` with the barrier tasks ``on`` as obstacles from the position of ``x``; None
     where there is no route.
 
     Parameters
@@ -94,13 +118,30 @@ class RouteGuides:
         return float(g.distance(np.asarray(x, float)[self.pos])) if g.reachable else math.inf
 
     def __call__(self, i: int, x: np.ndarray, on: tuple[int, ...],
-                 branch: int | None = None) -> tuple[np.ndarray, bool] | None:
+                 branch: int | None = None) -> RouteDirection | None:
         g = self.guide(i, x, on, branch)
         if g is None or not g.reachable:
             return None
         p = np.asarray(x, float)[self.pos]
-        d = g.waypoint(p, self.lookahead) - p
-        n = float(np.linalg.norm(d))
-        if n <= 1e-9 * self.length:
+        ahead = g.waypoint(p, self.lookahead) - p
+        local = self._chord(g, p, ahead)
+        n, n_local = float(np.linalg.norm(ahead)), float(np.linalg.norm(local))
+        if min(n, n_local) <= 1e-9 * self.length:
             return None
-        return d / n, not g.straight_is_free(p)
+        return RouteDirection(ahead / n, local / n_local, not g.straight_is_free(p))
+
+    def _chord(self, g: GeodesicGuide, p: np.ndarray, ahead: np.ndarray) -> np.ndarray:
+        """From ``p`` to the route's point ``lookahead`` on, or nearer where the route bends
+        within that: the lookahead is halved (down to one grid cell) until the chord is at
+        least :data:`STRAIGHT` times the arc it cuts (the fall of the geodesic distance
+        between its ends). At a wall's end the full chord cuts through the wall (the route
+        turns round the end within the lookahead), and a robot that follows it presses on
+        the wall; the shorter chord leads along the wall and round the end."""
+        here = g.distance(p)
+        span, chord = self.lookahead, ahead
+        while True:
+            arc = here - g.distance(p + chord)
+            if span <= g.h or not (arc > 0) or float(np.linalg.norm(chord)) >= STRAIGHT * arc:
+                return chord
+            span *= 0.5
+            chord = g.waypoint(p, span) - p

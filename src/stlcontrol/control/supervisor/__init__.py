@@ -18,6 +18,8 @@ this package with its own part of :class:`SupervisorState` and its own fields of
 =============  ====================================================================
 ``choice``     :mod:`.choices`, :mod:`.choice_rule`: one branch per choice between tasks
 ``progress``   :mod:`.progress` (:mod:`.dwell`, :mod:`.recurrence`): met, committed, visited
+``reach``      :mod:`.reach`: a task that can no longer be met in time, reported
+``deepen``     :mod:`.deepen`: a met task pulled on towards ``margin_goal`` while time allows
 ``pursuit``    :mod:`.pursuit`: earliest deadline, one task among ties, the shortest tour
 ``disjunct``   :mod:`.disjunct`: the branch a pursued choice-task is pulled towards
 ``stall``      :mod:`.stall`: no progress, more starting guesses

@@ -9,6 +9,7 @@ from .choice_rule import choice_step, not_chosen
 from .choices import ChoiceState
 from .config import SupervisorConfig
 from .context import Context
+from .deepen import deepen_step
 from .disjunct import choose_branches
 from .events import Event
 from .graph import TaskGraph
@@ -19,12 +20,12 @@ from .reach import reach_step
 from .records import CBFDesign, Decision, DecisionRecord, SupervisorState, TaskValues
 from .stage import objective_mask, ramps_step, stage_data
 from .stall import StallState, stall_step
-from .tangent import barriers_on, tangent_events, tangent_step
+from .tangent import barriers_on, follow_events, tangent_events, tangent_step
 from .until import release_events
 
 #: The rules of :meth:`Supervisor.step`, in the order they run; each reads the outputs of
 #: the ones before it and none changes them afterwards (docs/supervisor.md).
-RULES = ("choice", "progress", "reach", "pursuit", "ramps", "stage", "disjunct", "stall",
+RULES = ("choice", "progress", "reach", "deepen", "pursuit", "ramps", "stage", "disjunct", "stall",
          "objective", "until", "tangent", "pull")
 
 
@@ -71,6 +72,9 @@ class Supervisor:
         ``speed_of(x)``: the speed of the position states at state x (spec units), for the
         reach rule; None: unknown (the rule then only runs where the input sets the
         velocity).
+    margin_goal : float
+        The program's ``margin_goal`` (units of l): a met task is pulled on towards
+        ``min(margin_goal, target)`` while no deadline presses (deepen rule; 0: off).
     """
 
     def __init__(self, method, decomposition, ev_terms, obj_terms, cbf_terms, horizon: int,
@@ -79,7 +83,8 @@ class Supervisor:
                  exact_until: bool = True, position_index=None, eta: float = 10.0,
                  target: float = 1.0, choice_terms=None, pull_max: float = 1.0,
                  travel: tuple[float, float] = (float("nan"), float("nan")),
-                 route=None, length: float = 1.0, speed_of=None):
+                 route=None, length: float = 1.0, speed_of=None,
+                 margin_goal: float = 0.0):
         self.method = method
         self.decomposition = decomposition
         self.config = config if config is not None else SupervisorConfig()
@@ -89,6 +94,8 @@ class Supervisor:
         self.design = cbf_design
         self.exact_until = bool(exact_until)
         self.eta, self.target = float(eta), float(target)
+        # the margin a met task is pulled on towards (deepen rule; 0: off), in units of l
+        self.margin_goal = min(float(margin_goal), self.target)
         self.pull_max = float(pull_max)
         self.travel = (float(travel[0]), float(travel[1]))
         self.length = float(length)  # the length scale l: values are measured in it
@@ -106,6 +113,10 @@ class Supervisor:
                                self.choice_tasks, cbf_design, self.config, self.horizon,
                                self.step_dt, self.dt, self.eta, self.exact_until)
         self._pos = list(position_index) if position_index is not None else None
+        # the objective terms a followed route leaves on: those of no Eventually task
+        self._kept_when_following = obj_terms.term_mask(np.array(
+            [self.graph.obj_ev[i] is None and self.graph.obj_branch[i] is None
+             for i in range(len(obj_terms.tasks))], dtype=bool))
         self._points = None
         self._grads = None
         if self._pos is not None:
@@ -174,10 +185,22 @@ class Supervisor:
                                             values.eventually, t, self.travel, speed_now,
                                             state.reported, self.length, cfg.time_tol)
         events += reach_events
+        # deepen: a task just met pulled on towards the margin while no deadline presses
+        deepening, deepen_events = deepen_step(
+            cfg, self.decomposition.eventually, self.names, self.margin_goal,
+            state.deepening, state.satisfied_at, satisfied, windows, ev_off,
+            values.eventually, t, self.dt, self.travel,
+            state.deepening is not None and state.pursued == state.deepening
+            and state.stall.since is not None)
+        events += deepen_events
         # pursuit and the tour among tied tasks; the branch a pursued choice-task pulls to
-        active, pursued, preferred = pursue(g, self.names, satisfied, windows, values, t,
-                                            state.pursued, commitments, ev_off, best_point,
-                                            self._pos, events, cfg.time_tol)
+        if deepening is not None:
+            active, pursued, preferred = np.zeros(n_ev, dtype=bool), deepening, {}
+            active[deepening] = True
+        else:
+            active, pursued, preferred = pursue(g, self.names, satisfied, windows, values,
+                                                t, state.pursued, commitments, ev_off,
+                                                best_point, self._pos, events, cfg.time_tol)
         # ramps, then the barrier masks of this step
         ramps, switched = ramps_step(ctx, state.ramps, values, t, active, commitments, bar_off)
         gamma, barrier_mask = stage_data(ctx, ramps, t, active, commitments, satisfied,
@@ -203,10 +226,12 @@ class Supervisor:
         old_stall = state.stall
         if stuck is not None and branch[stuck] != (state.branch or (None,) * n_ev)[stuck]:
             old_stall = StallState()  # a new branch: a new history
-        stall, restart = stall_step(cfg, old_stall, state.pursued, pursued,
-                                    float(values.eventually[pursued]) if pursued is not None
-                                    else 0.0, t, self.names[pursued] if pursued is not None
-                                    else "", events)
+        progress, measure = self._progress(state, values, pursued, branch, barrier_mask)
+        if measure != old_stall.measure:
+            old_stall = StallState(measure=measure)  # another measure: a new history
+        stall, restart = stall_step(cfg, old_stall, state.pursued, pursued, progress, t,
+                                    self.names[pursued] if pursued is not None else "",
+                                    events)
         obj_mask = objective_mask(ctx, active, t, branch, obj_off)
         events += release_events(g.bar_until, [tk.name for tk in self.cbf_terms.tasks],
                                  self.names, state.satisfied_at, satisfied, self.exact_until)
@@ -221,11 +246,14 @@ class Supervisor:
         # a side is chosen for one target: a new pursued task chooses again
         same = pursued == state.pursued
         kept_side = state.tangent_side if same else None
-        tangent, side, routed = tangent_step(cfg, self._grads, g, self.cbf_terms,
-                                             self.ev_terms, values, gamma, barrier_mask,
-                                             active, kept_side, self.target, route,
-                                             state.tangent_routed and same)
+        outcome = tangent_step(cfg, self._grads, g, self.cbf_terms, self.ev_terms, values,
+                               gamma, barrier_mask, active, kept_side, self.target, route,
+                               state.tangent_routed and same, state.following and same)
+        tangent, side, routed = outcome.term, outcome.side, outcome.routed
         events += tangent_events(state.tangent_side, side)
+        events += follow_events(state.following and same, outcome.follows)
+        if outcome.follows:  # the route replaces the pursued tasks' potential
+            obj_mask = obj_mask * self._kept_when_following
         pull = pull_step(cfg, values, windows, active, t, self.travel, self.pull_max)
         record = self._record(active, state.satisfied_at, satisfied, switched, barrier_mask,
                               events)
@@ -233,7 +261,22 @@ class Supervisor:
         return decision, SupervisorState(satisfied, ramps, pursued, windows, commitments,
                                          visits, side, branch, stall, choices,
                                          tuple(sorted(points.items())), routed, abandoned,
-                                         reported)
+                                         reported, outcome.follows, deepening)
+
+    def _progress(self, state, values, pursued, branch, barrier_mask) -> tuple[float, str]:
+        """The stall rule's measure of the pursued task's progress, and its name: minus the
+        geodesic distance to it (units of l) while its detour route is followed (going
+        round a wall, the robustness falls while the robot gains ground), else its
+        robustness."""
+        if pursued is None:
+            return 0.0, "robustness"
+        if (state.following and pursued == state.pursued and self._route is not None
+                and values.state is not None):
+            on = barriers_on(self.graph, self.cbf_terms, barrier_mask)
+            d = self._route.distance(int(pursued), values.state, on, branch[int(pursued)])
+            if d is not None and np.isfinite(d):
+                return -d / self.length, "route"
+        return float(values.eventually[pursued]), "robustness"
 
     def _lost(self, state, satisfied, windows, values, t, ev_off) -> list:
         """A ``lost`` event at the first step after an Eventually task's window closed

@@ -14,6 +14,9 @@ class Event(str):
     stalled task), ``"commit"`` (reach-and-stay committed: the dwell starts; ``end`` is when
     it ends), ``"visit"`` (a recurrence visit), ``"chain"`` (a recurrence chain complete),
     ``"release"`` (an Until's barrier released), ``"tangent_on"`` / ``"tangent_off"``,
+    ``"route_on"`` / ``"route_off"`` (a detour route followed in place of the potential),
+    ``"deepen"`` / ``"deepen_end"`` (a met task pulled on towards the margin, and why that
+    ended),
     ``"geometry"`` (a best-point solve failed; its fallback is named), ``"lost"`` (an
     Eventually task's window closed unmet: the specification is violated). ``task``: the task the
     decision is about.

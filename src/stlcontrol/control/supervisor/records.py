@@ -120,6 +120,11 @@ class SupervisorState:
         Per Eventually task: the branches it stalled on and left (disjunct rule).
     reported : tuple of bool
         Per Eventually task: reported out of reach (reach rule).
+    following : bool
+        The pursued task's detour route is followed in place of its potential (deadlock
+        rule with guidance).
+    deepening : int or None
+        The met Eventually task pulled on towards ``margin_goal`` (deepen rule).
     """
 
     satisfied_at: tuple[float | None, ...]
@@ -136,6 +141,8 @@ class SupervisorState:
     tangent_routed: bool = False
     abandoned: tuple[frozenset[int], ...] = ()
     reported: tuple[bool, ...] = ()
+    following: bool = False
+    deepening: int | None = None
 
 
 @dataclass(frozen=True)
