@@ -81,6 +81,18 @@ def _affine(dst, src, a, c):
 
 
 @_jit
+def _affine_back(dst, src, a, c):
+    """:func:`_affine` from the last element to the first (for a sweep from the end of the
+    trace: the hardware prefetchers then see one descending stream)."""
+    bad = 0
+    for r in range(dst.shape[0] - 1, -1, -1):
+        v = src[r] * a + c
+        dst[r] = v
+        bad += v != v
+    return bad
+
+
+@_jit
 def _fill(dst, v):
     for r in range(dst.shape[0]):
         dst[r] = v
@@ -119,6 +131,17 @@ def _load(buf, z, t0, e, k, a, c):
     if have < 0:
         have = 0
     bad = _affine(buf[:have], z[t0:t0 + have], a, c)
+    _fill(buf[have:e], np.inf)
+    return bad
+
+
+@_jit
+def _load_back(buf, z, t0, e, k, a, c):
+    """:func:`_load`, reading ``z`` from the end (:func:`_affine_back`)."""
+    have = min(e, k - t0)
+    if have < 0:
+        have = 0
+    bad = _affine_back(buf[:have], z[t0:t0 + have], a, c)
     _fill(buf[have:e], np.inf)
     return bad
 
@@ -411,4 +434,497 @@ def until_back(x1, a1, c1, x2, a2, c2, a, out, count1):
             u = w if w < u else u
             x = o[i]
             o[i] = x if x < u else u
+    return bad
+
+
+# --------------------------------------------------------------------------------------------
+# Fused kernels: two windows (or the Until's windows and chain) per tile, one write of the output
+
+#: Outputs per tile of the fused kernels (their buffers stay in the L1 cache).
+_TILE_F = 1024
+#: In the fused kernels, windows up to this length use the doubling (no state between tiles);
+#: longer ones van Herk / Gil-Werman.
+_SMALL_F = 48
+
+
+@_jit
+def _min2(dst, p, q):
+    for i in range(dst.shape[0]):
+        u = p[i]
+        v = q[i]
+        dst[i] = u if u < v else v
+
+
+@_jit
+def _wlen(n, lo, hi):
+    """The length of the window ``[t + lo, t + hi]`` capped at the trace (1 when empty: the
+    tile loads pad with ``+inf``, so an empty window gives ``+inf``)."""
+    if lo >= n:
+        return 1
+    return min(hi, n - 1) - lo + 1
+
+
+@_jit
+def _hlen(w):
+    """Size of a tile buffer of source values for a window of ``w`` samples."""
+    return (_TILE_F // w + 2) * w
+
+
+@_jit
+def _stages(h, t1, t2, m, w):
+    """The doubling without its last step: ``(W, d)`` with ``min(h[i : i + w]) =
+    min(W[i], W[i + d])`` for ``i < m`` (``h`` holds ``m + w - 1`` values and is not
+    written; ``W`` is ``h``, ``t1`` or ``t2``). Base-4 steps, then one base-2 step if it
+    fits; the consumer takes the minimum of the two overlapping windows ``[0, L)`` and
+    ``[w - L, w)`` in its own loop."""
+    e = m + w - 1
+    cur = h
+    k = 0
+    L = 1
+    while 4 * L <= w:
+        e -= 3 * L
+        nxt = t1 if k % 2 == 0 else t2
+        _min4(nxt[:e], cur[:e], cur[L:L + e], cur[2 * L:2 * L + e], cur[3 * L:3 * L + e])
+        cur = nxt
+        k += 1
+        L *= 4
+    if 2 * L <= w:
+        e -= L
+        nxt = t1 if k % 2 == 0 else t2
+        _min2(nxt[:e], cur[:e], cur[L:L + e])
+        cur = nxt
+        L *= 2
+    return cur, w - L
+
+
+@_jit
+def _tile_load(v, a, c, lo, w, t0, m, n, hbuf, back):
+    """Load into ``hbuf`` the values of ``h = v * a + c`` that the windows
+    ``[t + lo, t + lo + w)``, ``t = t0 + i``, ``i < m``, read (``+inf`` past the trace; whole
+    blocks for van Herk / Gil-Werman); returns their NaN count (tiles overlap, so some
+    samples are counted twice)."""
+    if w <= _SMALL_F:
+        e = m + w - 1
+    else:
+        e = ((m + w - 1) // w + 1) * w
+    if back:
+        return _load_back(hbuf[:e], v, t0 + lo, e, n, a, c)
+    return _load(hbuf[:e], v, t0 + lo, e, n, a, c)
+
+
+@_jit
+def _tile_min(hbuf, m, w, t1, t2, dst):
+    """The window minima of a tile loaded by :func:`_tile_load`, as ``(W, d)``: the minimum
+    of ``hbuf[i : i + w]`` is ``min(W[i], W[i + d])``. No state between tiles: windows up to
+    :data:`_SMALL_F` by :func:`_stages`, longer ones by van Herk / Gil-Werman over the tile
+    (the suffix minima of its first block computed here)."""
+    if w <= _SMALL_F:
+        return _stages(hbuf, t1, t2, m, w)
+    nb = (m + w - 1) // w
+    S = t1[:w]
+    hr = hbuf[:w][::-1]
+    Sr = S[::-1]
+    s = np.inf
+    for i in range(w):
+        q = hr[i]
+        s = q if q < s else s
+        Sr[i] = s
+    _vhgw_tile(hbuf[w:], nb, w, S, t2[:w], dst, 1.0)
+    return dst, 0
+
+
+@_jit
+def _tile_src(v, a, c, lo, w, t0, m, n, hbuf, t1, t2, dst, back):
+    """:func:`_tile_load` then :func:`_tile_min`: ``(bad, W, d)``."""
+    bad = _tile_load(v, a, c, lo, w, t0, m, n, hbuf, back)
+    W, d = _tile_min(hbuf, m, w, t1, t2, dst)
+    return bad, W, d
+
+
+@_jit
+def _lazy_fix(o, h, H, w, neg, i0, i1):
+    """``o[i] = min(o[i], -min(h[i : i + w]))`` for ``i0 <= i < i1`` (``o`` and the result
+    negated with ``neg``) wherever the check of :func:`_lazy_max` does not decide: a direct
+    loop over the window."""
+    k1 = (w - 4) // 2
+    for i in range(i0, i1):
+        x = -o[i] if neg else o[i]
+        p = H[i]
+        q = H[i + k1]
+        r = H[i + w - 4]
+        u = p if p < q else q
+        u = u if u < r else r
+        if u > -x:
+            mn = np.inf
+            for j in range(i, i + w):
+                q = h[j]
+                mn = q if q < mn else mn
+            f = -mn
+            x = x if x < f else f
+            o[i] = -x if neg else x
+
+
+@_jit
+def _lazy_count(o, h0, h1, h2, neg):
+    """How many ``i`` have ``min(h0[i], h1[i], h2[i]) > -o[i]`` (``o`` negated with ``neg``):
+    the windows where ``min(o, max(-h))`` may differ from ``o``. Elsewhere one of the three
+    values of ``-h`` is ``>= o[i]``, so the window's maximum is too."""
+    c = 0
+    if neg:
+        for i in range(o.shape[0]):
+            p = h0[i]
+            q = h1[i]
+            r = h2[i]
+            u = p if p < q else q
+            u = u if u < r else r
+            c += u > o[i]
+    else:
+        for i in range(o.shape[0]):
+            p = h0[i]
+            q = h1[i]
+            r = h2[i]
+            u = p if p < q else q
+            u = u if u < r else r
+            c += u > -o[i]
+    return c
+
+
+@_jit
+def _lazy_max(o, h, m, w, t1, t2, dst, neg):
+    """``o = min(o, -W)``, ``W`` the window minima of the loaded tile ``h`` (``o`` negated
+    before and after with ``neg``), ``m`` outputs.
+
+    Lazy: the maximum of ``-h`` over a window is at least the maximum over any of its
+    samples, so where that already reaches ``o[i]`` the window cannot change ``o[i]``. The
+    check reads the maxima of four samples (one base-4 step, ``H``) at three places in the
+    window (:func:`_lazy_count`); the windows it does not decide are computed one by one when
+    they are few (:func:`_lazy_fix`), else all of them (:func:`_tile_min`). Either way the
+    values are those of the whole window."""
+    if w < 8:
+        W, d = _tile_min(h, m, w, t1, t2, dst)
+        _max_into(o, W[:m], W[d:d + m], neg)
+        return
+    e = m + w - 4
+    H = t2[:e]
+    _min4(H, h[:e], h[1:1 + e], h[2:2 + e], h[3:3 + e])
+    k1 = (w - 4) // 2
+    k2 = w - 4
+    total = _lazy_count(o, H[:m], H[k1:k1 + m], H[k2:k2 + m], neg)
+    if total == 0:
+        return
+    if total * w > 2 * m:
+        W, d = _tile_min(h, m, w, t1, t2, dst)
+        _max_into(o, W[:m], W[d:d + m], neg)
+        return
+    _lazy_fix(o, h, H, w, neg, 0, m)
+
+
+@_jit
+def _max_into(o, W0, W1, neg):
+    """``o = min(o, -min(W0, W1))`` (``o`` negated before and after with ``neg``)."""
+    if neg:
+        for i in range(o.shape[0]):
+            x = W0[i]
+            y = W1[i]
+            f = x if x < y else y
+            q = o[i]
+            o[i] = q if q > f else f
+    else:
+        for i in range(o.shape[0]):
+            x = W0[i]
+            y = W1[i]
+            f = -(x if x < y else y)
+            q = o[i]
+            o[i] = q if q < f else f
+
+
+@_jit
+def _combine(o, has_prev, A0, A1, sA, B0, B1, sB, neg):
+    """``o[i] = R`` (``-R`` with ``neg``), ``R = min(o', sA min(A0[i], A1[i]),
+    sB min(B0[i], B1[i]))``, ``o' = o[i]`` (``-o[i]`` with ``neg``) only when ``has_prev``.
+    ``s * x`` with ``s = +-1`` is ``x`` or ``-x`` bit for bit. (Shifted reads are views, not
+    ``A[i + d]``: an index numba cannot prove non-negative is not vectorised.)"""
+    m = o.shape[0]
+    if neg and has_prev:
+        for i in range(m):
+            x = A0[i]
+            y = A1[i]
+            u = sA * (x if x < y else y)
+            x = B0[i]
+            y = B1[i]
+            v = sB * (x if x < y else y)
+            r = u if u < v else v
+            q = -o[i]
+            o[i] = -(q if q < r else r)
+    elif neg:
+        for i in range(m):
+            x = A0[i]
+            y = A1[i]
+            u = sA * (x if x < y else y)
+            x = B0[i]
+            y = B1[i]
+            v = sB * (x if x < y else y)
+            o[i] = -(u if u < v else v)
+    elif has_prev:
+        for i in range(m):
+            x = A0[i]
+            y = A1[i]
+            u = sA * (x if x < y else y)
+            x = B0[i]
+            y = B1[i]
+            v = sB * (x if x < y else y)
+            r = u if u < v else v
+            q = o[i]
+            o[i] = q if q < r else r
+    else:
+        for i in range(m):
+            x = A0[i]
+            y = A1[i]
+            u = sA * (x if x < y else y)
+            x = B0[i]
+            y = B1[i]
+            v = sB * (x if x < y else y)
+            o[i] = u if u < v else v
+
+
+@_jit
+def _combine1(o, has_prev, B0, B1, sB, neg):
+    """:func:`_combine` with one operand: ``o[i] = R`` (``-R`` with ``neg``),
+    ``R = min(o', sB min(B0[i], B1[i]))``."""
+    m = o.shape[0]
+    if neg and has_prev:
+        for i in range(m):
+            x = B0[i]
+            y = B1[i]
+            v = sB * (x if x < y else y)
+            q = -o[i]
+            o[i] = -(q if q < v else v)
+    elif neg:
+        for i in range(m):
+            x = B0[i]
+            y = B1[i]
+            o[i] = -(sB * (x if x < y else y))
+    elif has_prev:
+        for i in range(m):
+            x = B0[i]
+            y = B1[i]
+            v = sB * (x if x < y else y)
+            q = o[i]
+            o[i] = q if q < v else v
+    else:
+        for i in range(m):
+            x = B0[i]
+            y = B1[i]
+            o[i] = sB * (x if x < y else y)
+
+
+@_jit
+def window_pair(vA, aA, cA, loA, hiA, sA, vB, aB, cB, loB, hiB, sB, out, has_prev, neg):
+    """Two windows and their minimum in one sweep over tiles: ``out = R`` (``-R`` with
+    ``neg``), ``R = min(out', sA WA, sB WB)`` (``out'`` = ``out``, negated with ``neg``,
+    only when ``has_prev``), ``WA`` the forward sliding minimum of ``vA * aA + cA`` over
+    ``[t + loA, t + hiA]`` (``+inf`` when empty), ``WB`` the same for B, ``sA, sB = +-1``.
+
+    An ``&`` of ``G[a,b] p`` is ``s = 1`` with the source of ``p``, of ``F[a,b] p`` is
+    ``s = -1`` with the source negated (``max h = -min(-h)``); an ``|`` is the negated ``&``
+    of the negated operands (``neg``). The longer window, when longer than
+    :data:`_SMALL_F`, streams as in :func:`window` (tiles of whole blocks, state carried);
+    the other is computed per tile (:func:`_tile_src`). Returns the NaN count of the
+    sources over ``[lo, n)`` (the caller checks the samples before ``lo``).
+    """
+    n = out.shape[0]
+    wA = _wlen(n, loA, hiA)
+    wB = _wlen(n, loB, hiB)
+    lazy = (sA < 0.0) != (sB < 0.0)  # a maximum, A, against a minimum: see _lazy_max
+    if (sA > 0.0) if lazy else (wA > wB):
+        vA, aA, cA, loA, wA, sA, vB, aB, cB, loB, wB, sB = (
+            vB, aB, cB, loB, wB, sB, vA, aA, cA, loA, wA, sA)
+    stream = wB > _SMALL_F
+    T = max(1, _TILE_F // wB) * wB if stream else _TILE_F
+    hA = np.empty(max(_hlen(wA), T + wA), np.float64)
+    a1 = np.empty(T + wA, np.float64)
+    a2 = np.empty(T + wA, np.float64)
+    dA = np.empty(T + wA, np.float64)
+    hB = np.empty(max(_hlen(wB), T + wB), np.float64)
+    b1 = np.empty(T + wB, np.float64)
+    b2 = np.empty(T + wB, np.float64)
+    dB = np.empty(T + wB, np.float64)
+    bad = 0
+    S = b1[:wB]
+    S2 = b2[:wB]
+    if stream:  # the suffix minima of block 0 (as _window_vhgw)
+        bad += _load(hB[:wB], vB, loB, wB, n, aB, cB)
+        hr = hB[:wB][::-1]
+        Sr = S[::-1]
+        s = np.inf
+        for i in range(wB):
+            q = hr[i]
+            s = q if q < s else s
+            Sr[i] = s
+    for t0 in range(0, n, T):
+        m = min(T, n - t0)
+        if stream:
+            bad += _load(hB[:T], vB, loB + t0 + wB, T, n, aB, cB)
+            S, S2 = _vhgw_tile(hB, T // wB, wB, S, S2, dB, 1.0)
+            WB = dB
+            db = 0
+        else:
+            bB, WB, db = _tile_src(vB, aB, cB, loB, wB, t0, m, n, hB, b1, b2, dB, False)
+            bad += bB
+        o = out[t0:t0 + m]
+        if lazy:
+            bad += _tile_load(vA, aA, cA, loA, wA, t0, m, n, hA, False)
+            _combine1(o, has_prev, WB[:m], WB[db:db + m], sB, neg)
+            _lazy_max(o, hA, m, wA, a1, a2, dA, neg)
+        else:
+            bA, WA, da = _tile_src(vA, aA, cA, loA, wA, t0, m, n, hA, a1, a2, dA, False)
+            bad += bA
+            _combine(o, has_prev, WA[:m], WA[da:da + m], sA, WB[:m], WB[db:db + m], sB, neg)
+    return bad
+
+
+@_jit
+def _chain_run(r2n, r1, u, Ub):
+    """``Ub[i] = U = min(r1[i], max(-r2n[i], U))`` for ``i`` from the end down, from ``u``;
+    returns the last ``U``."""
+    for i in range(Ub.shape[0] - 1, -1, -1):
+        v = -r2n[i]
+        w = r1[i]
+        u = v if v > u else u
+        u = w if w < u else u
+        Ub[i] = u
+    return u
+
+
+@_jit
+def _chain4(p3, q3, U3, p2, q2, U2, p1, q1, U1, p0, q0, U0, u3):
+    """Four independent :func:`_chain_run` at once (all the same length); the first from
+    ``u3``, the others from ``-inf``."""
+    u2 = -np.inf
+    u1 = -np.inf
+    u0 = -np.inf
+    for j in range(U0.shape[0] - 1, -1, -1):
+        v = -p3[j]
+        w = q3[j]
+        u3 = v if v > u3 else u3
+        u3 = w if w < u3 else u3
+        U3[j] = u3
+        v = -p2[j]
+        w = q2[j]
+        u2 = v if v > u2 else u2
+        u2 = w if w < u2 else u2
+        U2[j] = u2
+        v = -p1[j]
+        w = q1[j]
+        u1 = v if v > u1 else u1
+        u1 = w if w < u1 else u1
+        U1[j] = u1
+        v = -p0[j]
+        w = q0[j]
+        u0 = v if v > u0 else u0
+        u0 = w if w < u0 else u0
+        U0[j] = u0
+
+
+@_jit
+def _chain_fix(r2n, r1, c, Ub):
+    """:func:`_chain_run` from ``c`` over a quarter first run from ``-inf``, until it meets
+    the value stored; returns the true ``U`` at the quarter's first sample."""
+    for i in range(Ub.shape[0] - 1, -1, -1):
+        v = -r2n[i]
+        w = r1[i]
+        c = v if v > c else c
+        c = w if w < c else c
+        if c == Ub[i]:
+            return Ub[0]
+        Ub[i] = c
+    return c
+
+
+@_jit
+def _chain(hF, h1, live, u, Ub):
+    """The unbounded Until backwards over one tile: ``Ub[i] = U = min(r1, max(r2, U))`` for
+    ``i < live`` from ``U = u`` at ``live``, with ``r2 = -hF[i]``, ``r1 = h1[i]``; returns
+    ``U`` at 0.
+
+    Four chains at once, for the latency of ``max`` then ``min``: the top quarter starts
+    from ``u``, the others from ``-inf``; each of those is then run again from the true
+    value above it until it meets the value already stored (from there on the two agree:
+    same recurrence, same value), usually after a few samples (a sample where ``r2 >= r1``
+    sets ``U = r1`` whatever came before).
+    """
+    q = live // 4
+    if q < 32:
+        return _chain_run(hF[:live], h1[:live], u, Ub[:live])
+    u = _chain_run(hF[4 * q:live], h1[4 * q:live], u, Ub[4 * q:live])
+    _chain4(hF[3 * q:4 * q], h1[3 * q:4 * q], Ub[3 * q:4 * q],
+            hF[2 * q:3 * q], h1[2 * q:3 * q], Ub[2 * q:3 * q],
+            hF[q:2 * q], h1[q:2 * q], Ub[q:2 * q],
+            hF[:q], h1[:q], Ub[:q], u)
+    c = Ub[3 * q]
+    for k in range(2, -1, -1):  # the true values, from the top quarter down
+        c = _chain_fix(hF[k * q:(k + 1) * q], h1[k * q:(k + 1) * q], c, Ub[k * q:(k + 1) * q])
+    return c
+
+
+@_jit
+def _until_out(o, Ub, G0, G1, left):
+    """``o[i] = min(U, min(G0[i], G1[i]) if left)`` for ``i`` in ``Ub``, ``-inf`` past it."""
+    live = Ub.shape[0]
+    for i in range(o.shape[0] - 1, live - 1, -1):
+        o[i] = -np.inf
+    if left:  # backwards, as the sweep
+        for i in range(live - 1, -1, -1):
+            x = G0[i]
+            y = G1[i]
+            g = x if x < y else y
+            u = Ub[i]
+            o[i] = g if g < u else u
+    else:
+        for i in range(live - 1, -1, -1):
+            o[i] = Ub[i]
+
+
+@_jit
+def until_fused(x1, a1, c1, x2, a2, c2, a, b, left, out):
+    """``r1 U[a,b] r2`` into ``out`` (``r1 = x1 * a1 + c1``, ``r2 = x2 * a2 + c2``, needs
+    ``a < n``): ``min(G[0,a] r1 (t)`` (when ``left``: the standard Until with ``a > 0``),
+    ``F[a,b] r2 (t), U(t + a))``, ``U`` the unbounded Until (see the module doc), in one
+    sweep over tiles from the end of the trace: per tile the windows (:func:`_tile_src`),
+    the chain of ``U`` (:func:`_chain`) reading the same tile buffers, and one write of
+    ``out``. Returns the NaN count of ``r2`` over ``[a, n)`` and of ``r1`` over ``[0, n)``
+    (``left``) or ``[a, n)``."""
+    n = out.shape[0]
+    T = _TILE_F
+    wF = _wlen(n, a, b)
+    wG = a + 1 if left else 1
+    hF = np.empty(_hlen(wF), np.float64)
+    f1 = np.empty(T + wF, np.float64)
+    f2 = np.empty(T + wF, np.float64)
+    dF = np.empty(T + wF, np.float64)
+    h1 = np.empty(_hlen(wG) + T, np.float64)
+    g1 = np.empty(T + wG, np.float64)
+    g2 = np.empty(T + wG, np.float64)
+    dG = np.empty(T + wG, np.float64)
+    Ub = np.empty(T, np.float64)
+    u = -np.inf
+    bad = 0
+    for ti in range((n - 1) // T, -1, -1):
+        t0 = ti * T
+        m = min(T, n - t0)
+        bad += _tile_load(x2, -a2, -c2, a, wF, t0, m, n, hF, True)
+        live = max(0, min(m, n - a - t0))
+        WG = dG
+        dg = 0
+        if left:
+            bG, WG, dg = _tile_src(x1, a1, c1, 0, wG, t0, m, n, h1, g1, g2, dG, True)
+            bad += bG
+            off = a
+        else:
+            bad += _load_back(h1[:live], x1, t0 + a, live, n, a1, c1)
+            off = 0
+        u = _chain(hF, h1[off:], live, u, Ub)
+        o = out[t0:t0 + m]
+        _until_out(o, Ub[:live], WG[:live], WG[dg:dg + live], left)
+        _lazy_max(o[:live], hF, live, wF, f1, f2, dF, False)
     return bad

@@ -297,26 +297,52 @@ class FastEvaluator:
 
     def _nary(self, node: And | Or) -> np.ndarray:
         is_and = isinstance(node, And)
-        same = Always if is_and else Eventually  # taken inside the window
-        fused: list[Always | Eventually] = []
+        same = Always if is_and else Eventually  # can be taken inside the window's loop
+        windows: list[Always | Eventually] = []  # windows over sources, computed in pairs
         rest: list[Formula] = []
         for c in node.operands:
-            if (isinstance(c, same) and self.parents.get(id(c), 0) <= 1
-                    and id(c) not in self.memo and all(c is not f for f in fused)):
-                fused.append(c)
+            if (isinstance(c, Always | Eventually) and self.parents.get(id(c), 0) <= 1
+                    and id(c) not in self.memo and all(c is not f for f in windows)):
+                windows.append(c)
             else:
                 rest.append(c)
-        if not rest:
-            rest.append(fused.pop(0))
-        out = self._owned(rest[0])
+        single = [] if len(windows) % 2 == 0 else [windows.pop()]
+        if single and not isinstance(single[0], same):
+            rest.append(single.pop())
+        if not rest and not windows:
+            rest.append(single.pop())
+        out = self._owned(rest[0]) if rest else np.empty(self.n)
         op = np.minimum if is_and else np.maximum
         for c in rest[1:]:
             op(out, self(c), out=out)
+        has_prev = bool(rest)
+        for f, g in zip(windows[::2], windows[1::2], strict=True):
+            self._pair(f, g, is_and, out, has_prev)
+            has_prev = True
         mode = self.k.MIN_ACC if is_and else self.k.MAX_ACC
-        for f in fused:
+        for f in single:
             lo, hi = self.steps[id(f)]
             self._window(self.source(f.operand), lo, hi, out, mode)
         return out
+
+    def _pair(self, f: Always | Eventually, g: Always | Eventually, is_and: bool,
+              out: np.ndarray, has_prev: bool) -> None:
+        """``out = f & g`` (``f | g``), combined with ``out`` when ``has_prev``: one sweep
+        (:func:`~._numba_kernels.window_pair`)."""
+        args: list[object] = []
+        heads = []
+        for w in (f, g):
+            src = self.source(w.operand)
+            v, a, c, _ = src
+            lo, hi = self.steps[id(w)]
+            is_f = isinstance(w, Eventually)
+            if is_f:  # max h = -min(-h)
+                a, c = -a, -c
+            args += [v, a, c, lo, hi, 1.0 if is_f != is_and else -1.0]
+            heads.append((src, lo))
+        self._check(self.k.window_pair(*args, out, has_prev, not is_and))
+        for src, lo in heads:
+            self._head(src, lo)
 
     def _until(self, node: Until) -> np.ndarray:
         n, k = self.n, self.k
@@ -328,14 +354,12 @@ class FastEvaluator:
             self._head(s2, n)
             out.fill(-np.inf)
             return out
-        self._window(s2, a, b, out, k.MAX)  # F[a,b] r2: checks all of r2 for NaN
         v1, a1, c1, _ = s1
         v2, a2, c2, _ = s2
-        left_window = self.until == "standard" and a > 0  # G[0,a] r1 checks all of r1
-        self._check(k.until_back(v1, a1, c1, v2, a2, c2, a, out, not left_window))
-        if left_window:
-            self._window(s1, 0, a, out, k.MIN_ACC)
-        else:
+        left = self.until == "standard" and a > 0  # G[0,a] r1 reads all of r1
+        self._check(k.until_fused(v1, a1, c1, v2, a2, c2, a, b, left, out))
+        self._head(s2, a)
+        if not left:
             self._head(s1, a)
         return out
 
