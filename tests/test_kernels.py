@@ -229,6 +229,112 @@ def test_window_kernel_counts_nan_and_reads_only_from_lo():
 
 
 # --------------------------------------------------------------------------------------------
+# The fused kernels: the lazy window maxima and the four-way Until chain, directly
+
+
+def _signal(kind, n, rng):
+    """Test signals: random, ties, monotone (windows never decided by a few samples, chains
+    without resets), a saw tooth (some windows decided, some not), infinities."""
+    if kind == "normal":
+        return rng.normal(0.0, 2.0, n)
+    if kind == "ties":
+        return rng.integers(-2, 3, n).astype(float)
+    if kind == "up":
+        return np.linspace(-5.0, 5.0, n)
+    if kind == "down":
+        return np.linspace(5.0, -5.0, n)
+    if kind == "saw":
+        return (np.arange(n) % 97) / 10.0 - 4.0
+    v = rng.normal(0.0, 2.0, n)
+    v[rng.random(n) < 0.05] = INF
+    v[rng.random(n) < 0.05] = -INF
+    return v
+
+
+KINDS = ["normal", "ties", "up", "down", "saw", "inf"]
+
+
+@pytest.mark.parametrize("w", [1, 2, 7, 8, 9, 21, 41, 48, 49, 151])
+@pytest.mark.parametrize("level", ["none", "few", "many", "all"])
+@pytest.mark.parametrize("neg", [False, True])
+def test_lazy_window_maximum_is_the_whole_window(w, level, neg):
+    """``_lazy_max`` (``o = min(o, max of -h over the window)``) on each of its paths:
+    nothing to compute, a few windows one by one, all windows (``o`` above every window)."""
+    k = _kernel()
+    rng = np.random.default_rng(w * 7 + len(level))
+    m = 1000
+    h = rng.normal(size=m + w - 1)
+    pad = np.full(k._hlen(w) + k._TILE_F + w, INF)
+    pad[:h.size] = h
+    want_w = -np.lib.stride_tricks.sliding_window_view(h, w).min(axis=1)
+    o = {"none": np.full(m, -INF), "all": np.full(m, INF),
+         "few": np.where(rng.random(m) < 0.003, INF, -INF),
+         "many": rng.normal(1.0, 1.0, m)}[level]
+    want = np.minimum(o, want_w)
+    got = o.copy()
+    if neg:
+        got = -got
+    bufs = [np.empty(k._TILE_F + w) for _ in range(3)]
+    k._lazy_max(got, pad, m, w, *bufs, neg)
+    assert np.array_equal(-got if neg else got, want)
+
+
+@pytest.mark.parametrize("live", [0, 1, 127, 128, 129, 130, 131, 1000, 1024])
+@pytest.mark.parametrize("kinds", [("normal", "normal"), ("up", "down"), ("down", "up"),
+                                   ("ties", "ties"), ("saw", "inf")])
+def test_four_way_until_chain_equals_one_chain(live, kinds):
+    """``_chain`` (four chains, three started from -inf and then corrected) equals the one
+    backward chain, also where the corrections run a whole quarter (no resets)."""
+    k = _kernel()
+    rng = np.random.default_rng(live)
+    r1 = _signal(kinds[0], live, rng)
+    r2 = _signal(kinds[1], live, rng)
+    for u in (-INF, 0.5, INF):
+        want = np.empty(live)
+        v = u
+        for i in range(live - 1, -1, -1):
+            v = min(r1[i], max(r2[i], v))
+            want[i] = v
+        got = np.empty(live)
+        back = k._chain(-r2, r1, live, u, got)
+        assert np.array_equal(got, want), (u, kinds)
+        assert back == (want[0] if live else u)
+
+
+@pytest.mark.parametrize("n", [1, 5, 1023, 1024, 1025, 2049, 4100])
+@pytest.mark.parametrize("kinds", [("normal", "normal"), ("up", "down"), ("down", "up"),
+                                   ("ties", "saw"), ("saw", "normal"), ("inf", "ties")])
+def test_fused_kernels_at_tile_boundaries(n, kinds):
+    """The pair and Until kernels over several tiles, on signals that take each of their
+    paths (lazy maxima decided or not, chains with and without resets)."""
+    rng = np.random.default_rng(n)
+    tr = {"x": _signal(kinds[0], n, rng), "y": _signal(kinds[1], n, rng)}
+    formulas = [
+        Eventually(x >= 1, 40, 60) & Always(y <= 2, 0, 150),
+        Always(y <= 2, 0, 150) & Eventually(x >= 1, 40, 60),
+        Eventually(x >= 1, 40, 60) | Always(y <= 2, 0, 150),
+        Always(x >= 1, 3, 30) | Eventually(y <= 2, 0, 200),
+        Eventually(x >= 1, 0, 20) & Eventually(y <= 2, 5, 9),
+        Always(x >= 1, 0, 1500) & Always(y <= 2, 5, 60),
+        (x >= 0) & Eventually(x >= 1, 40, 60) & Always(y <= 2, 0, 150),
+        (y >= 0) | Always(x >= 1, 1, 2) | Eventually(y <= -2, 0, 7),
+        Until(x >= 0, y >= 1, 10, 50),
+        Until(x >= 0, y >= 1, 0, 50),
+        Until(x >= 0, y >= 1, 60, 200),
+        Until(y <= 1, x >= -1, 3, 3),
+        Until(x >= 0, y >= 1, 2000, 2100),
+    ]
+    with np.errstate(invalid="ignore"):
+        for phi in formulas:
+            for until in ("standard", "paper"):
+                try:
+                    ref = robustness(phi, tr, until=until, kernel="numpy")
+                except TraceError:  # inf - inf
+                    continue
+                assert np.array_equal(ref, compiled(phi, tr, until=until)), (phi, until)
+
+
+# --------------------------------------------------------------------------------------------
 # Whole formulas: numba's values equal numpy's
 
 
