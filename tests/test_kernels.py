@@ -543,8 +543,9 @@ def test_compiled_kernels_are_cached_on_disk(tmp_path):
         "for phi in (Always(x >= 0, 0, 5), Eventually(x >= 0, 2, 90) & Always(y <= 0, 0, 40),\n"
         "            Until(x >= 0, y >= 0, 3, 9)):\n"
         "    robustness(phi, tr, kernel='numba')\n"
-        "misses = sum(len(f.stats.cache_misses) for f in (k.window, k.until_back, k.affine))\n"
-        "hits = sum(len(f.stats.cache_hits) for f in (k.window, k.until_back, k.affine))\n"
+        "used = (k.window, k.window_pair, k.until_fused)\n"
+        "misses = sum(len(f.stats.cache_misses) for f in used)\n"
+        "hits = sum(len(f.stats.cache_hits) for f in used)\n"
         "print(hits, misses)\n"
     )
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))

@@ -28,23 +28,44 @@ negated). With ``w`` the window length (capped at the samples left):
   whatever ``w`` is, against ``1 + log2(w)`` whole-array passes for numpy's doubling. The
   accumulating modes (``&`` of an Always) combine with ``out`` in that loop.
 
-Each window costs about 2.3 cycles per sample, whatever its length: it is bound by the
+Each window costs about 2 cycles per sample, whatever its length: it is bound by the
 instructions of those loops, not by memory (the same per-sample time at 10^5 samples, in the
 caches, as at 10^6). Measured alternatives that were slower here: one-lane van Herk /
 Gil-Werman without tiles with ``h`` computed in the loop, van Herk / Gil-Werman over 4 or 8
-interleaved lanes or over rows of 4 samples (numba/LLVM keeps the lanes' chains scalar, and
-the extra passes cost more than they save), binary doubling (one more pass per doubling), a
-monotone deque (a branch per sample), two or four independent Until chains (the tile loads
-they need cost what the shorter chain saves), and two threads (the machine's other core is
-rarely free).
+interleaved lanes or over rows of 4 samples (numba/LLVM keeps the lanes' chains scalar: numba
+turns LLVM's SLP vectoriser off, so only loops along the array are vectorised, and the extra
+passes cost more than they save), binary doubling (one more pass per doubling), a monotone
+deque (a branch per sample), and two threads (the machine's other core is rarely free).
+
+Fused kernels. An ``&`` or ``|`` of two windows (:func:`window_pair`) and the Until
+(:func:`until_fused`) make one sweep over tiles of :data:`_TILE_F` outputs: per tile, the
+sources' values are loaded into buffers that stay in the caches, the windows are computed
+there (doubling up to :data:`_SMALL_F` samples, with its last step taken by the loop that
+combines; van Herk / Gil-Werman above, streamed for the longer window of a pair), and the
+output is written once. Two more things cut the work:
+
+* Lazy maxima (:func:`_lazy_max`). In ``min(X, max_window(-h))`` (an ``F`` in an ``&`` with a
+  ``G``, a ``G`` in an ``|`` with an ``F``, the ``F`` of the Until) the window matters only
+  where it is below ``X``; it is at least the maximum of any of its samples, so a check of
+  twelve of them (three maxima of four) skips it wherever they reach ``X``. The windows the
+  check does not decide are computed exactly, one by one, or all of them when there are many.
+  The values are those of the whole window either way; only the time depends on the data (on
+  random traces almost every window is decided by the check).
+* The Until's chain (:func:`_chain`) runs as four independent chains over the quarters of a
+  tile, for the latency of its ``max`` and ``min``: the top quarter from the true value, the
+  others from ``-inf``, each then rerun from the true value above it until it meets the value
+  already stored (from there on the two agree: same recurrence, same value). A sample where
+  ``r2 >= r1`` sets ``U = r1`` whatever came before, so on most traces the reruns stop within
+  a few samples; at worst (no such sample) they cost one more chain.
 
 Until (standard, ``r1 U[a,b] r2``): with ``U(s) = max_{j>=0} min(r2(s+j), min_{i<=j} r1(s+i))``
 (the unbounded Until, truncated at the end of the trace, ``U(s) = min(r1(s), max(r2(s),
 U(s+1)))`` backwards), ``U0_c(s) = min(max_{j<=c} r2(s+j), U(s))``: the terms of ``U`` with
 ``j > c`` are at most ``min_{i<=c} r1(s+i)``, below the term of the ``j <= c`` that reaches the
 window's maximum of ``r2``. So ``U[a,b](t) = min(G[0,a] r1 (t), F[a,b] r2 (t), U(t + a))``:
-two windows and one backward pass. All values are minima and maxima of the operands' values,
-so they equal the numpy path's exactly (as values: the sign of a zero is not specified).
+two windows and one backward chain, computed tile by tile from the end of the trace. All
+values are minima and maxima of the operands' values, so they equal the numpy path's exactly
+(as values: the sign of a zero is not specified).
 """
 
 from __future__ import annotations
@@ -392,48 +413,6 @@ def nan_count(src, a, c, lo, hi):
     for r in range(lo, hi):
         v = src[r] * a + c
         bad += v != v
-    return bad
-
-
-# --------------------------------------------------------------------------------------------
-# Until
-
-
-@_jit
-def until_back(x1, a1, c1, x2, a2, c2, a, out, count1):
-    """``out[t] = min(out[t], U(t + a))`` for ``t + a < n``: the backward pass of the Until.
-
-    ``U(s) = min(r1(s), max(r2(s), U(s+1)))`` with ``U(n) = -inf``, ``r1 = x1 * a1 + c1``,
-    ``r2 = x2 * a2 + c2`` computed on the fly (no scratch arrays: numba's large arrays are not
-    on huge pages, and first touching their 4 KiB pages costs more than this pass). Returns
-    the NaN count of ``r1`` over ``[a, n)`` when ``count1`` (else 0). ``r2`` is never
-    counted: the caller's window ``F[a,b] r2`` reads the same samples and counts them, as
-    ``G[0,a] r1`` counts ``r1`` when it runs (the count costs a third of this loop). Two
-    independent chains over two halves, and tiles of ``r1``, ``r2`` computed first by
-    vectorised loops, measured no faster.
-    """
-    g1 = x1[a:][::-1]
-    g2 = x2[a:][::-1]
-    o = out[:x1.shape[0] - a][::-1]
-    u = -np.inf
-    bad = 0
-    if count1:
-        for i in range(g1.shape[0]):
-            v = g2[i] * a2 + c2
-            w = g1[i] * a1 + c1
-            bad += w != w
-            u = v if v > u else u
-            u = w if w < u else u
-            x = o[i]
-            o[i] = x if x < u else u
-    else:
-        for i in range(g1.shape[0]):
-            v = g2[i] * a2 + c2
-            w = g1[i] * a1 + c1
-            u = v if v > u else u
-            u = w if w < u else u
-            x = o[i]
-            o[i] = x if x < u else u
     return bad
 
 

@@ -6,8 +6,10 @@ one (this module with :mod:`._numba_kernels`), used when numba is installed (the
 extra ``stlcontrol[fast]``). The compiled path fuses what numpy does in several passes over
 the trace: a predicate on one signal of the form ``x * a + c`` (``x >= 1``, ``2 * x <= 3``,
 ...) is read inside the window that uses it, a window is one streaming sweep whatever its
-length, an ``&`` of an Always (``|`` of an Eventually) is taken inside that window, and the
-Until is two windows and one backward pass (see :mod:`._numba_kernels`). Measured figures:
+length, the windows of an ``&`` or ``|`` are computed two at a time in one sweep (an Eventually
+against an Always lazily: only where it can change the result), a further Always of an ``&``
+(Eventually of an ``|``) is taken inside its window, and the Until is one sweep (its two
+windows and its backward chain, tile by tile; see :mod:`._numba_kernels`). Measured figures:
 docs/language.md, "Complexity".
 
 Choice (``kernel=`` of ``robustness``, else the environment variable
@@ -296,6 +298,10 @@ class FastEvaluator:
         return h
 
     def _nary(self, node: And | Or) -> np.ndarray:
+        """The windows among the operands (read by nobody else) are computed two at a time
+        (:meth:`_pair`), an Eventually with an Always first (of ``&``: the Eventually is
+        then lazy); a window left over is taken inside its window's loop when it is an
+        Always of ``&`` (Eventually of ``|``), else evaluated like any other operand."""
         is_and = isinstance(node, And)
         same = Always if is_and else Eventually  # can be taken inside the window's loop
         windows: list[Always | Eventually] = []  # windows over sources, computed in pairs
@@ -306,6 +312,11 @@ class FastEvaluator:
                 windows.append(c)
             else:
                 rest.append(c)
+        mins = [f for f in windows if isinstance(f, same)]
+        maxes = [f for f in windows if not isinstance(f, same)]
+        k = min(len(mins), len(maxes))
+        windows = [f for pair in zip(maxes[:k], mins[:k], strict=True) for f in pair]
+        windows += maxes[k:] + mins[k:]  # then pairs of one kind
         single = [] if len(windows) % 2 == 0 else [windows.pop()]
         if single and not isinstance(single[0], same):
             rest.append(single.pop())
