@@ -271,12 +271,11 @@ def test_lazy_window_maximum_is_the_whole_window(w, level, neg):
          "few": np.where(rng.random(m) < 0.003, INF, -INF),
          "many": rng.normal(1.0, 1.0, m)}[level]
     want = np.minimum(o, want_w)
-    got = o.copy()
-    if neg:
-        got = -got
     bufs = [np.empty(k._TILE_F + w) for _ in range(3)]
-    k._lazy_max(got, pad, m, w, *bufs, neg)
-    assert np.array_equal(-got if neg else got, want)
+    for near in (False, True):
+        got = -o if neg else o.copy()
+        k._lazy_max(got, pad, m, w, *bufs, neg, near)
+        assert np.array_equal(-got if neg else got, want), near
 
 
 @pytest.mark.parametrize("live", [0, 1, 127, 128, 129, 130, 131, 1000, 1024])

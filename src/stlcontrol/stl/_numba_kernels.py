@@ -521,18 +521,13 @@ def _tile_src(v, a, c, lo, w, t0, m, n, hbuf, t1, t2, dst, back):
 
 
 @_jit
-def _lazy_fix(o, h, H, w, neg, i0, i1):
-    """``o[i] = min(o[i], -min(h[i : i + w]))`` for ``i0 <= i < i1`` (``o`` and the result
-    negated with ``neg``) wherever the check of :func:`_lazy_max` does not decide: a direct
-    loop over the window."""
-    k1 = (w - 4) // 2
-    for i in range(i0, i1):
+def _lazy_fix(o, h, g, w, neg, k1, k2, k3, k4, k5):
+    """``o[i] = min(o[i], -min(h[i : i + w]))`` (``o`` and the result negated with ``neg``)
+    wherever the check of :func:`_lazy_max` (on ``g``) does not decide: a direct loop over
+    the window."""
+    for i in range(o.shape[0]):
         x = -o[i] if neg else o[i]
-        p = H[i]
-        q = H[i + k1]
-        r = H[i + w - 4]
-        u = p if p < q else q
-        u = u if u < r else r
+        u = _min6(g[i], g[i + k1], g[i + k2], g[i + k3], g[i + k4], g[i + k5])
         if u > -x:
             mn = np.inf
             for j in range(i, i + w):
@@ -544,58 +539,62 @@ def _lazy_fix(o, h, H, w, neg, i0, i1):
 
 
 @_jit
-def _lazy_count(o, h0, h1, h2, neg):
-    """How many ``i`` have ``min(h0[i], h1[i], h2[i]) > -o[i]`` (``o`` negated with ``neg``):
-    the windows where ``min(o, max(-h))`` may differ from ``o``. Elsewhere one of the three
+def _min6(a, b, c, d, e, f):
+    u = a if a < b else b
+    v = c if c < d else d
+    z = e if e < f else f
+    u = u if u < v else v
+    return u if u < z else z
+
+
+@_jit
+def _lazy_count(o, h0, h1, h2, h3, h4, h5, neg):
+    """How many ``i`` have ``min(h0[i], ..., h5[i]) > -o[i]`` (``o`` negated with ``neg``):
+    the windows where ``min(o, max(-h))`` may differ from ``o``. Elsewhere one of the six
     values of ``-h`` is ``>= o[i]``, so the window's maximum is too."""
     c = 0
-    if neg:
-        for i in range(o.shape[0]):
-            p = h0[i]
-            q = h1[i]
-            r = h2[i]
-            u = p if p < q else q
-            u = u if u < r else r
-            c += u > o[i]
-    else:
-        for i in range(o.shape[0]):
-            p = h0[i]
-            q = h1[i]
-            r = h2[i]
-            u = p if p < q else q
-            u = u if u < r else r
-            c += u > -o[i]
+    sg = 1.0 if neg else -1.0
+    for i in range(o.shape[0]):
+        u = _min6(h0[i], h1[i], h2[i], h3[i], h4[i], h5[i])
+        c += u > sg * o[i]
     return c
 
 
 @_jit
-def _lazy_max(o, h, m, w, t1, t2, dst, neg):
+def _lazy_max(o, h, m, w, t1, t2, dst, neg, near):
     """``o = min(o, -W)``, ``W`` the window minima of the loaded tile ``h`` (``o`` negated
     before and after with ``neg``), ``m`` outputs.
 
     Lazy: the maximum of ``-h`` over a window is at least the maximum over any of its
     samples, so where that already reaches ``o[i]`` the window cannot change ``o[i]``. The
-    check reads the maxima of four samples (one base-4 step, ``H``) at three places in the
-    window (:func:`_lazy_count`); the windows it does not decide are computed one by one when
-    they are few (:func:`_lazy_fix`), else all of them (:func:`_tile_min`). Either way the
-    values are those of the whole window."""
+    check (:func:`_lazy_count`) reads six samples spread over the window, or with ``near``
+    minima of four samples (one base-4 step) at its start, its middle and its end, the first
+    eight samples included (the Until: its value is often reached by ``r2`` a few samples
+    on). The windows it does not decide are
+    computed one by one when they are few (:func:`_lazy_fix`), else all of them
+    (:func:`_tile_min`). Either way the values are those of the whole window."""
     if w < 8:
         W, d = _tile_min(h, m, w, t1, t2, dst)
         _max_into(o, W[:m], W[d:d + m], neg)
         return
-    e = m + w - 4
-    H = t2[:e]
-    _min4(H, h[:e], h[1:1 + e], h[2:2 + e], h[3:3 + e])
-    k1 = (w - 4) // 2
-    k2 = w - 4
-    total = _lazy_count(o, H[:m], H[k1:k1 + m], H[k2:k2 + m], neg)
+    g = h  # the check reads g at six offsets: samples of h, or minima of four (near)
+    if near:
+        e = m + w - 4
+        g = t2[:e]
+        _min4(g, h[:e], h[1:1 + e], h[2:2 + e], h[3:3 + e])
+        k1, k2, k3, k4, k5 = 4, (w - 4) // 2, (w - 4) // 2, w - 4, w - 4  # 16 samples
+    else:
+        k1, k2, k3, k4 = (w - 1) // 5, 2 * (w - 1) // 5, 3 * (w - 1) // 5, 4 * (w - 1) // 5
+        k5 = w - 1
+    total = _lazy_count(o, g[:m], g[k1:k1 + m], g[k2:k2 + m], g[k3:k3 + m], g[k4:k4 + m],
+                        g[k5:k5 + m], neg)
     if total == 0:
         return
     if total * w > 2 * m:
         W, d = _tile_min(h, m, w, t1, t2, dst)
         _max_into(o, W[:m], W[d:d + m], neg)
         return
-    _lazy_fix(o, h, H, w, neg, 0, m)
+    _lazy_fix(o, h, g, w, neg, k1, k2, k3, k4, k5)
 
 
 @_jit
@@ -742,19 +741,25 @@ def window_pair(vA, aA, cA, loA, hiA, sA, vB, aB, cB, loB, hiB, sB, out, has_pre
             Sr[i] = s
     for t0 in range(0, n, T):
         m = min(T, n - t0)
+        o = out[t0:t0 + m]
+        direct = False  # B written into o by the window's own loop
         if stream:
             bad += _load(hB[:T], vB, loB + t0 + wB, T, n, aB, cB)
-            S, S2 = _vhgw_tile(hB, T // wB, wB, S, S2, dB, 1.0)
+            direct = lazy and not has_prev and m == T
+            if direct:
+                S, S2 = _vhgw_tile(hB, T // wB, wB, S, S2, o, -sB if neg else sB)
+            else:
+                S, S2 = _vhgw_tile(hB, T // wB, wB, S, S2, dB, 1.0)
             WB = dB
             db = 0
         else:
             bB, WB, db = _tile_src(vB, aB, cB, loB, wB, t0, m, n, hB, b1, b2, dB, False)
             bad += bB
-        o = out[t0:t0 + m]
         if lazy:
             bad += _tile_load(vA, aA, cA, loA, wA, t0, m, n, hA, False)
-            _combine1(o, has_prev, WB[:m], WB[db:db + m], sB, neg)
-            _lazy_max(o, hA, m, wA, a1, a2, dA, neg)
+            if not direct:
+                _combine1(o, has_prev, WB[:m], WB[db:db + m], sB, neg)
+            _lazy_max(o, hA, m, wA, a1, a2, dA, neg, False)
         else:
             bA, WA, da = _tile_src(vA, aA, cA, loA, wA, t0, m, n, hA, a1, a2, dA, False)
             bad += bA
@@ -905,5 +910,5 @@ def until_fused(x1, a1, c1, x2, a2, c2, a, b, left, out):
         u = _chain(hF, h1[off:], live, u, Ub)
         o = out[t0:t0 + m]
         _until_out(o, Ub[:live], WG[:live], WG[dg:dg + live], left)
-        _lazy_max(o[:live], hF, live, wF, f1, f2, dF, False)
+        _lazy_max(o[:live], hF, live, wF, f1, f2, dF, False, True)
     return bad
