@@ -264,7 +264,7 @@ def test_lazy_window_maximum_is_the_whole_window(w, level, neg):
     rng = np.random.default_rng(w * 7 + len(level))
     m = 1000
     h = rng.normal(size=m + w - 1)
-    pad = np.full(k._hlen(w) + k._TILE_F + w, INF)
+    pad = np.full(k._hlen(w, k._TILE_F) + k._TILE_F + w, INF)
     pad[:h.size] = h
     want_w = -np.lib.stride_tricks.sliding_window_view(h, w).min(axis=1)
     o = {"none": np.full(m, -INF), "all": np.full(m, INF),
@@ -278,7 +278,7 @@ def test_lazy_window_maximum_is_the_whole_window(w, level, neg):
         assert np.array_equal(-got if neg else got, want), near
 
 
-@pytest.mark.parametrize("live", [0, 1, 127, 128, 129, 130, 131, 1000, 1024])
+@pytest.mark.parametrize("live", [0, 1, 127, 128, 129, 130, 131, 1000, 2048])
 @pytest.mark.parametrize("kinds", [("normal", "normal"), ("up", "down"), ("down", "up"),
                                    ("ties", "ties"), ("saw", "inf")])
 def test_four_way_until_chain_equals_one_chain(live, kinds):
@@ -300,7 +300,7 @@ def test_four_way_until_chain_equals_one_chain(live, kinds):
         assert back == (want[0] if live else u)
 
 
-@pytest.mark.parametrize("n", [1, 5, 1023, 1024, 1025, 2049, 4100])
+@pytest.mark.parametrize("n", [1, 5, 1023, 1024, 1025, 2047, 2048, 2049, 4100])
 @pytest.mark.parametrize("kinds", [("normal", "normal"), ("up", "down"), ("down", "up"),
                                    ("ties", "saw"), ("saw", "normal"), ("inf", "ties")])
 def test_fused_kernels_at_tile_boundaries(n, kinds):

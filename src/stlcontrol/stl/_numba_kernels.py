@@ -38,11 +38,11 @@ passes cost more than they save), binary doubling (one more pass per doubling), 
 deque (a branch per sample), and two threads (the machine's other core is rarely free).
 
 Fused kernels. An ``&`` or ``|`` of two windows (:func:`window_pair`) and the Until
-(:func:`until_fused`) make one sweep over tiles of :data:`_TILE_F` outputs: per tile, the
-sources' values are loaded into buffers that stay in the caches, the windows are computed
-there (doubling up to :data:`_SMALL_F` samples, with its last step taken by the loop that
-combines; van Herk / Gil-Werman above, streamed for the longer window of a pair), and the
-output is written once. Two more things cut the work:
+(:func:`until_fused`) make one sweep over tiles (of :data:`_TILE_F` and :data:`_TILE_U`
+outputs): per tile, the sources' values are loaded into buffers that stay in the caches, the
+windows are computed there (doubling up to :data:`_SMALL_F` samples, with its last step
+taken by the loop that combines; van Herk / Gil-Werman above, streamed for the longer window
+of a pair), and the output is written once. Two more things cut the work:
 
 * Lazy maxima (:func:`_lazy_max`). In ``min(X, max_window(-h))`` (an ``F`` in an ``&`` with a
   ``G``, a ``G`` in an ``|`` with an ``F``, the ``F`` of the Until) the window matters only
@@ -419,8 +419,10 @@ def nan_count(src, a, c, lo, hi):
 # --------------------------------------------------------------------------------------------
 # Fused kernels: two windows (or the Until's windows and chain) per tile, one write of the output
 
-#: Outputs per tile of the fused kernels (their buffers stay in the L1 cache).
+#: Outputs per tile of the pair of windows (its buffers stay in the L1 cache).
 _TILE_F = 1024
+#: Outputs per tile of the Until (measured about 5% faster than 1024: fewer tiles to start).
+_TILE_U = 2048
 #: In the fused kernels, windows up to this length use the doubling (no state between tiles);
 #: longer ones van Herk / Gil-Werman.
 _SMALL_F = 48
@@ -444,9 +446,9 @@ def _wlen(n, lo, hi):
 
 
 @_jit
-def _hlen(w):
-    """Size of a tile buffer of source values for a window of ``w`` samples."""
-    return (_TILE_F // w + 2) * w
+def _hlen(w, T):
+    """Size of a tile buffer of source values for a window of ``w`` samples, ``T`` outputs."""
+    return (T // w + 2) * w
 
 
 @_jit
@@ -719,11 +721,11 @@ def window_pair(vA, aA, cA, loA, hiA, sA, vB, aB, cB, loB, hiB, sB, out, has_pre
             vB, aB, cB, loB, wB, sB, vA, aA, cA, loA, wA, sA)
     stream = wB > _SMALL_F
     T = max(1, _TILE_F // wB) * wB if stream else _TILE_F
-    hA = np.empty(max(_hlen(wA), T + wA), np.float64)
+    hA = np.empty(max(_hlen(wA, T), T + wA), np.float64)
     a1 = np.empty(T + wA, np.float64)
     a2 = np.empty(T + wA, np.float64)
     dA = np.empty(T + wA, np.float64)
-    hB = np.empty(max(_hlen(wB), T + wB), np.float64)
+    hB = np.empty(max(_hlen(wB, T), T + wB), np.float64)
     b1 = np.empty(T + wB, np.float64)
     b2 = np.empty(T + wB, np.float64)
     dB = np.empty(T + wB, np.float64)
@@ -879,14 +881,14 @@ def until_fused(x1, a1, c1, x2, a2, c2, a, b, left, out):
     ``out``. Returns the NaN count of ``r2`` over ``[a, n)`` and of ``r1`` over ``[0, n)``
     (``left``) or ``[a, n)``."""
     n = out.shape[0]
-    T = _TILE_F
+    T = _TILE_U
     wF = _wlen(n, a, b)
     wG = a + 1 if left else 1
-    hF = np.empty(_hlen(wF), np.float64)
+    hF = np.empty(_hlen(wF, T), np.float64)
     f1 = np.empty(T + wF, np.float64)
     f2 = np.empty(T + wF, np.float64)
     dF = np.empty(T + wF, np.float64)
-    h1 = np.empty(_hlen(wG) + T, np.float64)
+    h1 = np.empty(_hlen(wG, T) + T, np.float64)
     g1 = np.empty(T + wG, np.float64)
     g2 = np.empty(T + wG, np.float64)
     dG = np.empty(T + wG, np.float64)
