@@ -6,8 +6,10 @@ one (this module with :mod:`._numba_kernels`), used when numba is installed (the
 extra ``stlcontrol[fast]``). The compiled path fuses what numpy does in several passes over
 the trace: a predicate on one signal of the form ``x * a + c`` (``x >= 1``, ``2 * x <= 3``,
 ...) is read inside the window that uses it, a window is one streaming sweep whatever its
-length, an ``&`` of an Always (``|`` of an Eventually) is taken inside that window, and the
-Until is two windows and one backward pass (see :mod:`._numba_kernels`). Measured figures:
+length, the windows of an ``&`` or ``|`` are computed two at a time in one sweep (an Eventually
+against an Always lazily: only where it can change the result), a further Always of an ``&``
+(Eventually of an ``|``) is taken inside its window, and the Until is one sweep (its two
+windows and its backward chain, tile by tile; see :mod:`._numba_kernels`). Measured figures:
 docs/language.md, "Complexity".
 
 Choice (``kernel=`` of ``robustness``, else the environment variable
@@ -296,27 +298,62 @@ class FastEvaluator:
         return h
 
     def _nary(self, node: And | Or) -> np.ndarray:
+        """The windows among the operands (read by nobody else) are computed two at a time
+        (:meth:`_pair`), an Eventually with an Always first (of ``&``: the Eventually is
+        then lazy); a window left over is taken inside its window's loop when it is an
+        Always of ``&`` (Eventually of ``|``), else evaluated like any other operand."""
         is_and = isinstance(node, And)
-        same = Always if is_and else Eventually  # taken inside the window
-        fused: list[Always | Eventually] = []
+        same = Always if is_and else Eventually  # can be taken inside the window's loop
+        windows: list[Always | Eventually] = []  # windows over sources, computed in pairs
         rest: list[Formula] = []
         for c in node.operands:
-            if (isinstance(c, same) and self.parents.get(id(c), 0) <= 1
-                    and id(c) not in self.memo and all(c is not f for f in fused)):
-                fused.append(c)
+            if (isinstance(c, Always | Eventually) and self.parents.get(id(c), 0) <= 1
+                    and id(c) not in self.memo and all(c is not f for f in windows)):
+                windows.append(c)
             else:
                 rest.append(c)
-        if not rest:
-            rest.append(fused.pop(0))
-        out = self._owned(rest[0])
+        mins = [f for f in windows if isinstance(f, same)]
+        maxes = [f for f in windows if not isinstance(f, same)]
+        k = min(len(mins), len(maxes))
+        windows = [f for pair in zip(maxes[:k], mins[:k], strict=True) for f in pair]
+        windows += maxes[k:] + mins[k:]  # then pairs of one kind
+        single = [] if len(windows) % 2 == 0 else [windows.pop()]
+        if single and not isinstance(single[0], same):
+            rest.append(single.pop())
+        if not rest and not windows:
+            rest.append(single.pop())
+        out = self._owned(rest[0]) if rest else np.empty(self.n)
         op = np.minimum if is_and else np.maximum
         for c in rest[1:]:
             op(out, self(c), out=out)
+        has_prev = bool(rest)
+        for f, g in zip(windows[::2], windows[1::2], strict=True):
+            self._pair(f, g, is_and, out, has_prev)
+            has_prev = True
         mode = self.k.MIN_ACC if is_and else self.k.MAX_ACC
-        for f in fused:
+        for f in single:
             lo, hi = self.steps[id(f)]
             self._window(self.source(f.operand), lo, hi, out, mode)
         return out
+
+    def _pair(self, f: Always | Eventually, g: Always | Eventually, is_and: bool,
+              out: np.ndarray, has_prev: bool) -> None:
+        """``out = f & g`` (``f | g``), combined with ``out`` when ``has_prev``: one sweep
+        (:func:`~._numba_kernels.window_pair`)."""
+        args: list[object] = []
+        heads = []
+        for w in (f, g):
+            src = self.source(w.operand)
+            v, a, c, _ = src
+            lo, hi = self.steps[id(w)]
+            is_f = isinstance(w, Eventually)
+            if is_f:  # max h = -min(-h)
+                a, c = -a, -c
+            args += [v, a, c, lo, hi, 1.0 if is_f != is_and else -1.0]
+            heads.append((src, lo))
+        self._check(self.k.window_pair(*args, out, has_prev, not is_and))
+        for src, lo in heads:
+            self._head(src, lo)
 
     def _until(self, node: Until) -> np.ndarray:
         n, k = self.n, self.k
@@ -328,14 +365,12 @@ class FastEvaluator:
             self._head(s2, n)
             out.fill(-np.inf)
             return out
-        self._window(s2, a, b, out, k.MAX)  # F[a,b] r2: checks all of r2 for NaN
         v1, a1, c1, _ = s1
         v2, a2, c2, _ = s2
-        left_window = self.until == "standard" and a > 0  # G[0,a] r1 checks all of r1
-        self._check(k.until_back(v1, a1, c1, v2, a2, c2, a, out, not left_window))
-        if left_window:
-            self._window(s1, 0, a, out, k.MIN_ACC)
-        else:
+        left = self.until == "standard" and a > 0  # G[0,a] r1 reads all of r1
+        self._check(k.until_fused(v1, a1, c1, v2, a2, c2, a, b, left, out))
+        self._head(s2, a)
+        if not left:
             self._head(s1, a)
         return out
 
