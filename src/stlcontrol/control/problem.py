@@ -45,6 +45,14 @@ the active terms (``cbf_rows = "composed"``: one row per relative degree) or on 
   and braking-aware rows").
 * ``dcbf`` (Zeng, Zhang and Sreenath): ``b(x_{k+1}, t_{k+1}) >= (1 - g) b(x_k, t_k) - s``.
 
+**Extra parameterised rows** (:class:`ExtraRows`, optional; none by default): ``slots``
+rows per stage of one given function ``row(x_k, u_k, q_j, t_k) >= -s``, each slot j reading
+its own column ``q_j`` of the parameter ``extra`` (``StepParameters.extra``), ``t_k`` the
+stage's time from now. The team controller puts its neighbours' predicted positions there
+(one compiled program for every agent, whatever its neighbours). They follow the CBF rows
+of their stage, each with its own slack; without them the program is exactly the one
+above (the same symbols, layout and rows).
+
 The parameters ``p`` are named (:class:`StepParameters`) and packed by :meth:`StepProblem.pack`
 in the layout :attr:`StepProblem.layout` records.
 
@@ -72,6 +80,37 @@ from .terms import OFF, TermSet, smooth_min_sx
 
 
 @dataclass(frozen=True, eq=False)
+class ExtraRows:
+    """Rows ``fn(x_k, u_k, q_j, t_k) + s >= 0`` for every stage k and slot j (module
+    docstring, "Extra parameterised rows").
+
+    Attributes
+    ----------
+    fn : casadi.Function
+        ``(x (n,), u (m,), q (n_q,), t (1,)) -> (1,)``: one row, unit-free (in the program's
+        scales), ``x`` and ``u`` in their own units (as ``discrete_fn`` reads them).
+    slots : int
+        Rows per stage (columns of the parameter ``extra``, shape ``(n_q, slots)``).
+    """
+
+    fn: ca.Function
+    slots: int
+
+    def __post_init__(self):
+        if isinstance(self.slots, bool) or not isinstance(self.slots, int | np.integer) or (
+                self.slots < 1):
+            raise ConfigError(f"extra rows: slots must be a positive integer, got"
+                              f" {self.slots!r}")
+        if self.fn.n_in() != 4 or self.fn.n_out() != 1 or self.fn.size_out(0) != (1, 1):
+            raise ConfigError("extra rows: fn must map (x, u, q, t) to one row")
+
+    @property
+    def n_q(self) -> int:
+        """Parameters per slot."""
+        return int(self.fn.size1_in(2))
+
+
+@dataclass(frozen=True, eq=False)
 class StepParameters:
     """The data of one step's program, by name.
 
@@ -89,6 +128,9 @@ class StepParameters:
         The tangential term (None: off).
     pull : float
         The potential's multiplier (>= 1).
+    extra : (n_q, slots) array or None
+        The extra rows' parameters, one column per slot (:class:`ExtraRows`; None: the
+        program has none).
     """
 
     x0: np.ndarray
@@ -97,6 +139,7 @@ class StepParameters:
     barrier_mask: np.ndarray
     tangent: tuple | None = None
     pull: float = 1.0
+    extra: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,6 +169,8 @@ class StepProblem:
     scales : ProblemScales, optional
         The units of the program (module docstring); default unit scales. The TermSets must
         have been built with ``length = scales.length``.
+    extra_rows : ExtraRows, optional
+        Parameterised rows after each stage's CBF rows (module docstring); default none.
 
     Attributes
     ----------
@@ -141,7 +186,7 @@ class StepProblem:
 
     def __init__(self, system, objective_terms: TermSet, cbf_terms: TermSet,
                  config: ProgramConfig, discrete_fn: ca.Function, warm_shift: int = 1,
-                 scales: ProblemScales | None = None):
+                 scales: ProblemScales | None = None, extra_rows: ExtraRows | None = None):
         if config.step_dt is None:
             raise ConfigError("config.step_dt must be set (controllers default it to their dt)")
         self.system, self.config = system, config
@@ -158,6 +203,10 @@ class StepProblem:
         self.n_e, self.n_c = n_e, n_c = objective_terms.n_terms, cbf_terms.n_terms
         self.cbf_kind = config.cbf if n_c > 0 else "none"
         self._row_groups()
+        self.extra_rows = extra_rows
+        self.n_extra = extra_rows.slots if extra_rows is not None else 0
+        #: rows of one stage: the CBF row groups, then the extra rows
+        self.n_stage_rows = self.n_groups + self.n_extra
         self.warm_shift = int(warm_shift)
         names = tuple(getattr(system, "position_names", ()) or ())
         self.position_index = [list(system.state_names).index(s) for s in names]
@@ -171,6 +220,8 @@ class StepProblem:
                "gamma2": sx.sym("G2", n_c, K), "barrier_mask": sx.sym("CM", n_c, K),
                "tangent_direction": sx.sym("TD", self.n_pos),
                "tangent_weight": sx.sym("TK"), "pull": sx.sym("WP")}
+        if extra_rows is not None:
+            sym["extra"] = sx.sym("XR", extra_rows.n_q, extra_rows.slots)
         #: the named parameter symbols (``p`` is their column-major concatenation)
         self.symbols = sym
         self.layout: dict[str, tuple[int, tuple[int, ...]]] = {}
@@ -182,7 +233,8 @@ class StepProblem:
         U_scaled = sx.sym("U", m, N)  # the decision variables: inputs over their scales
         U = ca.diag(ca.DM(self.u_scale)) @ U_scaled if not np.all(self.u_scale == 1) else (
             U_scaled)
-        self.n_rows = N * self.n_groups  # stage-major: every group of stage 0, then 1, ...
+        # stage-major: every group (then every extra row) of stage 0, then of stage 1, ...
+        self.n_rows = N * self.n_stage_rows
         S = sx.sym("S", self.n_rows)
         xs = [sym["x0"]]
         for k in range(N):
@@ -266,19 +318,26 @@ class StepProblem:
     def _rows(self, xs, U, S, sym) -> ca.SX:
         G0, G1, G2, CM = (sym[k] for k in ("gamma0", "gamma1", "gamma2", "barrier_mask"))
         rows = []
+        width = self.n_stage_rows
         if self.cbf_kind == "hocbf":
             fns = [self._hocbf_row_fn(order, members)
                    for order, members in zip(self.group_orders, self.groups, strict=True)]
-            for k in range(self.N):
-                for i, fn in enumerate(fns):
-                    row = fn(xs[k], U[:, k], G0[:, k], G1[:, k], G2[:, k], CM[:, k])
-                    rows.append(row + S[k * self.n_groups + i])
         elif self.cbf_kind == "dcbf":
             b_fn = self._b_fn()
-            for k in range(self.N):
+        for k in range(self.N):
+            if self.cbf_kind == "hocbf":
+                for i, fn in enumerate(fns):
+                    row = fn(xs[k], U[:, k], G0[:, k], G1[:, k], G2[:, k], CM[:, k])
+                    rows.append(row + S[k * width + i])
+            elif self.cbf_kind == "dcbf":
                 bk = b_fn(xs[k], G0[:, k], CM[:, k])
                 bk1 = b_fn(xs[k + 1], G0[:, k + 1], CM[:, k + 1])
-                rows.append(bk1 - (1 - self.config.dcbf_rate) * bk + S[k])
+                rows.append(bk1 - (1 - self.config.dcbf_rate) * bk + S[k * width])
+            if self.extra_rows is not None:
+                fn, Q = self.extra_rows.fn, sym["extra"]
+                for j in range(self.n_extra):
+                    row = fn(xs[k], U[:, k], Q[:, j], k * self.step_dt)
+                    rows.append(row + S[k * width + self.n_groups + j])
         return ca.vertcat(*rows) if rows else ca.SX(0, 1)
 
     def _b_fn(self) -> ca.Function:
@@ -388,6 +447,14 @@ class StepProblem:
             p[o:o + self.n_pos] = np.asarray(params.tangent[0], float).ravel()
             p[lay["tangent_weight"][0]] = float(params.tangent[1])
         p[lay["pull"][0]] = float(params.pull)
+        if self.extra_rows is not None:
+            shape = (self.extra_rows.n_q, self.n_extra)
+            extra = np.asarray(params.extra if params.extra is not None else (), float)
+            if extra.shape != shape:
+                raise ControllerError(f"step parameter 'extra' must have shape {shape}, got"
+                                      f" {extra.shape}")
+            o = lay["extra"][0]
+            p[o:o + extra.size] = extra.T.ravel()  # column-major (CasADi's vec)
         return p
 
     def plan(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -408,12 +475,12 @@ class StepProblem:
 
     def shift(self, v: np.ndarray, n_u: int) -> np.ndarray:
         """Receding-horizon shift of a vector laid out as [N x n_u stage blocks, N x
-        n_groups stage blocks] (the decision vector and its bound multipliers) or, with
-        n_u = 0, [N x n_groups] (the row multipliers): drop ``warm_shift`` stages that the
+        n_stage_rows stage blocks] (the decision vector and its bound multipliers) or, with
+        n_u = 0, [N x n_stage_rows] (the row multipliers): drop ``warm_shift`` stages that the
         control step has consumed and repeat the last stage."""
         N, k = self.N, self.warm_shift
         parts = []
-        for width, block in ((n_u, v[: N * n_u]), (self.n_groups, v[N * n_u:])):
+        for width, block in ((n_u, v[: N * n_u]), (self.n_stage_rows, v[N * n_u:])):
             if width == 0:
                 continue
             B = block.reshape(N, width)
