@@ -12,12 +12,19 @@ for unicycles) and 0 solver failures.
 The team step time is the wall time of one call of the whole team's controller (every
 agent's targets, nominal inputs, neighbour search and QPs), on one core, sequentially.
 
+Controllers: ``decentralised`` (the default nominal and safety filter), ``program`` (the
+same controller with ``nominal = "program"``: every agent's input from its per-agent step
+program on the SQP path, stlcontrol.team.program; compiled before the first step,
+``program_codegen = "wait"``, so the times are of the compiled program), ``centralised``
+and ``milp`` (the baselines).
+
 Usage::
 
     python benchmarks/multi_agent.py                       # every family, N = 4 .. 100
     python benchmarks/multi_agent.py --families cover,seq --ns 4,16 --count 3
     python benchmarks/multi_agent.py --models double_integrator,unicycle --count 3
     python benchmarks/multi_agent.py --json /tmp/ma.json --markdown docs/tables/multi_agent.md
+    python benchmarks/multi_agent.py --controllers decentralised,program --ns 4,8,16,32,100
 """
 
 from __future__ import annotations
@@ -43,7 +50,7 @@ def _ints(text: str) -> list[int]:
     return [int(v) for v in text.split(",") if v]
 
 
-CONTROLLERS = ("decentralised", "centralised", "milp")
+CONTROLLERS = ("decentralised", "program", "centralised", "milp")
 
 
 def run_one(family: str, n: int, seed: int, controller: str = "decentralised",
@@ -60,7 +67,10 @@ def run_one(family: str, n: int, seed: int, controller: str = "decentralised",
         ok = out.success
         has_plan = out.has_plan
     else:
-        ctrl = build_team_controller(scen, centralised=controller == "centralised")
+        overrides = ({"nominal": "program", "program_codegen": "wait"}
+                     if controller == "program" else {})
+        ctrl = build_team_controller(scen, centralised=controller == "centralised",
+                                     **overrides)
         res = simulate_team(scen, ctrl)
         ok = bool(res.satisfied and res.solver_failures == 0)
         has_plan = True
@@ -145,8 +155,9 @@ def main(argv=None) -> int:
     ap.add_argument("--centralised-max-n", type=int, default=32,
                     help="also run the centralised baseline at N up to this (0: never)")
     ap.add_argument("--controllers", default="decentralised,centralised",
-                    help=f"comma-separated, of {', '.join(CONTROLLERS)} (milp: the stacked MILP,"
-                         " double integrators only)")
+                    help=f"comma-separated, of {', '.join(CONTROLLERS)} (program: the"
+                         " decentralised controller with per-agent step programs; milp: the"
+                         " stacked MILP; both double integrators only)")
     ap.add_argument("--milp-max-n", type=int, default=8,
                     help="run the stacked MILP (when listed) at N up to this")
     ap.add_argument("--milp-time-limit", type=float, default=60.0,
@@ -175,7 +186,8 @@ def main(argv=None) -> int:
     for model in models:
         # the baselines drive double integrators only
         di = model == "double_integrator"
-        max_n = {"decentralised": 10 ** 9, "centralised": args.centralised_max_n if di else 0,
+        max_n = {"decentralised": 10 ** 9, "program": 10 ** 9 if di else 0,
+                 "centralised": args.centralised_max_n if di else 0,
                  "milp": args.milp_max_n if di else 0}
         for fam in fams:
             for n in args.ns:
@@ -206,7 +218,8 @@ def main(argv=None) -> int:
             f" spacing {args.spacing:g} d, models {', '.join(models)}"
             f" (defaults; controllers {', '.join(ctrls)}: the centralised baseline at"
             f" N <= {args.centralised_max_n}, the stacked MILP at N <= {args.milp_max_n} with"
-            f" {args.milp_time_limit:g} s for HiGHS, both double integrators only)."
+            f" {args.milp_time_limit:g} s for HiGHS, both double integrators only; program:"
+            " nominal = \"program\", per-agent step programs on the SQP path, compiled)."
             " Success: every task satisfied, 0 collisions (samples and between them), 0"
             " solver failures."])
     return 0

@@ -43,10 +43,16 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from .model import Team, TeamError
+from .program import TeamProgram
 from .tasks import AgentPlan, Goal, Recurrence, TeamPlan, inside, region_center, region_size
 
 #: Fraction of a goal region's inner size kept as margin when counting a visit.
 VISIT_MARGIN = 0.3
+#: Where an agent's input comes from (``TeamConfig.nominal``).
+NOMINALS = ("filter", "program")
+#: ``nominal = "program"``: a program's input that breaks one of the filter's rows by more
+#: than this (times the input bound) is projected by the filter (the SQP's tolerance).
+PROGRAM_ROW_TOL = 1e-5
 
 
 @dataclass(frozen=True)
@@ -84,6 +90,23 @@ class TeamConfig:
         Unicycles: seconds an active agent may stay stopped by the filter, in contact with
         an agent of higher priority (earlier deadline), before it backs off for as long to
         ``d_q`` away from its contacts (breaks gridlocks of three or more); 0: never.
+    nominal : {"filter", "program"}
+        Where each agent's input comes from: the braking-aware attractive nominal and the
+        safety filter (``"filter"``), or the method's per-agent step program on the SQP
+        path with the pair rows as parameterised rows (``"program"``, double integrators
+        only; :mod:`~stlcontrol.team.program`), the filter kept as a check of its rows.
+    program_slots : int
+        ``"program"``: neighbour and obstacle slots of every agent's program (the nearest
+        within range; the filter holds the rows of any beyond).
+    program_horizon : int
+        ``"program"``: stages of the program (over a lookahead of 4 time scales).
+    program_iterations : int
+        ``"program"``: most QPs per agent and step (the SQP option ``max_iter``; 1: pure
+        real-time iteration).
+    program_tangent : float
+        ``"program"``: weight of the tangential term that carries the tie-break.
+    program_codegen : bool or "wait"
+        ``"program"``: the SQP option ``codegen`` (compile the program's QP data).
     """
 
     margin: float = 0.3
@@ -96,6 +119,12 @@ class TeamConfig:
     share: str = "half"
     make_way: str = "path"
     patience: float = 2.0
+    nominal: str = "filter"
+    program_slots: int = 6
+    program_horizon: int = 5
+    program_iterations: int = 1
+    program_tangent: float = 0.5
+    program_codegen: bool | str = True
 
     def __post_init__(self) -> None:
         for name in ("margin", "tie_break", "reassign", "patience"):
@@ -112,6 +141,19 @@ class TeamConfig:
             raise TeamError(f"make_way = {self.make_way!r} is not 'target' or 'path'")
         if not (isinstance(self.brake, int | float) and 0 < self.brake <= 1):
             raise TeamError(f"brake = {self.brake!r} must be a number in (0, 1]")
+        if self.nominal not in NOMINALS:
+            raise TeamError(f"nominal = {self.nominal!r} is not 'filter' or 'program'")
+        for name in ("program_slots", "program_horizon", "program_iterations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise TeamError(f"{name} = {v!r} must be a positive integer")
+        v = self.program_tangent
+        if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v)
+                                       and v >= 0):
+            raise TeamError(f"program_tangent = {v!r} must be a number >= 0")
+        if not (isinstance(self.program_codegen, bool) or self.program_codegen == "wait"):
+            raise TeamError(f"program_codegen = {self.program_codegen!r} is not true, false or"
+                            " 'wait'")
 
 
 @dataclass
@@ -138,6 +180,8 @@ class StepStats:
     neighbour_pairs: int = 0
     time_s: float = 0.0
     failed_agents: tuple = ()
+    program_solves: int = 0
+    corrected: int = 0
 
 
 @dataclass
@@ -219,6 +263,9 @@ class TeamController:
         self.T = 2 * self.dt
         self.gamma = self.config.gamma / self.dt
         self._obstacles = any(p.obstacles for p in plan.agents)
+        self.program: TeamProgram | None = None
+        if self.config.nominal == "program":
+            self._init_program(sys0, size)
         names = team.names
         dim = len(self.pos_idx)
         self._cover_c = np.array([[c[n].center for n in names] for c in plan.cover]
@@ -251,6 +298,17 @@ class TeamController:
         v_abs = max(v_hi, -float(self.u_min[0]))
         self._w_max = math.hypot(v_abs, self.ell * w_hi)  # fastest a look-ahead point moves
 
+    def _init_program(self, sys0, size: float) -> None:
+        """``nominal = "program"``: one :class:`~.program.TeamProgram` for the whole team."""
+        if self.kind != "double_integrator" or len(self.pos_idx) != 2:
+            raise TeamError(f"nominal = 'program' drives planar double integrators only"
+                            f" (agent {self.team.agents[0].name!r} is a {self.kind!r} with"
+                            f" {len(self.pos_idx)} position states)")
+        c = self.config
+        self.program = TeamProgram(sys0, self.dt, self.length, size, self.gamma,
+                                   c.program_slots, c.program_horizon, c.program_codegen,
+                                   c.program_iterations)
+
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget every task's progress (a new run)."""
@@ -268,6 +326,9 @@ class TeamController:
         self._blocked = np.zeros(N, dtype=int)         # steps in a row the filter stopped it
         self._backoff_until = np.full(N, -np.inf)
         self._backoff_tgt = np.zeros((N, 2))
+        program = getattr(self, "program", None)
+        if program is not None:
+            program.reset()
 
     def _decide_branches(self, P: np.ndarray) -> None:
         for i, st in enumerate(self.states):
@@ -415,6 +476,12 @@ class TeamController:
         pairs, tgt, parked = self._neighbours(P, R, tgt, parked)
         E = tgt - P
         dist = np.linalg.norm(E, axis=1)
+        if self.program is not None:
+            U, stats = self._program_step(t, X, P, V, E, dist, tgt, deadline, parked, pairs,
+                                          R_tb)
+            stats.time_s = time.perf_counter() - t0
+            self.stats.append(stats)
+            return U
         need = self._needed_speed(dist, deadline, t)
         vcap = np.maximum(self.v_max, np.minimum(need, 3 * self.v_max))
         speed = np.minimum(np.minimum(vcap, np.sqrt(self.a * dist)), dist / (2 * self.T))
@@ -432,6 +499,50 @@ class TeamController:
         stats.time_s = time.perf_counter() - t0
         self.stats.append(stats)
         return U
+
+    def _program_step(self, t, X, P, V, E, dist, tgt, deadline, parked, pairs, R_tb
+                      ) -> tuple[np.ndarray, StepStats]:
+        """``nominal = "program"``: every agent's input from its step program
+        (:class:`~.program.TeamProgram`), its neighbours and obstacles in its slots; the
+        tie-break as the program's tangential term. The filter's rows are then checked on
+        the result: an agent whose input breaks one (a neighbour beyond its slots, or a
+        relaxed row) is projected by the filter (``corrected``)."""
+        assert self.program is not None
+        direction = np.divide(E, dist[:, None], out=np.zeros_like(E), where=dist[:, None] > 0)
+        tangent = np.zeros_like(direction)
+        if self.config.tie_break > 0 and (len(pairs) or self._obstacles):
+            turned = self._tie_break(P, direction, direction, dist, pairs, R_tb, parked)
+            moved = np.any(turned != direction, axis=1)
+            tangent[moved] = turned[moved]
+        shares = np.zeros(0)
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            _G, g = self._barrier(P[i] - P[j], V[i] - V[j], 2 * self.alpha, self.d_safe)
+            shares = self._shares(i, j, g, len(P))
+        obstacles = [(k, ob.center, ob.radius * (1 + 0.5 * self.config.margin))
+                     for k, st in enumerate(self.states) for ob in st.plan.obstacles]
+        need = self._needed_speed(dist, deadline, t)
+        vcap = np.maximum(self.v_max, np.minimum(need, 3 * self.v_max))
+        ahead = self.program.carrot * vcap
+        far = dist > ahead
+        pulled = tgt.copy()
+        pulled[far] = P[far] + direction[far] * ahead[far, None]
+        table = self.program.slot_table(P, V, pulled, pairs, shares, self.d_safe,
+                                        2 * self.alpha, obstacles, self.alpha)
+        out = self.program.solve(X, pulled, ~parked, table, tangent,
+                                 self.config.program_tangent)
+        U = np.clip(out.U, self.u_min, self.u_max)
+        for k in out.failed:  # a failed SQP step: the agent brakes at the bound
+            nv = np.linalg.norm(V[k])
+            U[k] = np.clip(-self.a * V[k] / nv if nv > 0 else 0.0, self.u_min, self.u_max)
+        ag, G, g = self._rows(P, V, pairs)
+        U, stats = self._solve_rows(ag, G, g, U, V, len(pairs), tol=PROGRAM_ROW_TOL)
+        stats.program_solves = out.solves
+        stats.corrected = stats.qp_solves
+        stats.relaxed += len(out.slacked)
+        stats.failures += len(out.failed)
+        stats.failed_agents = tuple(sorted({*stats.failed_agents, *out.failed}))
+        return U, stats
 
     def _plan_step(self, t: float, P: np.ndarray):
         """What both models share before the nominal: branches, cover assignment, targets."""
@@ -712,21 +823,21 @@ class TeamController:
         ag, G, g = self._rows(P, V, pairs)
         return self._solve_rows(ag, G, g, U_nom, V, len(pairs))
 
-    def _solve_rows(self, ag, G, g, U_nom, V, n_pairs, box=None
+    def _solve_rows(self, ag, G, g, U_nom, V, n_pairs, box=None, tol: float = 1e-9
                     ) -> tuple[np.ndarray, StepStats]:
         """Per agent with a broken row: min |x - x_nom|^2 over the box and its rows (DAQP);
         relaxed with one slack when infeasible; a failed relaxed QP brakes (V None: stops).
 
         x is the input, or with ``box`` (N, m, m) a variable with ``u = box[k] x``: the
         input box is then the rows ``u_min <= box[k] x <= u_max`` (unicycles: x = w, the
-        look-ahead point's velocity)."""
+        look-ahead point's velocity). A row counts as broken beyond ``tol`` times the input
+        bound."""
         stats = StepStats(neighbour_pairs=n_pairs)
         U = U_nom.copy()
         if not len(ag):
             return U, stats
         viol = np.einsum("ij,ij->i", G, U_nom[ag]) - g
-        tol = 1e-9 * self.a
-        bad = np.unique(ag[viol > tol])
+        bad = np.unique(ag[viol > tol * self.a])
         if not len(bad):
             return U, stats
         order = np.argsort(ag, kind="stable")
