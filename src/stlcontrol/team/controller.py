@@ -299,13 +299,21 @@ class TeamController:
         self._w_max = math.hypot(v_abs, self.ell * w_hi)  # fastest a look-ahead point moves
 
     def _init_program(self, sys0, size: float) -> None:
-        """``nominal = "program"``: one :class:`~.program.TeamProgram` for the whole team."""
+        """``nominal = "program"``: one :class:`~.program.TeamProgram` for the whole team,
+        its target task as large as the smallest region any agent is sent to."""
         if self.kind != "double_integrator" or len(self.pos_idx) != 2:
             raise TeamError(f"nominal = 'program' drives planar double integrators only"
                             f" (agent {self.team.agents[0].name!r} is a {self.kind!r} with"
                             f" {len(self.pos_idx)} position states)")
         c = self.config
-        self.program = TeamProgram(sys0, self.dt, self.length, size, self.gamma,
+        # the target task's radius: the smallest region the agents are sent to (goals,
+        # cover points, branch options, recurrences)
+        regions = [g.region for p in self.plan.agents for g in p.goals] + \
+            [g.region for c_ in self.plan.cover for g in c_.values()] + \
+            [g.region for p in self.plan.agents for b in p.branches for g in b.options] + \
+            [r.region for p in self.plan.agents for r in p.recurrences]
+        radius = min([region_size(r) for r in regions], default=size)
+        self.program = TeamProgram(sys0, self.dt, self.length, radius, self.gamma,
                                    c.program_slots, c.program_horizon, c.program_codegen,
                                    c.program_iterations)
 
