@@ -167,3 +167,20 @@ def test_neighbours_beyond_the_slots_are_held_by_the_filter():
     res = simulate_team(scen, build_team_controller(scen, **PROGRAM, program_slots=1))
     assert sum(s.corrected for s in res.stats) > 0
     assert _fine_min_distance(res) >= scen.separation and res.collisions == 0
+
+
+@pytest.mark.parametrize("family", ["cover", "seq", "branch", "loop", "rendezvous"])
+def test_random_team_instances_are_solved_by_the_programs_at_small_n(family):
+    # loop and branch send agents to regions that are not goals at load (recurrences,
+    # branch options): the program's target task must be as small as those
+    table = team_instance(family, 4, 0)   # a tuning seed
+    scen = parse_team_scenario(table, table["name"])
+    res = simulate_team(scen, build_team_controller(scen, **PROGRAM))
+    for i, a in enumerate(scen.team.agents):
+        trace = {s: res.states[:, i, j] for j, s in enumerate(a.system.state_names)}
+        assert robustness(scen.agent_specs[a.name], trace, scen.dt)[0] >= 0, a.name
+    full = scen.team.trace(res.states)
+    for t in (*scen.pair_tasks, *scen.cover_tasks):
+        assert robustness(t.formula, full, scen.dt)[0] >= 0
+    assert res.solver_failures == 0
+    assert _fine_min_distance(res) >= scen.separation
