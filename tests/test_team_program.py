@@ -148,7 +148,7 @@ def test_shipped_team_scenarios_are_solved_by_the_programs(name):
     assert np.all(np.abs(res.inputs) <= u_max + 1e-9)
     # every agent's input came from its program, every step; one program for the team
     N = len(scen.team)
-    assert all(s.program_solves == N for s in res.stats)
+    assert all(s.program_solves >= N for s in res.stats)
     assert len(ctrl.program.warm) == N
 
 
@@ -184,3 +184,44 @@ def test_random_team_instances_are_solved_by_the_programs_at_small_n(family):
         assert robustness(t.formula, full, scen.dt)[0] >= 0
     assert res.solver_failures == 0
     assert _fine_min_distance(res) >= scen.separation
+
+
+def _failing(backend, when):
+    """Wrap ``backend.solve`` so that a solve from a start for which ``when(start)`` holds
+    reports failure (its plan kept)."""
+    from dataclasses import replace
+
+    solve = backend.solve
+
+    def patched(p, start=None):
+        res = solve(p, start)
+        return replace(res, success=False, status="forced") if when(start) else res
+    backend.solve = patched
+
+
+def test_a_failed_warm_step_is_solved_again_cold_and_not_counted_as_a_failure():
+    scen = load_team_scenario("team-rendezvous-4")
+    ctrl = build_team_controller(scen, **PROGRAM)
+    _failing(ctrl.program.backend, lambda start: start is not None)
+    X = np.array([a.x0 for a in scen.team.agents], float)
+    for k in range(3):
+        ctrl(k * scen.dt, X)
+    st = ctrl.stats
+    assert st[0].program_solves == 4                      # the first step is cold already
+    assert all(s.program_solves == 8 for s in st[1:])     # every warm step retried cold
+    assert all(s.failures == 0 for s in st)
+
+
+def test_an_agent_whose_program_fails_brakes_and_counts_as_a_failure():
+    scen = load_team_scenario("team-rendezvous-4")
+    ctrl = build_team_controller(scen, **PROGRAM)
+    _failing(ctrl.program.backend, lambda start: True)
+    X = np.array([a.x0 for a in scen.team.agents], float)
+    X[:, 2:] = [[0.3, 0.4], [0.0, -1.0], [0.0, 0.0], [-0.6, 0.8]]
+    U = ctrl(0.0, X)
+    assert ctrl.stats[-1].failures == 4
+    a = float(scen.team.agents[0].system.u_max[0])
+    V = X[:, 2:]
+    for k in (0, 1, 3):   # at the bound, against the velocity
+        np.testing.assert_allclose(U[k], -a * V[k] / np.linalg.norm(V[k]))
+    np.testing.assert_allclose(U[2], 0.0)

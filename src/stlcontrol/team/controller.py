@@ -545,7 +545,7 @@ class TeamController:
             U[k] = np.clip(-self.a * V[k] / nv if nv > 0 else 0.0, self.u_min, self.u_max)
         ag, G, g = self._rows(P, V, pairs)
         U, stats = self._solve_rows(ag, G, g, U, V, len(pairs), tol=PROGRAM_ROW_TOL)
-        stats.program_solves = out.solves
+        stats.program_solves = out.solves + len(out.retried)
         stats.corrected = stats.qp_solves
         stats.relaxed += len(out.slacked)
         stats.failures += len(out.failed)

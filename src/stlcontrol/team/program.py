@@ -85,7 +85,8 @@ class ProgramStep:
     U: np.ndarray          # (N, m) the first inputs
     solves: int            # programs solved
     slacked: tuple         # agents whose plan used slack (a row relaxed)
-    failed: tuple          # agents whose SQP step failed (they brake)
+    failed: tuple          # agents whose SQP step failed, warm and cold (they brake)
+    retried: tuple = ()    # agents whose warm step failed and were solved again cold
 
 
 class TeamProgram:
@@ -260,12 +261,19 @@ class TeamProgram:
         g0 = n_u + self.problem.n_groups  # stage 0: its CBF groups (none here), then slots
         s0 = slice(g0, g0 + self.slots)
         solve, warm = self.backend.solve, self.warm
+        retried = []
         for k in range(N):
-            res = solve(Pm[k], warm.get(k))
+            start = warm.get(k)
+            res = solve(Pm[k], start)
+            if not res.success and start is not None:
+                # the single-agent attempt policy's retry (control/attempts.py): a failed
+                # warm step is solved again from zero inputs
+                retried.append(k)
+                res = solve(Pm[k], None)
             warm[k] = res.warm
             U[k] = res.U[0]
             if not res.success:
                 failed.append(k)
             elif res.w[s0].max() > tol:
                 slacked.append(k)  # a stage-0 row relaxed (later stages are predictions)
-        return ProgramStep(U, N, tuple(slacked), tuple(failed))
+        return ProgramStep(U, N, tuple(slacked), tuple(failed), tuple(retried))
