@@ -150,6 +150,7 @@ def test_shipped_team_scenarios_are_solved_by_the_programs(name):
     N = len(scen.team)
     assert all(s.program_solves >= N for s in res.stats)
     assert len(ctrl.program.warm) == N
+    assert res.controller_name == "team-decentralised-program"
 
 
 def test_the_programs_drive_differently_from_the_filter_nominal():

@@ -266,6 +266,7 @@ class TeamController:
         self.program: TeamProgram | None = None
         if self.config.nominal == "program":
             self._init_program(sys0, size)
+            self.name = "team-decentralised-program"  # results.json's controller
         names = team.names
         dim = len(self.pos_idx)
         self._cover_c = np.array([[c[n].center for n in names] for c in plan.cover]
