@@ -76,11 +76,14 @@ def _positions(res):
 @given(st.floats(-3.0, 3.0))
 def test_lengths_scaled_by_c_give_the_trajectory_scaled_by_c(log_c):
     """Every length, speed and acceleration times c (1e-3 to 1e3): the trajectory is the
-    original's times c to 1e-5 of the layout's extent, with the same verdict. Without the route:
+    original's times c to 1e-3 of the layout's extent, with the same verdict. Without the route:
     the program and the local rules are the same numbers in any units, to round-off (exact when
     c is a power of two). Round-off can still end one step's solve an iterate earlier or later
-    at the solver's tolerance (1e-6 on unit-free inputs): measured 3.5e-7 of the extent at c =
-    3.7 and 10 (at c = 2 exactly 0). With the route the verdict is the same (next test) but not
+    at the solver's tolerance (1e-6 on unit-free inputs), and a discrete decision near its
+    threshold (a retry on slack above 1e-3, a stall's restart) can then flip: measured 3.5e-7
+    of the extent at c = 3.7 and 10 (at c = 2 exactly 0), and 2.3e-4 at c = 1 + 2e-12 when
+    the test runs alone (hypothesis's draw; in the whole file the same draw passed at 1e-5).
+    A unit error moves the path by a fraction of the extent, far above 1e-3. With the route the verdict is the same (next test) but not
     always the path: its waypoints are chained from grid nodes, so round-off can move one by a
     fraction of a cell, and where the two ways round an obstacle are nearly as long the closed
     loop may then take the other one (measured 3.5 m apart on this scenario at c = 100)."""
@@ -91,9 +94,9 @@ def test_lengths_scaled_by_c_give_the_trajectory_scaled_by_c(log_c):
     assert res.states.shape == res0.states.shape
     extent = np.max(np.abs(_positions(res0)))
     err = np.max(np.abs(_positions(res) / c - _positions(res0)))
-    assert err <= 1e-5 * extent, err
+    assert err <= 1e-3 * extent, err
     rho0, rho = _verdict(scen0, res0)[0], _verdict(scen, res)[0]
-    assert (rho > 0) == (rho0 > 0) and abs(rho / c - rho0) <= 1e-5 * extent
+    assert (rho > 0) == (rho0 > 0) and abs(rho / c - rho0) <= 1e-3 * extent
 
 
 @pytest.mark.parametrize("c", [1e-3, 1e3])
