@@ -83,10 +83,11 @@ def test_lengths_scaled_by_c_give_the_trajectory_scaled_by_c(log_c):
     threshold (a retry on slack above 1e-3, a stall's restart) can then flip: measured 3.5e-7
     of the extent at c = 3.7 and 10 (at c = 2 exactly 0), and 2.3e-4 at c = 1 + 2e-12 when
     the test runs alone (hypothesis's draw; in the whole file the same draw passed at 1e-5).
-    A unit error moves the path by a fraction of the extent, far above 1e-3. With the route the verdict is the same (next test) but not
-    always the path: its waypoints are chained from grid nodes, so round-off can move one by a
-    fraction of a cell, and where the two ways round an obstacle are nearly as long the closed
-    loop may then take the other one (measured 3.5 m apart on this scenario at c = 100)."""
+    A unit error moves the path by a fraction of the extent, far above 1e-3. With the route
+    the verdict is the same (next test) but not always the path: its waypoints are chained
+    from grid nodes, so round-off can move one by a fraction of a cell, and where the two
+    ways round an obstacle are nearly as long the closed loop may then take the other one
+    (measured 3.5 m apart on this scenario at c = 100)."""
     c = 10.0 ** log_c
     scen0, res0 = _original("none")
     scen = scale_lengths(scen0, c)
