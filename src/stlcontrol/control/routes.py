@@ -21,8 +21,8 @@ from ..errors import ControllerError
 from .guide import GeodesicGuide, GuideConfig, guide_for_tasks
 
 #: A chord along the route counts as straight when it is at least this fraction of the arc
-#: it cuts (an arc of a circle bent through about 50 degrees has a chord of 0.97 times it).
-STRAIGHT = 0.97
+#: it cuts (an arc of a circle bent through about 90 degrees has a chord of 0.9 times it).
+STRAIGHT = 0.9
 
 
 @dataclass(frozen=True)
