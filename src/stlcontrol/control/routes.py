@@ -31,17 +31,15 @@ class RouteDirection:
 
     Attributes
     ----------
-    ahead : (2,) array
-        Unit direction from the position to the route's point ``lookahead`` further on.
     local : (2,) array
-        The same to a nearer point where the route bends within the lookahead
-        (:meth:`RouteGuides._chord`): a direction that does not cut a wall's end.
+        Unit direction from the position to the route's point ``lookahead`` further on, or
+        to a nearer point where the route bends within that (:meth:`RouteGuides._chord`): a
+        direction that does not cut a wall's end.
     detour : bool
         The route is longer than the straight line
         (:meth:`~.guide.GeodesicGuide.straight_is_free`).
     """
 
-    ahead: np.ndarray
     local: np.ndarray
     detour: bool
 
@@ -125,10 +123,10 @@ class RouteGuides:
         p = np.asarray(x, float)[self.pos]
         ahead = g.waypoint(p, self.lookahead) - p
         local = self._chord(g, p, ahead)
-        n, n_local = float(np.linalg.norm(ahead)), float(np.linalg.norm(local))
-        if min(n, n_local) <= 1e-9 * self.length:
+        n = float(np.linalg.norm(local))
+        if n <= 1e-9 * self.length:
             return None
-        return RouteDirection(ahead / n, local / n_local, not g.straight_is_free(p))
+        return RouteDirection(local / n, not g.straight_is_free(p))
 
     def _chord(self, g: GeodesicGuide, p: np.ndarray, ahead: np.ndarray) -> np.ndarray:
         """From ``p`` to the route's point ``lookahead`` on, or nearer where the route bends

@@ -133,18 +133,9 @@ def _product(lists):
     return [(v, *r) for v in lists[0] for r in rest]
 
 
-def parse_sweep(table: dict, source: str, state_names, controller_keys,
-                cbf_keys, spec_text: str) -> SweepSpec:
-    """Validate a ``[sweep]`` table key by key (errors name ``sweep.<key>`` and the file)."""
-    def bad(key, value, what):
-        raise ScenarioError(f"{source}: sweep.{key} = {value!r} {what}")
-
-    if not isinstance(table, dict):
-        raise ScenarioError(f"{source}: [sweep] must be a table")
-    for key in table:
-        if key not in _KEYS:
-            raise ScenarioError(f"{source}: unknown key sweep.{key!r}; known keys: "
-                                f"{', '.join(sorted(_KEYS))}")
+def run_settings(table: dict, bad) -> tuple[int, int, str, float]:
+    """``samples``, ``seed``, ``design`` and ``time_limit`` of a ``[sweep]`` table, checked
+    (single-agent and team sweeps alike); ``bad(key, value, what)`` raises."""
     samples = table.get("samples", 100)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         bad("samples", samples, "must be a positive integer")
@@ -157,6 +148,22 @@ def parse_sweep(table: dict, source: str, state_names, controller_keys,
     limit = table.get("time_limit", 300.0)
     if not _is_num(limit) or limit <= 0:
         bad("time_limit", limit, "must be a positive number of seconds")
+    return int(samples), int(seed), str(design), float(limit)
+
+
+def parse_sweep(table: dict, source: str, state_names, controller_keys,
+                cbf_keys, spec_text: str) -> SweepSpec:
+    """Validate a ``[sweep]`` table key by key (errors name ``sweep.<key>`` and the file)."""
+    def bad(key, value, what):
+        raise ScenarioError(f"{source}: sweep.{key} = {value!r} {what}")
+
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{source}: [sweep] must be a table")
+    for key in table:
+        if key not in _KEYS:
+            raise ScenarioError(f"{source}: unknown key sweep.{key!r}; known keys: "
+                                f"{', '.join(sorted(_KEYS))}")
+    samples, seed, design, limit = run_settings(table, bad)
     method = table.get("method", "decomposition")
     if method not in SWEEP_METHODS:
         bad("method", method, "is not 'decomposition', 'cbf_only' or 'robustness'")

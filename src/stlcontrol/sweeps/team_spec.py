@@ -31,7 +31,7 @@ import dataclasses
 from typing import Any
 
 from ..errors import ScenarioError, STLError
-from .spec import DESIGNS, SweepSpec, _is_num, _parse_distribution, candidates
+from .spec import SweepSpec, _parse_distribution, candidates, run_settings
 
 #: The controllers a team sweep may run (``sweep.method``).
 TEAM_SWEEP_METHODS = ("decentralised", "centralised")
@@ -73,18 +73,7 @@ def parse_team_sweep(table: Any, source: str, data: dict) -> SweepSpec:
         if key not in TEAM_SWEEP_KEYS:
             raise ScenarioError(f"{source}: unknown key sweep.{key!r} of a team scenario;"
                                 f" known keys: {', '.join(sorted(TEAM_SWEEP_KEYS))}")
-    samples = table.get("samples", 100)
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        bad("samples", samples, "must be a positive integer")
-    seed = table.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        bad("seed", seed, "must be an integer >= 0")
-    design = table.get("design", "random")
-    if design not in DESIGNS:
-        bad("design", design, f"is not one of {DESIGNS}")
-    limit = table.get("time_limit", 300.0)
-    if not _is_num(limit) or limit <= 0:
-        bad("time_limit", limit, "must be a positive number of seconds")
+    samples, seed, design, limit = run_settings(table, bad)
     method = table.get("method", "decentralised")
     if method not in TEAM_SWEEP_METHODS:
         bad("method", method, "is not 'decentralised' or 'centralised' (a team scenario's"

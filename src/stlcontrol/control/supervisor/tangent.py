@@ -120,7 +120,7 @@ def tangent_step(config: SupervisorConfig, grads, graph, cbf_terms, ev_terms, va
     weight = config.tangent_weight * max(1.0, target - r)
     found = _route_direction(route, x, cbf_terms, m0)
     if found is not None:
-        along = found.local
+        along = found.local  # the route's direction (a chord that does not cut a bend)
         if found.detour:  # the straight pull is blocked: the route's term
             weight = config.guide_weight * max(1.0, target - r)
             if _opposes(g, found.local, FOLLOW_START):  # followed alone: the potential off
