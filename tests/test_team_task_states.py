@@ -136,3 +136,17 @@ def test_the_animation_frames_show_the_states(runs, tmp_path):
 
     with Image.open(path) as im:
         assert im.n_frames == len(animation_frames(res, ctrl, max_frames=12).frames)
+
+
+def test_goal_regions_are_clear_while_open_and_filled_once_satisfied(runs):
+    # a patch alpha once overrode the fill's: open goals were drawn dark grey
+    res, ctrl = runs["team-rendezvous-4"]
+    anim = animation_frames(res, ctrl)
+    patches = [p for ps in anim.goals for p in ps]
+    assert len(patches) == 8
+    anim.update(0)
+    assert all(p.get_facecolor()[3] == 0 for p in patches)
+    assert all(p.get_edgecolor()[3] == pytest.approx(0.7) for p in patches)
+    anim.update(anim.frames[-1])
+    assert all(p.get_facecolor() == pytest.approx(to_rgba(STATE_COLOURS[SATISFIED], 0.25))
+               for p in patches)

@@ -1,5 +1,6 @@
 """``stlcontrol run`` for team scenarios (a ``[team]`` or ``[[agents]]`` table): the run, its
-table and its files (results.json, trajectory.csv, trajectory.png). :func:`team_source`
+table and its files (results.json, trajectory.csv, trajectory.png; with ``--animate``
+trajectory.gif, and trajectory.mp4 where an ffmpeg is found). :func:`team_source`
 tells the ``run`` command whether its argument is a team scenario."""
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ from rich.table import Table
 from .errors import ScenarioError
 
 #: Files a team run writes (results.json last).
-TEAM_FILES = ("results.json", "trajectory.csv", "trajectory.png", "trajectory.gif")
+TEAM_FILES = ("results.json", "trajectory.csv", "trajectory.png", "trajectory.gif",
+              "trajectory.mp4")
 
 
 def team_source(scenario: str) -> str | None:
@@ -82,8 +84,12 @@ def run_team(scenario: str, out: str, no_figures: bool, console: Console, progre
             save_team_figure(result, d / "trajectory.png", controller)
             names.append("trajectory.png")
         if animate:
-            save_team_animation(result, d / "trajectory.gif", controller)
-            names.append("trajectory.gif")
+            from .report.video import mp4_available
+
+            films = ["trajectory.gif"] + (["trajectory.mp4"] if mp4_available() else [])
+            for name in films:
+                save_team_animation(result, d / name, controller)
+                names.append(name)
         stage.commit(last=["results.json"])
     remove_stale(outdir, TEAM_FILES, names)
     console.print(f"wrote {', '.join(names)} to {outdir}/", highlight=False)

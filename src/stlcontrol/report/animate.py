@@ -18,7 +18,8 @@ predicate's text, else by name):
 
 Frames are subsampled to at most :data:`MAX_FRAMES` (``stride``), so that a long run gives a
 GIF of a few megabytes written in seconds. A GIF is written with Pillow (a dependency of
-matplotlib), an MP4 with matplotlib's ``FFMpegWriter`` where ffmpeg is installed.
+matplotlib), an MP4 with matplotlib's ``FFMpegWriter`` where an ffmpeg is found (a system one,
+else imageio-ffmpeg's: :mod:`stlcontrol.report.video`).
 """
 
 from __future__ import annotations
@@ -252,7 +253,7 @@ def _scene(result, regions, stride, figsize, fig) -> _Scene:
 def write_animation(result, path, fps: int = 20, stride: int | None = None, regions=None,
                     dpi: int = 72, figsize=(6.0, 4.6)) -> Path:
     """Write the animation of a run to ``path``: a ``.gif`` (Pillow) or an ``.mp4``
-    (matplotlib's ``FFMpegWriter``; needs ffmpeg).
+    (matplotlib's ``FFMpegWriter``; needs an ffmpeg, :mod:`stlcontrol.report.video`).
 
     The frames are drawn by blitting: the axes, ticks, grid and legend are rendered once;
     the regions and the caption are drawn over them again only when a task's state or the
@@ -260,12 +261,15 @@ def write_animation(result, path, fps: int = 20, stride: int | None = None, regi
     (a full redraw per frame costs several times more, mostly text). The GIF has one
     palette of 64 colours, taken from the first and last frames.
     """
-    from matplotlib.animation import FFMpegWriter
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
+    from .video import ffmpeg_writer
+
     _check_fps(fps)
     path = Path(path)
+    if path.suffix.lower() not in (".gif", ".mp4"):
+        raise ConfigError(f"an animation is written as .gif or .mp4, got {str(path)!r}")
     fig = Figure(figsize=figsize, dpi=dpi)
     canvas = FigureCanvasAgg(fig)
     scene = _scene(result, regions, stride, figsize, fig)
@@ -296,8 +300,7 @@ def write_animation(result, path, fps: int = 20, stride: int | None = None, regi
         film = Figure(figsize=figsize, dpi=dpi)
         FigureCanvasAgg(film)
         image = film.figimage(np.zeros((size[1], size[0], 3), np.uint8), origin="upper")
-        writer = FFMpegWriter(fps=fps)
-        with writer.saving(film, str(path), dpi):
+        with ffmpeg_writer(fps) as writer, writer.saving(film, str(path), dpi):
             for img in frames():
                 image.set_data(np.asarray(img))
                 writer.grab_frame()
@@ -367,16 +370,17 @@ def animate(result, path=None, fps: int = 20, stride: int | None = None, regions
 
 
 def save_animation(result, outdir, regions=None, fps: int = 20) -> list[Path]:
-    """Write ``trajectory.gif`` to ``outdir``, and ``trajectory.mp4`` where ffmpeg is
-    available; return the paths written (none for a run not in the plane)."""
-    from matplotlib import animation
+    """Write ``trajectory.gif`` to ``outdir``, and ``trajectory.mp4`` where an ffmpeg is
+    found (:func:`stlcontrol.report.video.mp4_available`); return the paths written (none
+    for a run not in the plane)."""
+    from .video import mp4_available
 
     pos = result.positions()
     if pos is None or pos.shape[1] < 2:
         return []
     outdir = Path(outdir)
     paths = [outdir / "trajectory.gif"]
-    if animation.writers.is_available("ffmpeg"):
+    if mp4_available():
         paths.append(outdir / "trajectory.mp4")
     for p in paths:
         write_animation(result, p, fps=fps, regions=regions)

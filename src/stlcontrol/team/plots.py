@@ -110,9 +110,10 @@ def save_team_figure(result, path: str | Path, controller=None) -> Path:
 
 def save_team_animation(result, path: str | Path, controller=None, fps: int = 10,
                         max_frames: int = 120) -> Path:
-    """A GIF of the run: every agent a dot in its colour with a short trail, over its
-    tasks' regions, and what is known of every task at the frame's time (at most
-    ``max_frames`` frames, always the last sample).
+    """The run animated, as a ``.gif`` (Pillow) or an ``.mp4`` (ffmpeg, found as
+    :mod:`stlcontrol.report.video` says): every agent a dot in its colour with a short
+    trail, over its tasks' regions, and what is known of every task at the frame's time (at
+    most ``max_frames`` frames, always the last sample).
 
     Task states are those of :func:`~stlcontrol.team.task_states.task_states` (the online
     monitor over the simulated trajectory): an agent whose tasks (its own and its pair
@@ -121,6 +122,11 @@ def save_team_animation(result, path: str | Path, controller=None, fps: int = 10
     fills green once some agent has satisfied it (orange once its window closed unvisited);
     the corner text counts the satisfied, violated and open tasks of the whole team (pair
     tasks and ``spec.text`` included).
+
+    Raises
+    ------
+    ConfigError
+        For another suffix, or an ``.mp4`` without an ffmpeg.
     """
     import matplotlib
 
@@ -128,11 +134,23 @@ def save_team_animation(result, path: str | Path, controller=None, fps: int = 10
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
 
+    from ..errors import ConfigError
+    from ..report.video import ffmpeg_writer
+
+    out = Path(path)
+    suffix = out.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ConfigError(f"a team animation is written as .gif or .mp4, got {str(out)!r}")
     anim_ = animation_frames(result, controller, max_frames)
     anim = FuncAnimation(anim_.fig, anim_.update, frames=list(anim_.frames), blit=False)
-    out = Path(path)
-    anim.save(out, writer=PillowWriter(fps=fps))
-    plt.close(anim_.fig)
+    try:
+        if suffix == ".mp4":
+            with ffmpeg_writer(fps) as writer:
+                anim.save(out, writer=writer)
+        else:
+            anim.save(out, writer=PillowWriter(fps=fps))
+    finally:
+        plt.close(anim_.fig)
     return out
 
 
@@ -189,8 +207,10 @@ def animation_frames(result, controller=None, max_frames: int = 120) -> TeamFram
     goal_patches: list[list] = [[] for _ in range(N)]
     for i, ap in enumerate(plan.agents):
         for g in ap.goals:
-            patch = _draw_region(ax, g.region, colours[i], lw=1.0, ls="--", alpha=0.7,
-                                 fill=True, fc="none")
+            # the edge's alpha in its colour, not the patch's: a patch alpha would override
+            # the fill's, and the transparent fill of an open task would show dark grey
+            patch = _draw_region(ax, g.region, matplotlib.colors.to_rgba(colours[i], 0.7),
+                                 lw=1.0, ls="--", fill=True, fc="none")
             if patch is not None:
                 goal_patches[i].append(patch)
     from matplotlib.patches import Circle
