@@ -270,3 +270,30 @@ def test_the_cli_sweeps_the_shipped_cover_scenario(tmp_path):
     bad = CliRunner().invoke(main, ["sweep", "team-swap-16", "--workers", "0", "--out",
                                     str(tmp_path / "b")])
     assert bad.exit_code == 2 and "no [sweep] table" in bad.output
+
+
+def test_the_team_regions_are_its_tasks_regions_once_each():
+    from stlcontrol.team import load_team_scenario
+
+    regs = load_team_scenario("team-cover-8").regions
+    targets = [r for r in regs if r.kind == "target"]
+    obstacles = [r for r in regs if r.kind == "obstacle"]
+    assert sorted(r.name for r in targets) == [str(k) for k in range(1, 9)]
+    assert len(obstacles) == 1  # every agent keeps out of it: drawn once
+    assert obstacles[0].center == (0.0, 0.0) and obstacles[0].radius == 2.0
+    swap = load_team_scenario("team-swap-16").regions
+    assert len(swap) == 16 and all(r.kind == "target" and r.name == "" for r in swap)
+
+
+def test_the_sweep_figure_draws_the_team_regions_and_says_they_are_as_written(tmp_path):
+    from matplotlib.patches import Circle
+
+    from stlcontrol.report.sweep_plots import plot_overlay
+    from stlcontrol.sweeps.api import _figure_scenario
+
+    data, source, spec = load_sweep("team-cover-8")
+    scen = _figure_scenario(data, source, spec)
+    assert "team.jitter varied" in scen.name
+    ax = plot_overlay([], scen.regions)
+    discs = [p for p in ax.patches if isinstance(p, Circle)]
+    assert len(discs) == 9

@@ -245,8 +245,7 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
     if figures and rows:
         from ..report.sweep_plots import save_sweep_figures
 
-        drawn = [p.name for p in save_sweep_figures(rows, _figure_scenario(data, source,
-                                                                           spec.team),
+        drawn = [p.name for p in save_sweep_figures(rows, _figure_scenario(data, source, spec),
                                                     outdir)]
         summary["figures"] = drawn
         _write_json(outdir / "summary.json", summary)
@@ -257,13 +256,20 @@ def sweep(scenario: str | Path | dict, *, samples: int | None = None, seed: int 
     return pd.DataFrame(rows)
 
 
-def _figure_scenario(data: dict, source: str, team: bool):
-    """What the sweep figures draw the runs over: the scenario (its regions), or for a team
-    its name and no regions (the team's goals are drawn by ``stlcontrol run``'s figure)."""
-    if team:
+def _figure_scenario(data: dict, source: str, spec):
+    """What the sweep figures draw the runs over: the scenario (its name and regions). For a
+    team, the regions of its tasks as the file writes them; where the sweep varies the team's
+    layout (``team.*``) each run's goals may lie elsewhere, and the name says so."""
+    if spec.team:
         from types import SimpleNamespace
 
-        return SimpleNamespace(name=str(data.get("name", Path(source).stem)), regions=())
+        from ..team import parse_team_scenario
+
+        scen = parse_team_scenario(data, source)
+        varied = sorted(p.name for p in spec.parameters if p.name.startswith("team."))
+        name = scen.name + (f" (regions as written; {', '.join(varied)} varied)"
+                            if varied else "")
+        return SimpleNamespace(name=name, regions=scen.regions)
     from ..scenario import parse_scenario
 
     return parse_scenario(data, source)

@@ -95,6 +95,30 @@ class TeamScenario:
     def separation(self) -> float:
         return self.team.separation
 
+    @property
+    def regions(self) -> tuple:
+        """Every region of the team's tasks once (:class:`~stlcontrol.stl.shapes.Region`):
+        goals, branch options and recurrences of every agent (unnamed: a team has many),
+        cover points (named by number) and obstacles. What a sweep figure draws the runs
+        over; the run figure draws each agent's in its colour instead."""
+        from dataclasses import replace
+
+        from ..stl.shapes import Region
+        from .tasks import plan_tasks
+
+        plan = plan_tasks(self)
+        found: list[Region] = []
+        for ap in plan.agents:
+            found += [replace(g.region, name="") for g in ap.goals]
+            found += [replace(g.region, name="") for br in ap.branches for g in br.options]
+            found += [replace(rc.region, name="") for rc in ap.recurrences]
+            found += [Region("", center=tuple(float(c) for c in ob.center),
+                             radius=float(ob.radius), kind="obstacle") for ob in ap.obstacles]
+        found += [replace(next(iter(per.values())).region, name=str(k + 1))
+                  for k, per in enumerate(plan.cover)]
+        # Region equality ignores its source text: one entry per geometry and name
+        return tuple(dict.fromkeys(found))
+
     def config(self):
         """The :class:`~stlcontrol.team.controller.TeamConfig` of ``[controller]``."""
         from .controller import TeamConfig
