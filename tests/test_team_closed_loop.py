@@ -204,14 +204,26 @@ def test_the_unicycle_filter_turns_a_unicycle_that_faces_its_neighbour():
 
 @pytest.mark.parametrize("phase", [0.0, 0.3])
 def test_the_unicycle_swap_is_solved(phase):
-    # 16 unicycles swap through the centre; at phase 0.3 they lock in a ring there without
-    # backing off (patience = 0), which this test also checks
+    # 16 unicycles swap through the centre; at phase 0.3 with the points' old gain
+    # (point_gamma 0.25) and without backing off (patience = 0) they lock in a ring there,
+    # which this test also checks; the default gain (0.5) alone flows through it
     uni = {"kind": "unicycle", "v_max": 1.0, "omega_max": 2.0}
     scen = _swap(phase, system=uni)
     res = simulate_team(scen, build_team_controller(scen))
     assert res.satisfied and res.solver_failures == 0
     assert _fine_min_distance_unicycle(res) >= scen.separation
     if phase == 0.3:
-        res = simulate_team(scen, build_team_controller(scen, patience=0.0))
+        res = simulate_team(scen, build_team_controller(scen, patience=0.0,
+                                                        point_gamma=0.25))
         assert not res.satisfied
         assert res.collisions == 0  # a deadlock, not a crash
+        res = simulate_team(scen, build_team_controller(scen, patience=0.0))
+        assert res.satisfied and res.collisions == 0
+
+
+@pytest.mark.parametrize("value", [0.0, -0.5, 1.5, True, float("nan")])
+def test_point_gamma_is_checked(value):
+    from stlcontrol.team import TeamError
+    from stlcontrol.team.controller import TeamConfig
+    with pytest.raises(TeamError, match="point_gamma"):
+        TeamConfig(point_gamma=value)

@@ -28,7 +28,7 @@ Per step, for N double integrators (docs/teams.md, "Controller"):
 
 Unicycles (docs/teams.md, "Unicycles"): the same rules on the look-ahead point
 ``q = p + l (cos theta, sin theta)``, a single integrator in ``w = M(theta) (v, omega)``;
-barrier ``|q_i - q_j| - d_q``, the filter solved in w with the input box as rows, and
+barrier ``|q_i - q_j| - d_q`` with its own gain ``point_gamma`` (0.5), the filter solved in w with the input box as rows, and
 backing off out of gridlocks (``patience``).
 """
 
@@ -86,6 +86,14 @@ class TeamConfig:
         Which parked agents (nothing left to do) move out of an active neighbour's way:
         those near its target, or (``"path"``) also those near the straight segment ahead
         of it to its target (they step aside, perpendicular to it).
+    point_gamma : float
+        Unicycles: gain of the look-ahead points' rows times ``dt`` (``hdot >=
+        -point_gamma/dt h``), in (0, 1]: the rows are a lower bound of the next sample's
+        gap (the norm is convex), so ``h_{k+1} >= (1 - point_gamma) h_k`` for a straight step
+        of the points. Why not ``gamma``: the rows ignore the neighbour's motion, so an agent
+        that follows another at speed v can close only ``point_gamma/dt h / 2``, and keeps a
+        gap ``h = 2 v dt / point_gamma``; at 0.25 that is 0.7 d_q at cruise speed, and
+        dense crowds of unicycles cannot flow.
     patience : float
         Unicycles: seconds an active agent may stay stopped by the filter, in contact with
         an agent of higher priority (earlier deadline), before it backs off for as long to
@@ -118,6 +126,7 @@ class TeamConfig:
     relax_weight: float = 1e4
     share: str = "half"
     make_way: str = "path"
+    point_gamma: float = 0.5
     patience: float = 2.0
     nominal: str = "filter"
     program_slots: int = 6
@@ -135,6 +144,9 @@ class TeamConfig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise TeamError(f"{name} = {v!r} must be a positive number")
+        v = self.point_gamma
+        if isinstance(v, bool) or not (isinstance(v, int | float) and 0 < v <= 1):
+            raise TeamError(f"point_gamma = {v!r} must be a number in (0, 1]")
         if self.share not in ("half", "load"):
             raise TeamError(f"share = {self.share!r} is not 'half' or 'load'")
         if self.make_way not in ("target", "path"):
@@ -296,6 +308,7 @@ class TeamController:
         self.v_max = self.config.brake * v_hi          # cruise speed of the point q
         self.d_q = self.d_safe + 2 * self.ell           # |q_i - q_j| >= d_q => |p_i - p_j| >= D_s
         self.d_point = self.d_q
+        self.gamma_point = self.config.point_gamma / self.dt  # the rows' gain (point_gamma)
         v_abs = max(v_hi, -float(self.u_min[0]))
         self._w_max = math.hypot(v_abs, self.ell * w_hi)  # fastest a look-ahead point moves
 
@@ -651,7 +664,7 @@ class TeamController:
 
     def _rows_unicycle(self, Q, pairs):
         """Rows ``G w_i <= g`` on the look-ahead points' velocities: for each pair
-        ``h = |dq| - d_q`` and ``n' (w_i - w_j) >= -gamma h``, shared as the double
+        ``h = |dq| - d_q`` and ``n' (w_i - w_j) >= -(point_gamma / dt) h``, shared as the double
         integrator's rows are; an obstacle's row is the agent's alone."""
         rows_a, rows_G, rows_g = [], [], []
         if len(pairs):
@@ -659,7 +672,7 @@ class TeamController:
             D = Q[i] - Q[j]
             s = np.linalg.norm(D, axis=1)
             n = D / np.maximum(s, 1e-300)[:, None]
-            g = self.gamma * (s - self.d_q)
+            g = self.gamma_point * (s - self.d_q)
             ci = self._shares(i, j, g, len(Q))
             rows_a += [i, j]
             rows_G += [-n, n]
@@ -672,7 +685,7 @@ class TeamController:
                 h = s - (ob.radius * (1 + 0.5 * self.config.margin) + self.ell)
                 rows_a.append(np.array([k]))
                 rows_G.append(-n)
-                rows_g.append(self.gamma * h)
+                rows_g.append(self.gamma_point * h)
         if not rows_a:
             return np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros(0)
         return np.concatenate(rows_a), np.vstack(rows_G), np.concatenate(rows_g)
