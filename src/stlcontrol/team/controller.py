@@ -28,8 +28,8 @@ Per step, for N double integrators (docs/teams.md, "Controller"):
 
 Unicycles (docs/teams.md, "Unicycles"): the same rules on the look-ahead point
 ``q = p + l (cos theta, sin theta)``, a single integrator in ``w = M(theta) (v, omega)``;
-barrier ``|q_i - q_j| - d_q`` with its own gain ``point_gamma`` (0.5), the filter solved in w with the input box as rows, and
-backing off out of gridlocks (``patience``).
+barrier ``|q_i - q_j| - d_q`` with its own gain ``point_gamma`` (0.5), the filter solved
+in w with the input box as rows, and backing off out of gridlocks (``patience``).
 """
 
 from __future__ import annotations
