@@ -272,10 +272,9 @@ def test_lazy_window_maximum_is_the_whole_window(w, level, neg):
          "many": rng.normal(1.0, 1.0, m)}[level]
     want = np.minimum(o, want_w)
     bufs = [np.empty(k._TILE_F + w) for _ in range(3)]
-    for near in (False, True):
-        got = -o if neg else o.copy()
-        k._lazy_max(got, pad, m, w, *bufs, neg, near)
-        assert np.array_equal(-got if neg else got, want), near
+    got = -o if neg else o.copy()
+    k._lazy_max(got, pad, m, w, *bufs, neg)
+    assert np.array_equal(-got if neg else got, want)
 
 
 @pytest.mark.parametrize("live", [0, 1, 127, 128, 129, 130, 131, 1000, 2048])
@@ -295,7 +294,7 @@ def test_four_way_until_chain_equals_one_chain(live, kinds):
             v = min(r1[i], max(r2[i], v))
             want[i] = v
         got = np.empty(live)
-        back = k._chain(-r2, r1, live, u, got)
+        back = k._chain(r2, r1, live, u, got, r1, 0, r2, 0)
         assert np.array_equal(got, want), (u, kinds)
         assert back == (want[0] if live else u)
 

@@ -71,7 +71,10 @@ values are minima and maxima of the operands' values, so they equal the numpy pa
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types, uint64
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 _jit = njit(cache=True, nogil=True)
 
@@ -95,18 +98,6 @@ def _affine(dst, src, a, c):
     """``dst = src * a + c``; returns how many of the values are NaN."""
     bad = 0
     for r in range(dst.shape[0]):
-        v = src[r] * a + c
-        dst[r] = v
-        bad += v != v
-    return bad
-
-
-@_jit
-def _affine_back(dst, src, a, c):
-    """:func:`_affine` from the last element to the first (for a sweep from the end of the
-    trace: the hardware prefetchers then see one descending stream)."""
-    bad = 0
-    for r in range(dst.shape[0] - 1, -1, -1):
         v = src[r] * a + c
         dst[r] = v
         bad += v != v
@@ -152,17 +143,6 @@ def _load(buf, z, t0, e, k, a, c):
     if have < 0:
         have = 0
     bad = _affine(buf[:have], z[t0:t0 + have], a, c)
-    _fill(buf[have:e], np.inf)
-    return bad
-
-
-@_jit
-def _load_back(buf, z, t0, e, k, a, c):
-    """:func:`_load`, reading ``z`` from the end (:func:`_affine_back`)."""
-    have = min(e, k - t0)
-    if have < 0:
-        have = 0
-    bad = _affine_back(buf[:have], z[t0:t0 + have], a, c)
     _fill(buf[have:e], np.inf)
     return bad
 
@@ -479,7 +459,7 @@ def _stages(h, t1, t2, m, w):
 
 
 @_jit
-def _tile_load(v, a, c, lo, w, t0, m, n, hbuf, back):
+def _tile_load(v, a, c, lo, w, t0, m, n, hbuf):
     """Load into ``hbuf`` the values of ``h = v * a + c`` that the windows
     ``[t + lo, t + lo + w)``, ``t = t0 + i``, ``i < m``, read (``+inf`` past the trace; whole
     blocks for van Herk / Gil-Werman); returns their NaN count (tiles overlap, so some
@@ -488,8 +468,6 @@ def _tile_load(v, a, c, lo, w, t0, m, n, hbuf, back):
         e = m + w - 1
     else:
         e = ((m + w - 1) // w + 1) * w
-    if back:
-        return _load_back(hbuf[:e], v, t0 + lo, e, n, a, c)
     return _load(hbuf[:e], v, t0 + lo, e, n, a, c)
 
 
@@ -515,9 +493,9 @@ def _tile_min(hbuf, m, w, t1, t2, dst):
 
 
 @_jit
-def _tile_src(v, a, c, lo, w, t0, m, n, hbuf, t1, t2, dst, back):
+def _tile_src(v, a, c, lo, w, t0, m, n, hbuf, t1, t2, dst):
     """:func:`_tile_load` then :func:`_tile_min`: ``(bad, W, d)``."""
-    bad = _tile_load(v, a, c, lo, w, t0, m, n, hbuf, back)
+    bad = _tile_load(v, a, c, lo, w, t0, m, n, hbuf)
     W, d = _tile_min(hbuf, m, w, t1, t2, dst)
     return bad, W, d
 
@@ -563,31 +541,22 @@ def _lazy_count(o, h0, h1, h2, h3, h4, h5, neg):
 
 
 @_jit
-def _lazy_max(o, h, m, w, t1, t2, dst, neg, near):
+def _lazy_max(o, h, m, w, t1, t2, dst, neg):
     """``o = min(o, -W)``, ``W`` the window minima of the loaded tile ``h`` (``o`` negated
     before and after with ``neg``), ``m`` outputs.
 
     Lazy: the maximum of ``-h`` over a window is at least the maximum over any of its
     samples, so where that already reaches ``o[i]`` the window cannot change ``o[i]``. The
-    check (:func:`_lazy_count`) reads six samples spread over the window, or with ``near``
-    minima of four samples (one base-4 step) at its start, its middle and its end, the first
-    eight samples included (the Until: its value is often reached by ``r2`` a few samples
-    on). The windows it does not decide are
-    computed one by one when they are few (:func:`_lazy_fix`), else all of them
-    (:func:`_tile_min`). Either way the values are those of the whole window."""
+    check (:func:`_lazy_count`) reads six samples spread over the window. The windows it
+    does not decide are computed one by one when they are few (:func:`_lazy_fix`), else all
+    of them (:func:`_tile_min`). Either way the values are those of the whole window."""
     if w < 8:
         W, d = _tile_min(h, m, w, t1, t2, dst)
         _max_into(o, W[:m], W[d:d + m], neg)
         return
-    g = h  # the check reads g at six offsets: samples of h, or minima of four (near)
-    if near:
-        e = m + w - 4
-        g = t2[:e]
-        _min4(g, h[:e], h[1:1 + e], h[2:2 + e], h[3:3 + e])
-        k1, k2, k3, k4, k5 = 4, (w - 4) // 2, (w - 4) // 2, w - 4, w - 4  # 16 samples
-    else:
-        k1, k2, k3, k4 = (w - 1) // 5, 2 * (w - 1) // 5, 3 * (w - 1) // 5, 4 * (w - 1) // 5
-        k5 = w - 1
+    g = h
+    k1, k2, k3, k4 = (w - 1) // 5, 2 * (w - 1) // 5, 3 * (w - 1) // 5, 4 * (w - 1) // 5
+    k5 = w - 1
     total = _lazy_count(o, g[:m], g[k1:k1 + m], g[k2:k2 + m], g[k3:k3 + m], g[k4:k4 + m],
                         g[k5:k5 + m], neg)
     if total == 0:
@@ -755,120 +724,273 @@ def window_pair(vA, aA, cA, loA, hiA, sA, vB, aB, cB, loB, hiB, sB, out, has_pre
             WB = dB
             db = 0
         else:
-            bB, WB, db = _tile_src(vB, aB, cB, loB, wB, t0, m, n, hB, b1, b2, dB, False)
+            bB, WB, db = _tile_src(vB, aB, cB, loB, wB, t0, m, n, hB, b1, b2, dB)
             bad += bB
         if lazy:
-            bad += _tile_load(vA, aA, cA, loA, wA, t0, m, n, hA, False)
+            bad += _tile_load(vA, aA, cA, loA, wA, t0, m, n, hA)
             if not direct:
                 _combine1(o, has_prev, WB[:m], WB[db:db + m], sB, neg)
-            _lazy_max(o, hA, m, wA, a1, a2, dA, neg, False)
+            _lazy_max(o, hA, m, wA, a1, a2, dA, neg)
         else:
-            bA, WA, da = _tile_src(vA, aA, cA, loA, wA, t0, m, n, hA, a1, a2, dA, False)
+            bA, WA, da = _tile_src(vA, aA, cA, loA, wA, t0, m, n, hA, a1, a2, dA)
             bad += bA
             _combine(o, has_prev, WA[:m], WA[da:da + m], sA, WB[:m], WB[db:db + m], sB, neg)
     return bad
 
 
+
+
+# --------------------------------------------------------------------------------------------
+# The Until: one sweep over tiles from the end of the trace
+#
+# Indices in these loops are unsigned (``uint64``): numba wraps a signed index that may be
+# negative (``A[i + d]``, or ``A[j]`` in a loop that counts down) with a select per access,
+# which keeps LLVM from vectorising the loop (or, in the chain, doubles its instructions);
+# an unsigned index has no such check. A shifted read is then ``A[i + d]`` of one array
+# rather than a view per shift, so a loop reads few distinct arrays (LLVM gives up on
+# vectorising when it needs more than 8 run-time alias checks).
+
+_U1 = uint64(1)
+_U2 = uint64(2)
+_U3 = uint64(3)
+_U4 = uint64(4)
+
+
+@intrinsic
+def _prefetch(typingctx, arr, idx):
+    """Prefetch the cache line of ``arr[idx]`` for reading (``llvm.prefetch``; no bounds
+    check: a prefetch of an address outside the array does nothing)."""
+    sig = types.void(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        i8p = ir.IntType(8).as_pointer()
+        ptr = builder.bitcast(builder.gep(ary.data, [args[1]]), i8p)
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0i8")
+        builder.call(fn, [ptr, i32(0), i32(3), i32(1)])  # read, keep in all levels, data
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @_jit
-def _chain_run(r2n, r1, u, Ub):
-    """``Ub[i] = U = min(r1[i], max(-r2n[i], U))`` for ``i`` from the end down, from ``u``;
-    returns the last ``U``."""
-    for i in range(Ub.shape[0] - 1, -1, -1):
-        v = -r2n[i]
-        w = r1[i]
-        u = v if v > u else u
-        u = w if w < u else u
-        Ub[i] = u
+def _load4(H, H4, src, a, c, e, have, pad, is_min):
+    """``H[i] = h(src[i])`` (``h = src * a + c``) for ``i < have``, ``pad`` up to ``e``, and
+    ``H4[i]`` the minimum (``is_min``) or maximum of ``H[i : i + 4]`` for ``i < e - 3``, in
+    one pass; returns the NaN count of ``H[:have]``.
+
+    ``h`` is monotone (non-decreasing for ``a >= 0``, else non-increasing: each of its two
+    roundings is), so the extremum of four values of ``h`` is ``h`` of the extremum of the
+    four samples, computed from the samples in the same loop. (With a NaN sample the count
+    is not zero and the caller discards everything.)"""
+    k = min(have, e) - 3
+    if k < 0:
+        k = 0
+    bad = 0
+    if (a >= 0.0) == is_min:  # the minimum of four values of h is h(min of the samples)
+        for i in range(uint64(k)):
+            a0 = src[i]
+            a1 = src[i + _U1]
+            a2 = src[i + _U2]
+            a3 = src[i + _U3]
+            v = a0 * a + c
+            H[i] = v
+            bad += v != v
+            u = a0 if a0 < a1 else a1
+            w = a2 if a2 < a3 else a3
+            u = u if u < w else w
+            H4[i] = u * a + c
+    else:
+        for i in range(uint64(k)):
+            a0 = src[i]
+            a1 = src[i + _U1]
+            a2 = src[i + _U2]
+            a3 = src[i + _U3]
+            v = a0 * a + c
+            H[i] = v
+            bad += v != v
+            u = a0 if a0 > a1 else a1
+            w = a2 if a2 > a3 else a3
+            u = u if u > w else w
+            H4[i] = u * a + c
+    for i in range(k, min(have, e)):
+        v = src[i] * a + c
+        H[i] = v
+        bad += v != v
+    for i in range(max(have, 0), e):
+        H[i] = pad
+    for i in range(k, e - 3):  # the last few, from H (they read the padding)
+        a0 = H[i]
+        a1 = H[i + 1]
+        a2 = H[i + 2]
+        a3 = H[i + 3]
+        if is_min:
+            u = a0 if a0 < a1 else a1
+            w = a2 if a2 < a3 else a3
+            H4[i] = u if u < w else w
+        else:
+            u = a0 if a0 > a1 else a1
+            w = a2 if a2 > a3 else a3
+            H4[i] = u if u > w else w
+    return bad
+
+
+@_jit
+def _load1(H, src, a, c, e, have, pad):
+    """``H[i] = h(src[i])`` for ``i < have``, ``pad`` up to ``e``; returns the NaN count."""
+    have = max(0, min(have, e))
+    bad = _affine(H[:have], src[:have], a, c)
+    _fill(H[have:e], pad)
+    return bad
+
+
+@_jit
+def _run(P, R, u, U, lo, hi):
+    """``U[i] = u = min(R[i], max(P[i], u))`` for ``i`` from ``hi - 1`` down to ``lo``;
+    returns the last ``u``. (``u if u > v else v`` is ``max`` with its memory operand
+    second, which x86 folds into the instruction.)"""
+    i = uint64(hi)
+    lo = uint64(lo)
+    while i > lo:
+        i -= _U1
+        u = u if u > P[i] else P[i]
+        u = u if u < R[i] else R[i]
+        U[i] = u
     return u
 
 
 @_jit
-def _chain4(p3, q3, U3, p2, q2, U2, p1, q1, U1, p0, q0, U0, u3):
-    """Four independent :func:`_chain_run` at once (all the same length); the first from
-    ``u3``, the others from ``-inf``."""
-    u2 = -np.inf
-    u1 = -np.inf
-    u0 = -np.inf
-    for j in range(U0.shape[0] - 1, -1, -1):
-        v = -p3[j]
-        w = q3[j]
-        u3 = v if v > u3 else u3
-        u3 = w if w < u3 else u3
-        U3[j] = u3
-        v = -p2[j]
-        w = q2[j]
-        u2 = v if v > u2 else u2
-        u2 = w if w < u2 else u2
-        U2[j] = u2
-        v = -p1[j]
-        w = q1[j]
-        u1 = v if v > u1 else u1
-        u1 = w if w < u1 else u1
-        U1[j] = u1
-        v = -p0[j]
-        w = q0[j]
-        u0 = v if v > u0 else u0
-        u0 = w if w < u0 else u0
-        U0[j] = u0
-
-
-@_jit
-def _chain_fix(r2n, r1, c, Ub):
-    """:func:`_chain_run` from ``c`` over a quarter first run from ``-inf``, until it meets
-    the value stored; returns the true ``U`` at the quarter's first sample."""
-    for i in range(Ub.shape[0] - 1, -1, -1):
-        v = -r2n[i]
-        w = r1[i]
-        c = v if v > c else c
-        c = w if w < c else c
-        if c == Ub[i]:
-            return Ub[0]
-        Ub[i] = c
+def _rerun(P, R, c, U, lo, hi):
+    """:func:`_run` from ``c`` over ``[lo, hi)``, first run from ``-inf``, until it meets the
+    value stored (from there on both agree); returns the true ``U[lo]``."""
+    i = uint64(hi)
+    lo = uint64(lo)
+    while i > lo:
+        i -= _U1
+        c = c if c > P[i] else P[i]
+        c = c if c < R[i] else R[i]
+        if c == U[i]:
+            return U[lo]
+        U[i] = c
     return c
 
 
 @_jit
-def _chain(hF, h1, live, u, Ub):
-    """The unbounded Until backwards over one tile: ``Ub[i] = U = min(r1, max(r2, U))`` for
-    ``i < live`` from ``U = u`` at ``live``, with ``r2 = -hF[i]``, ``r1 = h1[i]``; returns
-    ``U`` at 0.
+def _chain(P, R, live, u, U, zx, bx, zy, by):
+    """The unbounded Until backwards over one tile: ``U[i] = min(R[i], max(P[i], U[i + 1]))``
+    for ``i < live``, from ``U[live] = u`` (``P`` = ``r2``, ``R`` = ``r1``); returns ``U[0]``.
 
     Four chains at once, for the latency of ``max`` then ``min``: the top quarter starts
     from ``u``, the others from ``-inf``; each of those is then run again from the true
     value above it until it meets the value already stored (from there on the two agree:
-    same recurrence, same value), usually after a few samples (a sample where ``r2 >= r1``
-    sets ``U = r1`` whatever came before).
+    same recurrence, same value), usually after a few samples (a sample where
+    ``r2 >= r1`` sets ``U = r1`` whatever came before). The loop also prefetches the next
+    tile's samples, ``zx[bx:]`` and ``zy[by:]`` (four of each per step, the tile's length in
+    all), so that the next tile's loads find them in the cache.
     """
     q = live // 4
     if q < 32:
-        return _chain_run(hF[:live], h1[:live], u, Ub[:live])
-    u = _chain_run(hF[4 * q:live], h1[4 * q:live], u, Ub[4 * q:live])
-    _chain4(hF[3 * q:4 * q], h1[3 * q:4 * q], Ub[3 * q:4 * q],
-            hF[2 * q:3 * q], h1[2 * q:3 * q], Ub[2 * q:3 * q],
-            hF[q:2 * q], h1[q:2 * q], Ub[q:2 * q],
-            hF[:q], h1[:q], Ub[:q], u)
-    c = Ub[3 * q]
+        return _run(P, R, u, U, 0, live)
+    u3 = _run(P, R, u, U, 4 * q, live)
+    uq = uint64(q)
+    q2 = uq + uq
+    q3 = q2 + uq
+    bx = uint64(bx)
+    by = uint64(by)
+    u2 = -np.inf
+    u1 = -np.inf
+    u0 = -np.inf
+    j = uq
+    while j > 0:
+        j -= _U1
+        _prefetch(zx, bx + _U4 * j)
+        _prefetch(zy, by + _U4 * j)
+        k = j + q3
+        u3 = u3 if u3 > P[k] else P[k]
+        u3 = u3 if u3 < R[k] else R[k]
+        U[k] = u3
+        k = j + q2
+        u2 = u2 if u2 > P[k] else P[k]
+        u2 = u2 if u2 < R[k] else R[k]
+        U[k] = u2
+        k = j + uq
+        u1 = u1 if u1 > P[k] else P[k]
+        u1 = u1 if u1 < R[k] else R[k]
+        U[k] = u1
+        u0 = u0 if u0 > P[j] else P[j]
+        u0 = u0 if u0 < R[j] else R[j]
+        U[j] = u0
+    c = U[3 * q]
     for k in range(2, -1, -1):  # the true values, from the top quarter down
-        c = _chain_fix(hF[k * q:(k + 1) * q], h1[k * q:(k + 1) * q], c, Ub[k * q:(k + 1) * q])
+        c = _rerun(P, R, c, U, k * q, (k + 1) * q)
     return c
 
 
 @_jit
-def _until_out(o, Ub, G0, G1, left):
-    """``o[i] = min(U, min(G0[i], G1[i]) if left)`` for ``i`` in ``Ub``, ``-inf`` past it."""
-    live = Ub.shape[0]
-    for i in range(o.shape[0] - 1, live - 1, -1):
-        o[i] = -np.inf
-    if left:  # backwards, as the sweep
-        for i in range(live - 1, -1, -1):
-            x = G0[i]
-            y = G1[i]
-            g = x if x < y else y
-            u = Ub[i]
-            o[i] = g if g < u else u
-    else:
-        for i in range(live - 1, -1, -1):
-            o[i] = Ub[i]
+def _until_out(o, W, o1, o2, o3, U, Q, k1, k2, k3, live):
+    """``o[i] = min(W[i], W[i + o1], W[i + o2], W[i + o3], U[i])`` for ``i < live`` (the
+    window of ``r1``, as four overlapping windows of the doubling, and the chain); returns
+    how many ``i`` have ``max(Q[i], Q[i + k1], Q[i + k2], Q[i + k3]) < o[i]`` (the windows
+    of ``r2`` the lazy check does not decide)."""
+    o1 = uint64(o1)
+    o2 = uint64(o2)
+    o3 = uint64(o3)
+    k1 = uint64(k1)
+    k2 = uint64(k2)
+    k3 = uint64(k3)
+    c = 0
+    for i in range(uint64(live)):
+        a0 = W[i]
+        a1 = W[i + o1]
+        a2 = W[i + o2]
+        a3 = W[i + o3]
+        x = a0 if a0 < a1 else a1
+        y = a2 if a2 < a3 else a3
+        g = x if x < y else y
+        x = U[i]
+        r = g if g < x else x
+        o[i] = r
+        a0 = Q[i]
+        a1 = Q[i + k1]
+        a2 = Q[i + k2]
+        a3 = Q[i + k3]
+        x = a0 if a0 > a1 else a1
+        y = a2 if a2 > a3 else a3
+        x = x if x > y else y
+        c += x < r
+    return c
+
+
+@_jit
+def _until_fix(o, P, Q, w, k1, k2, k3):
+    """``o[i] = min(o[i], max(P[i : i + w]))`` where the check of :func:`_until_out` does
+    not decide (a direct loop over the window)."""
+    for i in range(o.shape[0]):
+        x = o[i]
+        a0 = Q[i]
+        a1 = Q[i + k1]
+        a2 = Q[i + k2]
+        a3 = Q[i + k3]
+        p = a0 if a0 > a1 else a1
+        q = a2 if a2 > a3 else a3
+        p = p if p > q else q
+        if p < x:
+            mx = -np.inf
+            for j in range(i, i + w):
+                v = P[j]
+                mx = v if v > mx else mx
+            o[i] = x if x < mx else mx
+
+
+@_jit
+def _entries(m, w):
+    """Source values a tile of ``m`` outputs loads for a window of ``w`` samples (whole
+    blocks for van Herk / Gil-Werman)."""
+    if w <= _SMALL_F:
+        return m + w - 1
+    return ((m + w - 1) // w + 1) * w
 
 
 @_jit
@@ -876,41 +998,103 @@ def until_fused(x1, a1, c1, x2, a2, c2, a, b, left, out):
     """``r1 U[a,b] r2`` into ``out`` (``r1 = x1 * a1 + c1``, ``r2 = x2 * a2 + c2``, needs
     ``a < n``): ``min(G[0,a] r1 (t)`` (when ``left``: the standard Until with ``a > 0``),
     ``F[a,b] r2 (t), U(t + a))``, ``U`` the unbounded Until (see the module doc), in one
-    sweep over tiles from the end of the trace: per tile the windows (:func:`_tile_src`),
-    the chain of ``U`` (:func:`_chain`) reading the same tile buffers, and one write of
-    ``out``. Returns the NaN count of ``r2`` over ``[a, n)`` and of ``r1`` over ``[0, n)``
-    (``left``) or ``[a, n)``."""
+    sweep over tiles from the end of the trace. Per tile:
+
+    1. one pass over each signal (:func:`_load4`): ``P = r2`` on ``[t + a, t + b]`` with
+       ``Q`` its maxima of four, ``R = r1`` on ``[t, t + a]`` with its minima of four (the
+       first step of the doubling of ``G[0,a]``; further steps when ``a >= 15``, van Herk /
+       Gil-Werman over the tile when ``a >= 48``);
+    2. the chain of ``U`` (:func:`_chain`), which also prefetches the next tile's samples;
+    3. one write of the output (:func:`_until_out`): the minimum of ``G`` and ``U``, with
+       the lazy check of ``F`` (16 samples of the window: the first 8, 4 in its middle, its
+       last 4, read as 4 maxima of four); the windows it does not decide are computed
+       exactly (:func:`_until_fix`, or the whole tile when they are many).
+
+    Returns the NaN count of ``r2`` over ``[a, n)`` and of ``r1`` over ``[0, n)`` (``left``)
+    or ``[a, n)``."""
     n = out.shape[0]
     T = _TILE_U
     wF = _wlen(n, a, b)
     wG = a + 1 if left else 1
-    hF = np.empty(_hlen(wF, T), np.float64)
+    eF = _entries(T, wF)
+    P = np.empty(eF, np.float64)
+    Q = np.empty(eF, np.float64)
+    sF = np.empty(eF, np.float64)
     f1 = np.empty(T + wF, np.float64)
     f2 = np.empty(T + wF, np.float64)
     dF = np.empty(T + wF, np.float64)
-    h1 = np.empty(_hlen(wG, T) + T, np.float64)
-    g1 = np.empty(T + wG, np.float64)
-    g2 = np.empty(T + wG, np.float64)
-    dG = np.empty(T + wG, np.float64)
+    R = np.empty(max(_entries(T, wG), T + a), np.float64)
+    g1 = np.empty(T + wG + 4, np.float64)
+    g2 = np.empty(T + wG + 4, np.float64)
+    dG = np.empty(T + wG + 4, np.float64)
     Ub = np.empty(T, np.float64)
+    near = wF >= 8  # else F is computed whole
+    k1, k2, k3 = 4, (wF - 4) // 2, wF - 4
+    W = R  # G = min(W[i], W[i + o1], W[i + o2], W[i + o3]); R itself without G (o = 0)
+    o1 = o2 = o3 = 0
     u = -np.inf
     bad = 0
     for ti in range((n - 1) // T, -1, -1):
         t0 = ti * T
         m = min(T, n - t0)
-        bad += _tile_load(x2, -a2, -c2, a, wF, t0, m, n, hF, True)
-        live = max(0, min(m, n - a - t0))
-        WG = dG
-        dg = 0
-        if left:
-            bG, WG, dg = _tile_src(x1, a1, c1, 0, wG, t0, m, n, h1, g1, g2, dG, True)
-            bad += bG
-            off = a
+        live = max(0, min(m, n - a - t0))  # outputs with t + a < n
+        e = _entries(m, wF)
+        s2 = min(t0 + a, n)
+        if near:
+            bad += _load4(P, Q, x2[s2:], a2, c2, e, n - s2, -np.inf, False)
         else:
-            bad += _load_back(h1[:live], x1, t0 + a, live, n, a1, c1)
-            off = 0
-        u = _chain(hF, h1[off:], live, u, Ub)
+            bad += _load1(P, x2[s2:], a2, c2, e, n - s2, -np.inf)
+        if left:
+            eg = _entries(m, wG)
+            if wG > _SMALL_F:
+                bad += _load1(R, x1[t0:], a1, c1, eg, n - t0, np.inf)
+                W, d = _tile_min(R, m, wG, g1, g2, dG)
+                o1 = o2 = o3 = d
+            elif wG < 4:
+                bad += _load1(R, x1[t0:], a1, c1, eg, n - t0, np.inf)
+                W = R
+                o1 = min(1, wG - 1)
+                o2 = min(2, wG - 1)
+                o3 = wG - 1
+            else:  # base-4 doubling, its first step in the load
+                bad += _load4(R, g1, x1[t0:], a1, c1, eg, n - t0, np.inf, True)
+                cur = g1
+                ee = m + wG - 4
+                k = 1
+                L = 4
+                while 4 * L <= wG:
+                    ee -= 3 * L
+                    nxt = g1 if k % 2 == 0 else g2
+                    _min4(nxt[:ee], cur[:ee], cur[L:L + ee], cur[2 * L:2 * L + ee],
+                          cur[3 * L:3 * L + ee])
+                    cur = nxt
+                    k += 1
+                    L *= 4
+                W = cur
+                o1 = min(L, wG - L)
+                o2 = min(2 * L, wG - L)
+                o3 = wG - L
+            Rc = R[a:]
+        else:
+            s1 = min(t0 + a, n)
+            bad += _load1(R, x1[s1:], a1, c1, m, n - s1, np.inf)
+            Rc = R
+        nb = max(t0 - T, 0)  # the next tile
+        u = _chain(P, Rc, live, u, Ub, x1, nb, x2, min(nb + a, n - 1))
         o = out[t0:t0 + m]
-        _until_out(o, Ub[:live], WG[:live], WG[dg:dg + live], left)
-        _lazy_max(o[:live], hF, live, wF, f1, f2, dF, False, True)
+        _fill(o[live:], -np.inf)
+        if near:
+            cnt = _until_out(o, W, o1, o2, o3, Ub, Q, k1, k2, k3, live)
+        else:
+            _until_out(o, W, o1, o2, o3, Ub, P, 0, 0, 0, live)
+            cnt = live
+        if cnt == 0:
+            continue
+        if not near or cnt * wF > 2 * live:  # F over the whole tile
+            for i in range(e):
+                sF[i] = -P[i]
+            WF, df = _tile_min(sF, live, wF, f1, f2, dF)
+            _max_into(o[:live], WF[:live], WF[df:df + live], False)
+        else:
+            _until_fix(o[:live], P, Q, wF, k1, k2, k3)
     return bad
