@@ -45,18 +45,29 @@ taken by the loop that combines; van Herk / Gil-Werman above, streamed for the l
 of a pair), and the output is written once. Two more things cut the work:
 
 * Lazy maxima (:func:`_lazy_max`). In ``min(X, max_window(-h))`` (an ``F`` in an ``&`` with a
-  ``G``, a ``G`` in an ``|`` with an ``F``, the ``F`` of the Until) the window matters only
-  where it is below ``X``; it is at least the maximum of any of its samples, so a check of
-  twelve of them (three maxima of four) skips it wherever they reach ``X``. The windows the
-  check does not decide are computed exactly, one by one, or all of them when there are many.
-  The values are those of the whole window either way; only the time depends on the data (on
-  random traces almost every window is decided by the check).
-* The Until's chain (:func:`_chain`) runs as four independent chains over the quarters of a
-  tile, for the latency of its ``max`` and ``min``: the top quarter from the true value, the
-  others from ``-inf``, each then rerun from the true value above it until it meets the value
-  already stored (from there on the two agree: same recurrence, same value). A sample where
-  ``r2 >= r1`` sets ``U = r1`` whatever came before, so on most traces the reruns stop within
-  a few samples; at worst (no such sample) they cost one more chain.
+  ``G``, a ``G`` in an ``|`` with an ``F``) the window matters only where it is below ``X``;
+  it is at least the maximum of any of its samples, so a check of six of them skips it
+  wherever they reach ``X``. The windows the check does not decide are computed exactly, one
+  by one, or all of them when there are many. The values are those of the whole window
+  either way; only the time depends on the data (on random traces almost every window is
+  decided by the check).
+* The Until (:func:`until_fused`) reads each signal once per tile, in one vectorised loop
+  that stores both its values ``h`` and their extrema of four (the first step of the
+  doubling of its ``G`` window; the lazy check of its ``F`` window, which reads 16 samples as
+  four maxima of four). ``h = v * a + c`` is monotone, so the extremum of four values of
+  ``h`` is ``h`` of the extremum of the four samples: no second loop over the values. Its
+  chain (:func:`_chain`) runs as four independent chains over the quarters of a tile, the
+  top quarter from the true value, the others from ``-inf``, each then rerun from the true
+  value above it until it meets the value already stored (from there on the two agree: same
+  recurrence, same value). A sample where ``r2 >= r1`` sets ``U = r1`` whatever came before,
+  so on most traces the reruns stop within a few samples; at worst (no such sample) they
+  cost one more chain. The chain also prefetches the next tile's samples (``llvm.prefetch``,
+  :func:`_prefetch`), so that the loads of the next tile read the caches, not memory: the
+  chain's scalar loop leaves the memory system idle otherwise. One loop writes the output:
+  the minimum of the ``G`` window and the chain, and the count of the lazy check.
+  Per sample, with the data in the caches (2.45 GHz EPYC, 10^5 samples), measured: each
+  signal's loop about 1 cycle, the chain 1.3, the output 1.2, about 5 in all (it was 6.5
+  before: a loop per step of each window, a separate check, a chain on signed indices).
 
 Until (standard, ``r1 U[a,b] r2``): with ``U(s) = max_{j>=0} min(r2(s+j), min_{i<=j} r1(s+i))``
 (the unbounded Until, truncated at the end of the trace, ``U(s) = min(r1(s), max(r2(s),
@@ -72,6 +83,7 @@ from __future__ import annotations
 
 import numpy as np
 from llvmlite import ir
+from numba import config as numba_config
 from numba import njit, types, uint64
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -756,6 +768,10 @@ _U3 = uint64(3)
 _U4 = uint64(4)
 
 
+def _prefetch_py(arr, idx):
+    """:func:`_prefetch` uncompiled (``NUMBA_DISABLE_JIT=1``): nothing to do."""
+
+
 @intrinsic
 def _prefetch(typingctx, arr, idx):
     """Prefetch the cache line of ``arr[idx]`` for reading (``llvm.prefetch``; no bounds
@@ -773,6 +789,10 @@ def _prefetch(typingctx, arr, idx):
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+if getattr(numba_config, "DISABLE_JIT", False):  # an intrinsic cannot run uncompiled
+    _prefetch = _prefetch_py  # type: ignore[assignment]
 
 
 @_jit
