@@ -53,21 +53,26 @@ of a pair), and the output is written once. Two more things cut the work:
   decided by the check).
 * The Until (:func:`until_fused`) reads each signal once per tile, in one vectorised loop
   that stores both its values ``h`` and their extrema of four (the first step of the
-  doubling of its ``G`` window; the lazy check of its ``F`` window, which reads 16 samples as
-  four maxima of four). ``h = v * a + c`` is monotone, so the extremum of four values of
-  ``h`` is ``h`` of the extremum of the four samples: no second loop over the values. Its
-  chain (:func:`_chain`) runs as four independent chains over the quarters of a tile, the
-  top quarter from the true value, the others from ``-inf``, each then rerun from the true
-  value above it until it meets the value already stored (from there on the two agree: same
-  recurrence, same value). A sample where ``r2 >= r1`` sets ``U = r1`` whatever came before,
-  so on most traces the reruns stop within a few samples; at worst (no such sample) they
-  cost one more chain. The chain also prefetches the next tile's samples (``llvm.prefetch``,
-  :func:`_prefetch`), so that the loads of the next tile read the caches, not memory: the
-  chain's scalar loop leaves the memory system idle otherwise. One loop writes the output:
-  the minimum of the ``G`` window and the chain, and the count of the lazy check.
-  Per sample, with the data in the caches (2.45 GHz EPYC, 10^5 samples), measured: each
-  signal's loop about 1 cycle, the chain 1.3, the output 1.2, about 5 in all (it was 6.5
-  before: a loop per step of each window, a separate check, a chain on signed indices).
+  doubling of its ``G`` window; the lazy check of its ``F`` window, which reads 12 samples,
+  its first 8 and its last 4, as three maxima of four). ``h = v * a + c`` is monotone, so
+  the extremum of four values of ``h`` is ``h`` of the extremum of the four samples: no
+  second loop over the values. Its chain (:func:`_chain`) runs as four independent chains
+  over the quarters of a tile, the top quarter from the true value, the others from
+  ``-inf``, each then rerun from the true value above it until it meets the value already
+  stored (from there on the two agree: same recurrence, same value). A sample where ``r2 >=
+  r1`` sets ``U = r1`` whatever came before, so on most traces the reruns stop within a few
+  samples; at worst (no such sample) they cost one more chain. The chain also prefetches the
+  next tile's samples (``llvm.prefetch``, :func:`_prefetch`), so that the loads of the next
+  tile read the caches, not memory: the chain's scalar loop leaves the memory system idle
+  otherwise. One loop writes the output: the minimum of the ``G`` window and the chain, and
+  the count of the lazy check. Per sample, with the data in the caches (2.45 GHz EPYC, 10^5
+  samples), measured: each signal's loop about 1 cycle, the chain 1.3, the output 1.2, about
+  5 in all (it was 6.5 before: a loop per step of each window, a separate check, a chain on
+  signed indices). Measured no faster: eight chains (the chain is bound by the throughput of
+  its ``max`` and ``min``, not their latency), one prefetch per cache line instead of two
+  per four samples, prefetching the output too or into L2 only, non-temporal stores (LLVM
+  makes them scalar ``movntsd``), tiles of 512 to 4096 outputs, the lazy check read from the
+  values directly (no maxima of four: more windows undecided), no multiply when ``a = 1``.
 
 Until (standard, ``r1 U[a,b] r2``): with ``U(s) = max_{j>=0} min(r2(s+j), min_{i<=j} r1(s+i))``
 (the unbounded Until, truncated at the end of the trace, ``U(s) = min(r1(s), max(r2(s),
@@ -949,17 +954,42 @@ def _chain(P, R, live, u, U, zx, bx, zy, by):
 
 
 @_jit
-def _until_out(o, W, o1, o2, o3, U, Q, k1, k2, k3, live):
-    """``o[i] = min(W[i], W[i + o1], W[i + o2], W[i + o3], U[i])`` for ``i < live`` (the
-    window of ``r1``, as four overlapping windows of the doubling, and the chain); returns
-    how many ``i`` have ``max(Q[i], Q[i + k1], Q[i + k2], Q[i + k3]) < o[i]`` (the windows
-    of ``r2`` the lazy check does not decide)."""
+def _until_out(o, W, o1, o2, U, Q, k1, k2, live):
+    """``o[i] = min(W[i], W[i + o1], W[i + o2], U[i])`` for ``i < live`` (the window of
+    ``r1``, as three overlapping windows of the doubling, and the chain); returns how many
+    ``i`` have ``max(Q[i], Q[i + k1], Q[i + k2]) < o[i]`` (the windows of ``r2`` the lazy
+    check does not decide)."""
+    o1 = uint64(o1)
+    o2 = uint64(o2)
+    k1 = uint64(k1)
+    k2 = uint64(k2)
+    c = 0
+    for i in range(uint64(live)):
+        a0 = W[i]
+        a1 = W[i + o1]
+        a2 = W[i + o2]
+        x = a0 if a0 < a1 else a1
+        g = x if x < a2 else a2
+        x = U[i]
+        r = g if g < x else x
+        o[i] = r
+        a0 = Q[i]
+        a1 = Q[i + k1]
+        a2 = Q[i + k2]
+        x = a0 if a0 > a1 else a1
+        x = x if x > a2 else a2
+        c += x < r
+    return c
+
+
+@_jit
+def _until_out4(o, W, o1, o2, o3, U, Q, k1, k2, live):
+    """:func:`_until_out` with ``G`` as four overlapping windows (``3L < w < 4L``)."""
     o1 = uint64(o1)
     o2 = uint64(o2)
     o3 = uint64(o3)
     k1 = uint64(k1)
     k2 = uint64(k2)
-    k3 = uint64(k3)
     c = 0
     for i in range(uint64(live)):
         a0 = W[i]
@@ -975,16 +1005,14 @@ def _until_out(o, W, o1, o2, o3, U, Q, k1, k2, k3, live):
         a0 = Q[i]
         a1 = Q[i + k1]
         a2 = Q[i + k2]
-        a3 = Q[i + k3]
         x = a0 if a0 > a1 else a1
-        y = a2 if a2 > a3 else a3
-        x = x if x > y else y
+        x = x if x > a2 else a2
         c += x < r
     return c
 
 
 @_jit
-def _until_fix(o, P, Q, w, k1, k2, k3):
+def _until_fix(o, P, Q, w, k1, k2):
     """``o[i] = min(o[i], max(P[i : i + w]))`` where the check of :func:`_until_out` does
     not decide (a direct loop over the window)."""
     for i in range(o.shape[0]):
@@ -992,10 +1020,8 @@ def _until_fix(o, P, Q, w, k1, k2, k3):
         a0 = Q[i]
         a1 = Q[i + k1]
         a2 = Q[i + k2]
-        a3 = Q[i + k3]
         p = a0 if a0 > a1 else a1
-        q = a2 if a2 > a3 else a3
-        p = p if p > q else q
+        p = p if p > a2 else a2
         if p < x:
             mx = -np.inf
             for j in range(i, i + w):
@@ -1026,8 +1052,8 @@ def until_fused(x1, a1, c1, x2, a2, c2, a, b, left, out):
        Gil-Werman over the tile when ``a >= 48``);
     2. the chain of ``U`` (:func:`_chain`), which also prefetches the next tile's samples;
     3. one write of the output (:func:`_until_out`): the minimum of ``G`` and ``U``, with
-       the lazy check of ``F`` (16 samples of the window: the first 8, 4 in its middle, its
-       last 4, read as 4 maxima of four); the windows it does not decide are computed
+       the lazy check of ``F`` (12 samples of the window, its first 8 and its last 4, read
+       as 3 maxima of four); the windows it does not decide are computed
        exactly (:func:`_until_fix`, or the whole tile when they are many).
 
     Returns the NaN count of ``r2`` over ``[a, n)`` and of ``r1`` over ``[0, n)`` (``left``)
@@ -1049,7 +1075,7 @@ def until_fused(x1, a1, c1, x2, a2, c2, a, b, left, out):
     dG = np.empty(T + wG + 4, np.float64)
     Ub = np.empty(T, np.float64)
     near = wF >= 8  # else F is computed whole
-    k1, k2, k3 = 4, (wF - 4) // 2, wF - 4
+    k1, k2 = (4, wF - 4) if near else (0, 0)  # Q: samples 0-7 and the last 4
     W = R  # G = min(W[i], W[i + o1], W[i + o2], W[i + o3]); R itself without G (o = 0)
     o1 = o2 = o3 = 0
     u = -np.inf
@@ -1103,10 +1129,12 @@ def until_fused(x1, a1, c1, x2, a2, c2, a, b, left, out):
         u = _chain(P, Rc, live, u, Ub, x1, nb, x2, min(nb + a, n - 1))
         o = out[t0:t0 + m]
         _fill(o[live:], -np.inf)
-        if near:
-            cnt = _until_out(o, W, o1, o2, o3, Ub, Q, k1, k2, k3, live)
+        Qc = Q if near else P  # without the check, any array (F is computed whole)
+        if o2 == o1 or o2 == o3:
+            cnt = _until_out(o, W, o1, o3, Ub, Qc, k1, k2, live)
         else:
-            _until_out(o, W, o1, o2, o3, Ub, P, 0, 0, 0, live)
+            cnt = _until_out4(o, W, o1, o2, o3, Ub, Qc, k1, k2, live)
+        if not near:
             cnt = live
         if cnt == 0:
             continue
@@ -1116,5 +1144,5 @@ def until_fused(x1, a1, c1, x2, a2, c2, a, b, left, out):
             WF, df = _tile_min(sF, live, wF, f1, f2, dF)
             _max_into(o[:live], WF[:live], WF[df:df + live], False)
         else:
-            _until_fix(o[:live], P, Q, wF, k1, k2, k3)
+            _until_fix(o[:live], P, Q, wF, k1, k2)
     return bad
