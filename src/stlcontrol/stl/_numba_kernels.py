@@ -66,13 +66,14 @@ of a pair), and the output is written once. Two more things cut the work:
   tile read the caches, not memory: the chain's scalar loop leaves the memory system idle
   otherwise. One loop writes the output: the minimum of the ``G`` window and the chain, and
   the count of the lazy check. Per sample, with the data in the caches (2.45 GHz EPYC, 10^5
-  samples), measured: each signal's loop about 1 cycle, the chain 1.3, the output 1.2, about
-  5 in all (it was 6.5 before: a loop per step of each window, a separate check, a chain on
-  signed indices). Measured no faster: eight chains (the chain is bound by the throughput of
-  its ``max`` and ``min``, not their latency), one prefetch per cache line instead of two
-  per four samples, prefetching the output too or into L2 only, non-temporal stores (LLVM
-  makes them scalar ``movntsd``), tiles of 512 to 4096 outputs, the lazy check read from the
-  values directly (no maxima of four: more windows undecided), no multiply when ``a = 1``.
+  samples), measured: each signal's loop about 1 cycle, the chain 1.3, the output 1, about
+  4.5 in all (it was 6.2 before: a loop per step of each window, a separate check, a chain
+  on signed indices); about 5 at 10^6 samples (8.5 before). Measured no faster: eight chains
+  (the chain is bound by the throughput of its ``max`` and ``min``, not their latency), one
+  prefetch per cache line instead of two per four samples, prefetching the output too or
+  into L2 only, non-temporal stores (LLVM makes them scalar ``movntsd``), tiles of 512 to
+  4096 outputs, the lazy check read from the values directly (no maxima of four: more
+  windows undecided), no multiply when ``a = 1``.
 
 Until (standard, ``r1 U[a,b] r2``): with ``U(s) = max_{j>=0} min(r2(s+j), min_{i<=j} r1(s+i))``
 (the unbounded Until, truncated at the end of the trace, ``U(s) = min(r1(s), max(r2(s),
