@@ -683,3 +683,11 @@ def test_agrees_with_rtamt_on_long_traces():
         data = {"time": list(range(n)), "x": tr["x"].tolist(), "y": tr["y"].tolist()}
         theirs = np.array([v for _, v in spec.evaluate(data)])
         assert np.array_equal(compiled(ISSUE[key], tr), theirs), key
+
+
+def test_the_prefetch_hint_compiles_on_this_numba():
+    # The Until's chain prefetches through an LLVM intrinsic named by hand; where it does not
+    # lower, _numba_kernels drops the hint (values unchanged; the speed not measured). A failure
+    # here means this numba is such a one: see _numba_kernels._prefetch_lowers.
+    kernels = pytest.importorskip("stlcontrol.stl._numba_kernels")
+    assert kernels._prefetch_lowers()

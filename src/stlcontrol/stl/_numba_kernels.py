@@ -797,8 +797,26 @@ def _prefetch(typingctx, arr, idx):
     return sig, codegen
 
 
-if getattr(numba_config, "DISABLE_JIT", False):  # an intrinsic cannot run uncompiled
-    _prefetch = _prefetch_py  # type: ignore[assignment]
+@_jit
+def _prefetch_probe(arr):
+    _prefetch(arr, uint64(0))
+
+
+def _prefetch_lowers() -> bool:
+    """Whether this numba and LLVM compile :func:`_prefetch`. The intrinsic names an LLVM
+    function by hand (``llvm.prefetch.p0i8``, which LLVM's auto-upgrade maps to the
+    opaque-pointer ``p0`` form); checked on numba 0.68 only. Elsewhere a failure to compile
+    it would break every Until: the prefetch is a hint, so it is dropped instead."""
+    try:
+        _prefetch_probe(np.zeros(1))
+    except Exception:  # numba's lowering errors have no common base beyond Exception
+        return False
+    return True
+
+
+if getattr(numba_config, "DISABLE_JIT", False) or not _prefetch_lowers():
+    # an intrinsic cannot run uncompiled; nor where it does not lower: the no-op stands in
+    _prefetch = _jit(_prefetch_py)  # type: ignore[assignment]
 
 
 @_jit
