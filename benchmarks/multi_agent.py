@@ -55,17 +55,21 @@ CONTROLLERS = ("decentralised", "program", "centralised", "milp")
 
 def run_one(family: str, n: int, seed: int, controller: str = "decentralised",
             spacing: float = SPACING, model: str = "double_integrator",
-            milp_time_limit: float = 60.0, milp_threads: int | None = 1) -> dict:
+            milp_time_limit: float = 60.0, milp_threads: int | None = 1,
+            milp_box: str = "tasks") -> dict:
     table = team_instance(family, n, seed, spacing, model=model)
     scen = parse_team_scenario(table, table["name"])
     t0 = time.perf_counter()
     plan_s = float("nan")
+    milp_info: dict = {}
     if controller == "milp":
-        out = solve_stacked_milp(scen, time_limit=milp_time_limit, threads=milp_threads)
+        out = solve_stacked_milp(scen, time_limit=milp_time_limit, threads=milp_threads,
+                                 box=milp_box)
         res = out.replay
         plan_s = out.time_to_first_plan_s
         ok = out.success
         has_plan = out.has_plan
+        milp_info = out.info
     else:
         overrides = ({"nominal": "program", "program_codegen": "wait"}
                      if controller == "program" else {})
@@ -89,7 +93,7 @@ def run_one(family: str, n: int, seed: int, controller: str = "decentralised",
             "step_p95_ms": 1e3 * float(np.percentile(res.step_times_s, 95)) if steps else nan,
             "step_max_ms": 1e3 * m["step_time_max_s"] if steps else nan,
             "steps": len(res.step_times_s), "first_plan_s": plan_s,
-            "run_s": time.perf_counter() - t0}
+            "run_s": time.perf_counter() - t0, "milp": milp_info}
 
 
 def _median_or_dash(values, fmt: str) -> str:
@@ -158,10 +162,13 @@ def main(argv=None) -> int:
                     help=f"comma-separated, of {', '.join(CONTROLLERS)} (program: the"
                          " decentralised controller with per-agent step programs; milp: the"
                          " stacked MILP; both double integrators only)")
-    ap.add_argument("--milp-max-n", type=int, default=8,
+    ap.add_argument("--milp-max-n", type=int, default=32,
                     help="run the stacked MILP (when listed) at N up to this")
     ap.add_argument("--milp-time-limit", type=float, default=60.0,
                     help="seconds for HiGHS per stacked MILP")
+    ap.add_argument("--milp-box", default="tasks", choices=("tasks", "team"),
+                    help="the stacked MILP's state box (stlcontrol.team.milp.team_state_box;"
+                         " default tasks: each agent near the points its tasks name)")
     ap.add_argument("--milp-threads", type=int, default=1,
                     help="HiGHS threads of the stacked MILP (default 1; 0: HiGHS's default)")
     ap.add_argument("--spacing", type=float, default=SPACING,
@@ -194,7 +201,8 @@ def main(argv=None) -> int:
                 for seed in range(args.seed, args.seed + args.count):
                     for ctrl in [c for c in ctrls if n <= max_n[c]]:
                         r = run_one(fam, n, seed, ctrl, args.spacing, model,
-                                    args.milp_time_limit, args.milp_threads or None)
+                                    args.milp_time_limit, args.milp_threads or None,
+                                    args.milp_box)
                         rows.append(r)
                         print(f"{model[:7]} {fam:10s} N={r['n']:3d} {r['controller'][:7]}"
                               f" seed={seed}: "
@@ -202,7 +210,11 @@ def main(argv=None) -> int:
                               f" {r['tasks_satisfied']}/{r['tasks']} min dist"
                               f" {r['min_distance']:.3f} step median"
                               f" {r['step_median_ms']:.2f} ms first plan"
-                              f" {r['first_plan_s']:.1f} s ({r['run_s']:.1f} s)", flush=True)
+                              f" {r['first_plan_s']:.1f} s ({r['run_s']:.1f} s)"
+                              + (f" MILP {r['milp']['binaries']} binaries,"
+                                 f" {r['milp']['constraints']} rows, {r['milp']['pairs']}"
+                                 f" pairs, {r['milp']['status']}" if r["milp"] else ""),
+                              flush=True)
     summary = summarise(rows)
     table = table_from_columns(COLUMNS, summary, right=range(1, len(COLUMNS)))
     print()
@@ -218,7 +230,8 @@ def main(argv=None) -> int:
             f" spacing {args.spacing:g} d, models {', '.join(models)}"
             f" (defaults; controllers {', '.join(ctrls)}: the centralised baseline at"
             f" N <= {args.centralised_max_n}, the stacked MILP at N <= {args.milp_max_n} with"
-            f" {args.milp_time_limit:g} s for HiGHS, both double integrators only; program:"
+            f" {args.milp_time_limit:g} s for HiGHS ({args.milp_box} box), both double"
+            " integrators only (unicycles are not linear); program:"
             " nominal = \"program\", per-agent step programs on the SQP path, compiled)."
             " Success: every task satisfied, 0 collisions (samples and between them), 0"
             " solver failures."])

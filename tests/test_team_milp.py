@@ -10,11 +10,15 @@ import pytest
 from stlcontrol.errors import SolverError
 from stlcontrol.stl.semantics import robustness
 from stlcontrol.team import parse_team_scenario
+from stlcontrol.control.milp.encode import encode_milp
 from stlcontrol.team.milp import (
+    BOX_MARGIN,
     _difference_polygon,
+    separation_pairs,
     solve_stacked_milp,
     stacked_system,
     team_formula,
+    team_state_box,
 )
 from stlcontrol.team.model import TeamError
 from stlcontrol.team.spec import parse_team
@@ -93,3 +97,58 @@ def test_a_model_that_highs_did_not_run_is_an_error_not_a_missing_plan():
     solve_stacked_milp(scen, time_limit=10.0)            # the process's thread count
     with pytest.raises(SolverError, match="did not run"):
         solve_stacked_milp(scen, time_limit=10.0, threads=97)
+
+
+def _spread():
+    # r3 far from r1 and r2: the task box keeps it out of their reach
+    data = {"team": {"separation": 0.5},
+            "agents": [{"name": "r1", "system": DI, "start": [0.0, 0.0], "goal": [2.0, 0.0]},
+                       {"name": "r2", "system": DI, "start": [3.0, 0.0], "goal": [1.0, 0.5]},
+                       {"name": "r3", "system": DI, "start": [20.0, 0.0], "goal": [21.0, 1.0]}],
+            "simulation": {"t_final": 8.0, "dt": 0.1},
+            "spec": {"each": "F[0, 6] norm(p - {goal}) <= 0.6"}}
+    return parse_team_scenario(data, "spread")
+
+
+def test_the_task_box_holds_each_agents_start_and_goals():
+    scen = _spread()
+    box = team_state_box(scen)
+    d, m = scen.separation, BOX_MARGIN
+    assert box["r1__x"] == pytest.approx((0.0 - m * d, 2.0 + m * d))
+    assert box["r3__y"] == pytest.approx((0.0 - m * d, 1.0 + m * d))
+    team = team_state_box(scen, "team")
+    R = 20.0 + 30 * d
+    assert team["r1__x"] == pytest.approx((-R, R))
+    assert box["r1__vx"] == team["r1__vx"]
+    # a predicate on a position of another form: that agent keeps the team box
+    data = {"team": {"separation": 0.5},
+            "agents": [{"name": "a", "system": DI, "start": [0.0, 0.0],
+                        "spec": "F[0, 4] norm(p - [1, 0]) <= 0.6"},
+                       {"name": "b", "system": DI, "start": [3.0, 0.0],
+                        "spec": "F[0, 4] norm(p - [3, 1]) <= 0.6"}],
+            "simulation": {"t_final": 5.0, "dt": 0.1}, "spec": {"text": "F[0, 4] a.x >= 2"}}
+    scen = parse_team_scenario(data, "linear")
+    box = team_state_box(scen)
+    assert box["a__x"] == pytest.approx((-(3.0 + 15.0), 3.0 + 15.0))
+    assert box["b__y"] == pytest.approx((-3.0, 4.0))
+
+
+def test_left_out_pairs_do_not_change_the_program():
+    # the pairs the box keeps apart would be folded to constants by the encoder: the same
+    # binaries and rows with and without them
+    scen = _spread()
+    box = team_state_box(scen)
+    pairs = separation_pairs(scen.team, box, 1.0)
+    assert pairs == [(0, 1)]
+    system = stacked_system(scen.team)
+    x0 = np.concatenate([np.asarray(a.x0, dtype=float) for a in scen.team.agents])
+    sizes = []
+    for p in (None, pairs):
+        m = encode_milp(system, team_formula(scen, 8.0, pairs=p), x0, 8.0, 1.0,
+                        state_bounds=box, sample_dt=scen.dt, objective="none",
+                        between="auto")
+        sizes.append((m.n_binaries, m.n_continuous, m.n_constraints))
+    assert sizes[0] == sizes[1]
+    out = solve_stacked_milp(scen, time_limit=60.0)
+    assert out.success and out.info["pairs"] == 1
+    assert out.replay.sep.min_between >= scen.separation

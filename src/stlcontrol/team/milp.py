@@ -31,13 +31,20 @@ import numpy as np
 
 from ..errors import SolverError
 from ..stl.ast import And, Formula, Or, Predicate, TrueF
-from ..stl.expr import BinOp, Call, Const, Expr, Vector
+from ..stl.expr import BinOp, Call, Const, Expr, Var, Vector
 from .model import Team, TeamError
 from .spec import parse_team, qualify, rename_signals
 
 #: Default MILP grid step (s) and polygon sides of the stacked baseline.
 GRID_DT = 1.0
 SIDES = 8
+#: HiGHS options of the stacked baseline (on top of :func:`~stlcontrol.control.milp.solve_milp`'s).
+HIGHS_OPTIONS: dict = {}
+#: Sides of the separation's circumscribed polygon (one binary per side, pair and step): 4,
+#: the square ``|dx| >= d or |dy| >= d`` of MILP collision avoidance (Richards & How
+#: 2002); stricter than 8 (its corners are sqrt(2) d out) but half the binaries, and on the
+#: tuning seeds it found plans for *branch* at N = 8 that 8 sides did not within 60 s.
+SEPARATION_SIDES = 4
 
 
 def system_name(signal: str) -> str:
@@ -72,11 +79,14 @@ def stacked_system(team: Team):
     return replace(sys_, aliases={})
 
 
-def separation_text(team: Team, T: float) -> str:
-    """``G[0, T]`` of ``norm(a.p - b.p) >= d`` for every pair ``(a, b)``."""
+def separation_text(team: Team, T: float, pairs=None) -> str:
+    """``G[0, T]`` of ``norm(a.p - b.p) >= d`` for every pair ``(a, b)`` (or the pairs
+    ``pairs`` of agent indices ``(i, j)``, ``i < j``)."""
     d = team.separation
-    parts = [f"norm({a.name}.p - {b.name}.p) >= {d:g}"
-             for i, a in enumerate(team.agents) for b in team.agents[i + 1:]]
+    if pairs is None:
+        pairs = [(i, j) for i in range(len(team)) for j in range(i + 1, len(team))]
+    parts = [f"norm({team.agents[i].name}.p - {team.agents[j].name}.p) >= {d:g}"
+             for i, j in pairs]
     return f"G[0, {T:g}] ({' & '.join(parts)})"
 
 
@@ -130,12 +140,16 @@ def _map_predicates(node, fn):
     return dataclasses.replace(node, **changes) if changes else node
 
 
-def team_formula(scen, T: float, sides: int = SIDES) -> Formula:
+def team_formula(scen, T: float, sides: int = SIDES, pairs=None,
+                 separation_sides: int | None = None) -> Formula:
     """The conjunction of every task of ``scen`` (qualified) and, with a separation,
-    ``G[0, T]`` of every pair's; inter-agent distances as polygons
-    (:func:`_difference_polygon`); signals named as the stacked system's
+    ``G[0, T]`` of every pair's (or of the pairs ``pairs``, agent indices ``(i, j)``:
+    :func:`separation_pairs`); inter-agent distances as polygons
+    (:func:`_difference_polygon`, ``sides`` edges; the separation's
+    ``separation_sides``, default ``sides``); signals named as the stacked system's
     (:func:`system_name`)."""
     team = scen.team
+    sep_sides = sides if separation_sides is None else int(separation_sides)
     parts: list[Formula] = []
     for a in team.agents:
         phi = scen.agent_specs[a.name]
@@ -145,12 +159,13 @@ def team_formula(scen, T: float, sides: int = SIDES) -> Formula:
     parts += [c.formula for c in scen.cover_tasks]
     if scen.extra is not None:
         parts.append(scen.extra)
-    if team.separation > 0 and len(team) > 1:
-        parts.append(parse_team(separation_text(team, T), team, "separation"))
+    parts = [_map_predicates(p, lambda q: _difference_polygon(q, sides)) for p in parts]
+    if team.separation > 0 and len(team) > 1 and (pairs is None or len(pairs)):
+        sep = parse_team(separation_text(team, T, pairs), team, "separation")
+        parts.append(_map_predicates(sep, lambda q: _difference_polygon(q, sep_sides)))
     if not parts:
         return TrueF()
     phi = parts[0] if len(parts) == 1 else And(tuple(parts))
-    phi = _map_predicates(phi, lambda p: _difference_polygon(p, sides))
     return rename_signals(phi, system_name)
 
 
@@ -213,29 +228,153 @@ class StackedMILPResult:
         return bool(self.has_plan and self.replay.satisfied)
 
 
-def team_state_box(scen) -> dict[str, float]:
-    """The stacked MILP's state box (big-M values come from it): every position within
-    ``max |start coordinate| + 30 d`` of the origin, every other state (velocity) within
-    ``4 sqrt(u_max d)``, twice the team controller's default cruise speed (d the
-    separation, u_max the smallest input bound). The MILP's own default (100 m, 10 m/s)
-    gives big-M values so loose that HiGHS found no plan for a 4-agent cover instance in
-    60 s; this box found one."""
+#: Margin (in separations d) of an agent's position box beyond the points its tasks name
+#: (:func:`team_state_box`, ``box = "tasks"``).
+BOX_MARGIN = 6.0
+#: The state boxes :func:`team_state_box` offers.
+BOXES = ("tasks", "team")
+
+
+def _task_points(scen) -> dict[str, list[np.ndarray] | None]:
+    """Per agent, the positions its tasks name: its start, the centre of every
+    ``norm(a.p - c) op r`` over its position, and the start of every agent a
+    ``norm(a.p - b.p) op r`` pairs it with (the cover points are in every agent's
+    instance). None: a predicate on its position of another form (no box from the tasks)."""
+    team = scen.team
+    out: dict[str, list[np.ndarray] | None] = {a.name: [np.asarray(a.start, float)]
+                                               for a in team.agents}
+    starts = {a.name: np.asarray(a.start, float) for a in team.agents}
+    pos = {f"{a.name}.{s}": a.name for a in team.agents for s in a.system.position_names}
+
+    def owner(vec) -> str | None:
+        names = {pos.get(v.name) for v in vec.items if isinstance(v, Var)}
+        if len(names) == 1 and all(isinstance(v, Var) for v in vec.items) and None not in names:
+            return names.pop()
+        return None
+
+    def visit(pred: Predicate):
+        e = pred.lhs
+        agents = {pos[s] for s in pred.signals() if s in pos}
+        if (isinstance(e, Call) and e.fn == "norm" and isinstance(e.arg, BinOp)
+                and e.arg.op == "-" and isinstance(e.arg.left, Vector)
+                and isinstance(e.arg.right, Vector)):
+            a, b = owner(e.arg.left), owner(e.arg.right)
+            right = e.arg.right.items
+            if a is not None and all(isinstance(c, Const) for c in right):
+                if out[a] is not None:
+                    out[a].append(np.array([float(c.value) for c in right]))
+                return None
+            if a is not None and b is not None:
+                for x, y in ((a, b), (b, a)):
+                    if out[x] is not None:
+                        out[x].append(starts[y])
+                return None
+        for a in agents:
+            out[a] = None
+        return None
+
+    parts: list[Formula] = [qualify(scen.agent_specs[a.name], a, team) for a in team.agents]
+    parts += [p.formula for p in scen.pair_tasks]
+    parts += [c.formula for c in scen.cover_tasks]
+    if scen.extra is not None:
+        parts.append(scen.extra)
+    for phi in parts:
+        _map_predicates(phi, visit)
+    return out
+
+
+def team_state_box(scen, box: str = "tasks", margin: float = BOX_MARGIN
+                   ) -> dict[str, tuple[float, float]]:
+    """The stacked MILP's state box (big-M values come from it; the plan stays in it).
+
+    ``box = "team"``: every position within ``R = max |start coordinate| + 30 d`` of the
+    origin (the MILP's own default, 100 m and 10 m/s, gives big-M values so loose that
+    HiGHS found no plan for a 4-agent cover instance in 60 s; this box found one).
+    ``box = "tasks"`` (default): each agent's position within the bounding box of the
+    points its tasks name (:func:`_task_points`: its start, its goals, the cover points,
+    its pair partners' starts), widened by ``margin`` d on every side, and within the
+    team box (an agent whose tasks name no points keeps the team box). Either way every
+    other state (velocity) is within ``4 sqrt(u_max d)``, twice the team controller's
+    default cruise speed (d the separation, u_max the smallest input bound).
+
+    The box restricts the plans the MILP may find (it is complete only within it); it is
+    not part of the specification, so every plan it finds is still scored on the tasks.
+    """
+    if box not in BOXES:
+        raise TeamError(f"box must be one of {', '.join(BOXES)}, got {box!r}")
     team = scen.team
     d = team.separation if team.separation > 0 else 1.0
     reach = float(np.abs(team.starts()).max()) + 30 * d
-    box: dict[str, float] = {}
+    points = _task_points(scen) if box == "tasks" else {}
+    out: dict[str, tuple[float, float]] = {}
     for a in team.agents:
         u = float(min(np.min(a.system.u_max), np.min(-np.asarray(a.system.u_min))))
+        pts = points.get(a.name)
+        if pts is not None:
+            P = np.array(pts, dtype=float)
+            lo = np.maximum(P.min(axis=0) - margin * d, -reach)
+            hi = np.minimum(P.max(axis=0) + margin * d, reach)
         for st in a.system.state_names:
-            box[system_name(f"{a.name}.{st}")] = (
-                reach if st in a.system.position_names else 4 * math.sqrt(u * d))
-    return box
+            key = system_name(f"{a.name}.{st}")
+            if st in a.system.position_names:
+                i = a.system.position_names.index(st)
+                out[key] = (float(lo[i]), float(hi[i])) if pts is not None else (-reach, reach)
+            else:
+                v = 4 * math.sqrt(u * d)
+                out[key] = (-v, v)
+    return out
+
+
+def separation_pairs(team: Team, state_bounds, grid_dt: float, sides: int = SIDES
+                     ) -> list[tuple[int, int]]:
+    """The pairs ``(i, j)`` whose separation the state box does not already imply.
+
+    A pair is left out when, for some edge normal ``n`` of the separation's polygon,
+    ``n' (p_i - p_j) >= d + NUMERIC_MARGIN`` everywhere on the two agents' position boxes
+    widened by ``v_max grid_dt / 2`` (``v_max`` the velocity bound of the box): every
+    position of a step (and every Bernstein control point the hull rows use, and every
+    sample) lies within that distance of a grid position, so the pair's polygon rows would
+    be constant (true) there and the encoder would fold them away. Leaving them out does
+    not change the program (the feasible set, binaries and rows are those of the full
+    conjunction); it saves their encoding time.
+    """
+    from ..control.milp.encode import NUMERIC_MARGIN
+
+    d = team.separation
+    boxes = []
+    for a in team.agents:
+        b = []
+        w = 0.0
+        for st in a.system.state_names:
+            lo, hi = state_bounds[system_name(f"{a.name}.{st}")]
+            if st not in a.system.position_names:
+                w = max(w, abs(lo), abs(hi))
+        for st in a.system.position_names:
+            lo, hi = state_bounds[system_name(f"{a.name}.{st}")]
+            b.append((lo, hi))
+        boxes.append((np.array(b, float), w * grid_dt / 2))
+    ang = 2 * math.pi * np.arange(sides) / sides
+    normals = np.column_stack([np.cos(ang), np.sin(ang)])
+    out = []
+    for i in range(len(team)):
+        bi, wi = boxes[i]
+        for j in range(i + 1, len(team)):
+            bj, wj = boxes[j]
+            # the least of n' (p_i - p_j) over the widened boxes, for every normal
+            lo = bi[:, 0] - wi - (bj[:, 1] + wj)
+            hi = bi[:, 1] + wi - (bj[:, 0] - wj)
+            least = np.minimum(normals * lo, normals * hi).sum(axis=1)
+            if not np.any(least >= d + 2 * NUMERIC_MARGIN):
+                out.append((i, j))
+    return out
 
 
 def solve_stacked_milp(scen, time_limit: float = 60.0, grid_dt: float = GRID_DT,
                        sides: int = SIDES, objective: str = "none",
                        threads: int | None = None, between: str = "auto",
-                       state_bounds=None) -> StackedMILPResult:
+                       state_bounds=None, box: str = "tasks",
+                       highs_options: dict | None = None,
+                       separation_sides: int | None = None) -> StackedMILPResult:
     """Plan the team of ``scen`` with one MILP over the stacked system (module doc).
 
     Parameters
@@ -260,24 +399,34 @@ def solve_stacked_milp(scen, time_limit: float = 60.0, grid_dt: float = GRID_DT,
         hull); ``"grid"``: at grid points only (a weaker program; the replay still counts
         collisions between them).
     state_bounds : optional
-        The state box over the stacked states (``name__state``), as
-        :func:`~stlcontrol.control.milp.solve_milp` reads it (default:
-        :func:`team_state_box`).
+        The state box over the stacked states (``name__state``): a mapping to ``(lower,
+        upper)`` (default: :func:`team_state_box` of ``box``).
+    box : {"tasks", "team"}, optional
+        The default state box (:func:`team_state_box`).
+    highs_options : dict, optional
+        Further HiGHS options (default :data:`HIGHS_OPTIONS`).
+    separation_sides : int, optional
+        Sides of the separation's polygon (default :data:`SEPARATION_SIDES`).
     """
     from ..control.milp import solve_milp
     from .simulate import simulate_team
 
     T = grid_dt * math.ceil(scen.t_final / grid_dt - 1e-9)
-    system = stacked_system(scen.team)
-    phi = team_formula(scen, T, sides)
-    x0 = np.concatenate([np.asarray(a.x0, dtype=float) for a in scen.team.agents])
-    if state_bounds is None:
-        state_bounds = team_state_box(scen)
     t0 = time.perf_counter()
+    system = stacked_system(scen.team)
+    if state_bounds is None:
+        state_bounds = team_state_box(scen, box)
+    sep_sides = SEPARATION_SIDES if separation_sides is None else int(separation_sides)
+    pairs = (separation_pairs(scen.team, state_bounds, grid_dt, sep_sides)
+             if between != "grid" and scen.team.separation > 0 else None)
+    phi = team_formula(scen, T, sides, pairs, sep_sides)
+    x0 = np.concatenate([np.asarray(a.x0, dtype=float) for a in scen.team.agents])
+    t_form = time.perf_counter() - t0
     res = solve_milp(system, phi, x0, T, grid_dt=grid_dt, sides=sides,
                      time_limit=time_limit, objective=objective, threads=threads,
                      sample_dt=scen.dt, replay=False, between=between,
-                     state_bounds=state_bounds)
+                     state_bounds=state_bounds,
+                     highs_options=HIGHS_OPTIONS if highs_options is None else highs_options)
     total = time.perf_counter() - t0
     if res.status == "Not Set":
         # HiGHS did not run the model (another thread count than the process's first solve)
@@ -287,12 +436,14 @@ def solve_stacked_milp(scen, time_limit: float = 60.0, grid_dt: float = GRID_DT,
     has = bool(res.has_solution and res.inputs is not None)
     first = float("nan")
     if res.incumbents:
-        first = res.setup_time_s + float(res.incumbents[0].time_s)
+        first = t_form + res.setup_time_s + float(res.incumbents[0].time_s)
     elif has:
         first = total
     ctrl = PlanReplay(scen.team, res.inputs if has else None, grid_dt)
     replay = simulate_team(scen, ctrl)
+    n = len(scen.team)
     info = {"status": res.status, "binaries": res.n_binaries,
-            "constraints": res.n_constraints, "setup_s": res.setup_time_s,
-            "solve_s": res.solve_time_s}
+            "continuous": res.n_continuous, "constraints": res.n_constraints,
+            "pairs": n * (n - 1) // 2 if pairs is None else len(pairs),
+            "setup_s": t_form + res.setup_time_s, "solve_s": res.solve_time_s}
     return StackedMILPResult(res, replay, has, first, total, info)
