@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stlcontrol.control.milp.encode import encode_milp
 from stlcontrol.errors import SolverError
 from stlcontrol.stl.semantics import robustness
 from stlcontrol.team import parse_team_scenario
-from stlcontrol.control.milp.encode import encode_milp
 from stlcontrol.team.milp import (
     BOX_MARGIN,
     _difference_polygon,
