@@ -152,3 +152,10 @@ def test_left_out_pairs_do_not_change_the_program():
     out = solve_stacked_milp(scen, time_limit=60.0)
     assert out.success and out.info["pairs"] == 1
     assert out.replay.sep.min_between >= scen.separation
+
+
+def test_a_state_box_of_any_form_is_read():
+    # a single number bounds every state (solve_milp's forms); the pairs are read from it
+    scen = _crossing()
+    out = solve_stacked_milp(scen, time_limit=5.0, state_bounds=20.0)
+    assert out.info["pairs"] == 1

@@ -417,8 +417,15 @@ def solve_stacked_milp(scen, time_limit: float = 60.0, grid_dt: float = GRID_DT,
     if state_bounds is None:
         state_bounds = team_state_box(scen, box)
     sep_sides = SEPARATION_SIDES if separation_sides is None else int(separation_sides)
-    pairs = (separation_pairs(scen.team, state_bounds, grid_dt, sep_sides)
-             if between != "grid" and scen.team.separation > 0 else None)
+    pairs = None
+    if between != "grid" and scen.team.separation > 0:
+        # the box in any form solve_milp reads, as name -> (lower, upper)
+        from ..control.milp.reach import state_box
+
+        arr = state_box(system, state_bounds)
+        named = {n: (float(arr[i, 0]), float(arr[i, 1]))
+                 for i, n in enumerate(system.state_names)}
+        pairs = separation_pairs(scen.team, named, grid_dt, sep_sides)
     phi = team_formula(scen, T, sides, pairs, sep_sides)
     x0 = np.concatenate([np.asarray(a.x0, dtype=float) for a in scen.team.agents])
     t_form = time.perf_counter() - t0
