@@ -127,6 +127,38 @@ def test_nonfinite_qp_data_is_a_failure_not_a_silent_input():
     assert "non-finite" in out.status
 
 
+def test_a_failed_qp_step_outside_the_box_is_not_applied(monkeypatch):
+    # DAQP cycling returned an iterate 17 times the input bound (warehouse, horizon 20 at
+    # 0.1 s); the plan of a failed step must stay within the input box
+    _, ctrl = _run("sqp", t_final=0.1)
+    backend = ctrl.program.backend
+    real = backend._daqp
+
+    class Cycling:
+        @staticmethod
+        def solve(H, f, A, bu, bl, sense, **kw):
+            d, fval, _, info = real.solve(H, f, A, bu, bl, sense, **kw)
+            return d + 50.0, fval, -2, info  # far outside the box, flagged as cycling
+
+    monkeypatch.setattr(backend, "_daqp", Cycling)
+    prob = ctrl.program.problem
+    z = np.zeros((3, prob.n_c, prob.N + 1))
+    out = ctrl.program.solve(StepParameters(np.zeros(4), np.ones(prob.n_e), z, z[0] + 1))
+    assert out.success is False and "cycling" in out.status
+    assert np.all(np.abs(out.U) <= 1.0 + 1e-9), out.U  # double_integrator(2): |u| <= 1
+    # a failed step that keeps the box is still taken (the iteration-limit test's case)
+    class Inside(Cycling):
+        @staticmethod
+        def solve(H, f, A, bu, bl, sense, **kw):
+            d, fval, _, info = real.solve(H, f, A, bu, bl, sense, **kw)
+            return d, fval, -4, info
+
+    monkeypatch.setattr(backend, "_daqp", Inside)
+    inside = ctrl.program.solve(StepParameters(np.zeros(4), np.ones(prob.n_e), z, z[0] + 1))
+    assert inside.success is False and "iteration limit" in inside.status
+    assert np.abs(inside.U).max() > 0.5  # the QP's step was taken: the robot accelerates
+
+
 def test_sqp_options_are_checked():
     with pytest.raises(ValueError, match="unknown sqp option"):
         ProgramConfig(solver="sqp", sqp={"max_iters": 2})

@@ -60,6 +60,16 @@ from .config import DEFAULT_SQP, sqp_options  # noqa: F401  (re-exported)
 from .problem import WarmStart
 
 #: DAQP's exit flags (https://darnstrom.github.io/daqp/parameters).
+#: Slack of the bound check of a failed QP's step: DAQP's default primal tolerance (the
+#: variables are scaled to O(1)).
+BOUND_TOL = 1e-6
+
+
+def _within(d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """``lo <= d <= hi`` up to :data:`BOUND_TOL` (infinite bounds hold)."""
+    return bool(np.all(d >= lo - BOUND_TOL) and np.all(d <= hi + BOUND_TOL))
+
+
 DAQP_EXITFLAGS = {
     1: "optimal",
     2: "soft optimal",
@@ -234,7 +244,11 @@ class SQPBackend:
                 success = False
                 status = (f"QP {DAQP_EXITFLAGS.get(flag, 'failed')} (DAQP exit flag {flag})"
                           f" at SQP iteration {it}")
-                if math.isfinite(d.sum()):
+                # A failed QP's iterate need not be feasible: after cycling, DAQP's left the
+                # input box 17-fold (warehouse, 20 steps of 0.1 s). Take it only while it
+                # keeps the variables' bounds; else the plan stays at the last point whose
+                # QP was solved (the warm start or the previous iterate, within the box).
+                if math.isfinite(d.sum()) and _within(d[:n], bl[:n], bu[:n]):
                     w = w + d
                 break
             w = w + d
